@@ -1,0 +1,378 @@
+//! Image input and the once-per-frame preprocessing that the fitness reads: a
+//! per-pixel hue-class map of each image, resampled into the ideal pinhole
+//! geometry of its camera.
+//!
+//! The fitness of Eq. (1) asks, for thousands of sample points per generation,
+//! "does this pixel show ball b's hue?". Answering from RGB each time would cost
+//! an HSV conversion per sample; instead each frame is classified once into a
+//! byte per pixel whose bit `b` says "matches ball b", and lens distortion is
+//! undone once per frame by a lookup table, so that the hot path projects with
+//! a plain pinhole model and reads one byte per sample point.
+
+use std::path::Path;
+
+use image::{DynamicImage, ImageReader, RgbImage};
+
+use crate::camera::{Camera, Pixel, Side, StereoRig};
+use crate::error::{Error, Result};
+use crate::marker::{HueWindow, MarkerModel};
+
+/// One byte per pixel; bit `b` is set where the pixel matches ball `b`'s hue.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct HueClassMap {
+    width: u32,
+    height: u32,
+    data: Vec<u8>,
+}
+
+impl HueClassMap {
+    /// A map with no pixel matching any ball.
+    pub fn new(width: u32, height: u32) -> Self {
+        HueClassMap {
+            width,
+            height,
+            data: vec![0; width as usize * height as usize],
+        }
+    }
+
+    /// Width, pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Height, pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// The classes row by row.
+    pub fn data(&self) -> &[u8] {
+        &self.data
+    }
+
+    /// The classes of pixel `(u, v)`; 0 outside the image.
+    pub fn get(&self, u: i64, v: i64) -> u8 {
+        if u < 0 || v < 0 || u >= self.width as i64 || v >= self.height as i64 {
+            0
+        } else {
+            self.data[v as usize * self.width as usize + u as usize]
+        }
+    }
+
+    /// How many pixels match ball `bit`.
+    pub fn count(&self, bit: usize) -> usize {
+        self.data.iter().filter(|&&c| c >> bit & 1 == 1).count()
+    }
+}
+
+/// Both cameras' hue-class maps of one stereo frame, in ideal pinhole geometry.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StereoFrame {
+    /// The left camera's map.
+    pub left: HueClassMap,
+    /// The right camera's map.
+    pub right: HueClassMap,
+}
+
+impl StereoFrame {
+    /// Empty maps sized for a rig.
+    pub fn for_rig(rig: &StereoRig) -> Self {
+        let map = |s| HueClassMap::new(rig.camera(s).width(), rig.camera(s).height());
+        StereoFrame {
+            left: map(Side::Left),
+            right: map(Side::Right),
+        }
+    }
+
+    /// One camera's map.
+    pub fn map(&self, side: Side) -> &HueClassMap {
+        match side {
+            Side::Left => &self.left,
+            Side::Right => &self.right,
+        }
+    }
+}
+
+/// Classifies RGB pixels by the hue windows of a marker's balls.
+#[derive(Debug, Clone)]
+pub struct HueClassifier {
+    windows: Vec<HueWindow>,
+}
+
+impl HueClassifier {
+    /// The classifier for a marker: bit `b` is ball `b`'s window.
+    pub fn new(marker: &MarkerModel) -> Self {
+        HueClassifier {
+            windows: marker.balls().iter().map(|b| b.hue).collect(),
+        }
+    }
+
+    /// The class byte of one RGB colour.
+    #[inline]
+    pub fn classify_rgb(&self, r: u8, g: u8, b: u8) -> u8 {
+        let (h, s, v) = rgb_to_hsv(r, g, b);
+        let mut classes = 0u8;
+        for (bit, w) in self.windows.iter().enumerate() {
+            classes |= (w.matches(h, s, v) as u8) << bit;
+        }
+        classes
+    }
+
+    /// Classifies a whole image into `out` (which must have its size).
+    pub fn classify(&self, image: &RgbImage, out: &mut HueClassMap) {
+        debug_assert_eq!((image.width(), image.height()), (out.width, out.height));
+        for (dst, px) in out.data.iter_mut().zip(image.as_raw().chunks_exact(3)) {
+            *dst = self.classify_rgb(px[0], px[1], px[2]);
+        }
+    }
+}
+
+/// HSV of an 8-bit RGB colour: hue in degrees [0, 360) (0 for greys),
+/// saturation and value in [0, 1].
+pub fn rgb_to_hsv(r: u8, g: u8, b: u8) -> (f64, f64, f64) {
+    let (r, g, b) = (r as f64, g as f64, b as f64);
+    let max = r.max(g).max(b);
+    let min = r.min(g).min(b);
+    let delta = max - min;
+    if max <= 0.0 {
+        return (0.0, 0.0, 0.0);
+    }
+    let s = delta / max;
+    let v = max / 255.0;
+    if delta <= 0.0 {
+        return (0.0, s, v);
+    }
+    let h = if max == r {
+        60.0 * ((g - b) / delta)
+    } else if max == g {
+        60.0 * ((b - r) / delta + 2.0)
+    } else {
+        60.0 * ((r - g) / delta + 4.0)
+    };
+    (h.rem_euclid(360.0), s, v)
+}
+
+/// For each pixel of a camera's ideal (undistorted) image, the raw-image pixel
+/// it comes from, or `u32::MAX` where it falls outside the raw image.
+#[derive(Debug, Clone)]
+struct UndistortMap {
+    source: Vec<u32>,
+}
+
+impl UndistortMap {
+    fn new(camera: &Camera) -> Self {
+        let k = camera.intrinsics();
+        let (w, h) = (camera.width(), camera.height());
+        let mut source = Vec::with_capacity(w as usize * h as usize);
+        for v in 0..h {
+            for u in 0..w {
+                let (x, y) = k.to_normalized(Pixel {
+                    u: u as f64,
+                    v: v as f64,
+                });
+                let (xd, yd) = camera.distortion().distort(x, y);
+                let raw = k.to_pixel(xd, yd);
+                source.push(if camera.contains(raw) {
+                    let (ru, rv) = ((raw.u + 0.5).floor() as u32, (raw.v + 0.5).floor() as u32);
+                    rv * w + ru
+                } else {
+                    u32::MAX
+                });
+            }
+        }
+        UndistortMap { source }
+    }
+
+    fn apply(&self, raw: &HueClassMap, out: &mut HueClassMap) {
+        for (dst, &src) in out.data.iter_mut().zip(&self.source) {
+            *dst = if src == u32::MAX {
+                0
+            } else {
+                raw.data[src as usize]
+            };
+        }
+    }
+}
+
+/// The per-frame preprocessing of one rig and marker: classify each image by
+/// hue and undo its lens distortion.
+#[derive(Debug, Clone)]
+pub struct Vision {
+    classifier: HueClassifier,
+    sizes: [(u32, u32); 2],
+    undistort: [Option<UndistortMap>; 2],
+}
+
+impl Vision {
+    /// The preprocessing for `rig` and `marker`; builds the undistortion tables
+    /// of distorted cameras once.
+    pub fn new(rig: &StereoRig, marker: &MarkerModel) -> Self {
+        let table = |s| {
+            let cam = rig.camera(s);
+            (!cam.distortion().is_none()).then(|| UndistortMap::new(cam))
+        };
+        let size = |s: Side| (rig.camera(s).width(), rig.camera(s).height());
+        Vision {
+            classifier: HueClassifier::new(marker),
+            sizes: [size(Side::Left), size(Side::Right)],
+            undistort: [table(Side::Left), table(Side::Right)],
+        }
+    }
+
+    /// The classifier.
+    pub fn classifier(&self) -> &HueClassifier {
+        &self.classifier
+    }
+
+    /// Fills `frame` from a raw stereo pair; the images must have the rig's
+    /// sizes (see [`load_image`], which checks them with the file named).
+    pub fn prepare(
+        &self,
+        left: &RgbImage,
+        right: &RgbImage,
+        frame: &mut StereoFrame,
+    ) -> Result<()> {
+        for (i, (img, name)) in [(left, "left"), (right, "right")].into_iter().enumerate() {
+            let (w, h) = self.sizes[i];
+            if (img.width(), img.height()) != (w, h) {
+                return Err(Error::ImageSize {
+                    path: format!("<{name} image>").into(),
+                    expected_w: w,
+                    expected_h: h,
+                    found_w: img.width(),
+                    found_h: img.height(),
+                });
+            }
+        }
+        let (l, r) = (&mut frame.left, &mut frame.right);
+        rayon::join(
+            || self.prepare_one(0, left, l),
+            || self.prepare_one(1, right, r),
+        );
+        Ok(())
+    }
+
+    fn prepare_one(&self, i: usize, image: &RgbImage, out: &mut HueClassMap) {
+        match &self.undistort[i] {
+            None => self.classifier.classify(image, out),
+            Some(table) => {
+                let mut raw = HueClassMap::new(image.width(), image.height());
+                self.classifier.classify(image, &mut raw);
+                table.apply(&raw, out);
+            }
+        }
+    }
+}
+
+/// Decodes a PNG or JPEG file into 8-bit RGB, checking it against the camera's
+/// size when one is given. Greyscale images are refused: they carry no hue.
+pub fn load_image(path: &Path, expected: Option<(u32, u32)>) -> Result<RgbImage> {
+    let decode_err = |message: String| Error::ImageDecode {
+        path: path.to_path_buf(),
+        message,
+    };
+    let reader = ImageReader::open(path)
+        .map_err(|e| Error::io(path, e))?
+        .with_guessed_format()
+        .map_err(|e| Error::io(path, e))?;
+    let image = reader
+        .decode()
+        .map_err(|e| decode_err(e.to_string().replace('\n', " ")))?;
+    if !image.color().has_color() {
+        return Err(Error::Greyscale {
+            path: path.to_path_buf(),
+        });
+    }
+    if let Some((w, h)) = expected {
+        if (image.width(), image.height()) != (w, h) {
+            return Err(Error::ImageSize {
+                path: path.to_path_buf(),
+                expected_w: w,
+                expected_h: h,
+                found_w: image.width(),
+                found_h: image.height(),
+            });
+        }
+    }
+    Ok(match image {
+        DynamicImage::ImageRgb8(rgb) => rgb,
+        other => other.to_rgb8(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::{Distortion, Intrinsics, Mount};
+    use crate::geometry::Transform;
+    use nalgebra::{UnitQuaternion, Vector3};
+
+    #[test]
+    fn hsv_of_primaries_and_greys() {
+        assert_eq!(rgb_to_hsv(255, 0, 0), (0.0, 1.0, 1.0));
+        let (h, s, _) = rgb_to_hsv(0, 255, 0);
+        assert_eq!((h, s), (120.0, 1.0));
+        assert_eq!(rgb_to_hsv(0, 0, 255).0, 240.0);
+        assert_eq!(rgb_to_hsv(255, 0, 51).0.round(), 348.0);
+        assert_eq!(rgb_to_hsv(128, 128, 128).1, 0.0);
+    }
+
+    #[test]
+    fn classifier_sets_one_bit_per_ball() {
+        let c = HueClassifier::new(&MarkerModel::default());
+        assert_eq!(c.classify_rgb(200, 20, 30), 0b001);
+        assert_eq!(c.classify_rgb(20, 180, 40), 0b010);
+        assert_eq!(c.classify_rgb(30, 40, 200), 0b100);
+        assert_eq!(c.classify_rgb(120, 120, 125), 0, "grey panel");
+        assert_eq!(c.classify_rgb(8, 2, 2), 0, "too dark to have a hue");
+    }
+
+    #[test]
+    fn undistortion_moves_classes_to_their_ideal_pixels() {
+        let k =
+            Intrinsics::from_matrix([[500.0, 0.0, 159.5], [0.0, 500.0, 119.5], [0.0, 0.0, 1.0]])
+                .unwrap();
+        let cam = Camera::new(
+            320,
+            240,
+            k,
+            Distortion::from_opencv(&[-0.3, 0.1, 0.0, 0.0]).unwrap(),
+        )
+        .unwrap();
+        let rig = StereoRig::new(
+            cam.clone(),
+            cam.clone(),
+            Transform::from_parts(Vector3::new(-100.0, 0.0, 0.0), UnitQuaternion::identity()),
+            Mount::Default,
+        );
+        let marker = MarkerModel::default();
+        // A single red raw pixel where the ideal pixel (300, 200) is imaged.
+        let ideal = Pixel { u: 300.0, v: 200.0 };
+        let (x, y) = k.to_normalized(ideal);
+        let (xd, yd) = cam.distortion().distort(x, y);
+        let raw = k.to_pixel(xd, yd);
+        let mut img = RgbImage::new(320, 240);
+        img.put_pixel(
+            raw.u.round() as u32,
+            raw.v.round() as u32,
+            image::Rgb([220, 10, 10]),
+        );
+        let vision = Vision::new(&rig, &marker);
+        let mut frame = StereoFrame::for_rig(&rig);
+        vision.prepare(&img, &img, &mut frame).unwrap();
+        assert_eq!(frame.left.get(300, 200), 1);
+        // Barrel distortion compresses the periphery, so a few ideal pixels may share it.
+        assert!((1..=4).contains(&frame.left.count(0)));
+        assert!(raw.u < 299.0, "barrel distortion pulls it inwards: {raw:?}");
+    }
+
+    #[test]
+    fn wrong_size_is_refused() {
+        let rig = StereoRig::paper();
+        let vision = Vision::new(&rig, &MarkerModel::default());
+        let mut frame = StereoFrame::for_rig(&rig);
+        let small = RgbImage::new(320, 240);
+        let err = vision.prepare(&small, &small, &mut frame).unwrap_err();
+        assert!(err.to_string().contains("320x240"));
+    }
+}

@@ -1,9 +1,31 @@
-//! seadock: dual-eye pose estimation of a docking marker with the real-time
-//! multi-step genetic algorithm (RM-GA).
+//! # seadock
+//!
+//! Dual-eye pose estimation of a three-ball docking marker with the real-time
+//! multi-step genetic algorithm (RM-GA) of *"Sea Docking by Dual-eye Pose
+//! Estimation with Optimized Genetic Algorithm Parameters"*, as a library a
+//! vehicle's software can embed and the `seadock` command line.
+//!
+//! A frame flows through the modules in this order:
+//!
+//! 1. [`vision`] turns each raw image into a hue-class map (a byte per pixel,
+//!    one bit per ball colour) in its camera's ideal pinhole geometry;
+//! 2. [`fitness`] scores a candidate pose φ by Eq. (1) on both maps;
+//! 3. [`ga`]'s RM-GA, an [`optim::Solver`], keeps its population from frame to
+//!    frame, re-evaluates it on the new maps and evolves it for the frame's
+//!    budget, optionally seeded by [`seeding`]'s blob triangulation;
+//! 4. [`estimator`] runs that loop and reports the best gene as an [`estimator::Estimate`].
+//!
+//! [`camera`] and [`marker`] describe the rig and the marker, [`geometry`] the
+//! frames and poses they live in, [`sim`] renders synthetic stereo video with
+//! ground truth, and [`report`] writes the records and plots.
+
 pub mod camera;
 pub mod error;
+pub mod fitness;
+pub mod ga;
 pub mod geometry;
 pub mod marker;
+pub mod optim;
 pub mod vision;
 
 pub use error::{Error, Result};

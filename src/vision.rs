@@ -17,7 +17,13 @@ use crate::camera::{Camera, Pixel, Side, StereoRig};
 use crate::error::{Error, Result};
 use crate::marker::{HueWindow, MarkerModel};
 
+/// Zero bytes after a map's pixels.
+const PADDING: usize = 4;
+
 /// One byte per pixel; bit `b` is set where the pixel matches ball `b`'s hue.
+///
+/// The bytes are followed by zero padding (see [`HueClassMap::padded_data`])
+/// so that the fitness can read four bytes at any pixel without a check.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct HueClassMap {
     width: u32,
@@ -31,8 +37,21 @@ impl HueClassMap {
         HueClassMap {
             width,
             height,
-            data: vec![0; width as usize * height as usize],
+            data: vec![0; width as usize * height as usize + PADDING],
         }
+    }
+
+    /// A map from its bytes, row by row; `None` unless there are
+    /// `width × height` of them.
+    pub fn from_data(width: u32, height: u32, mut data: Vec<u8>) -> Option<Self> {
+        (data.len() == width as usize * height as usize).then(|| {
+            data.resize(data.len() + PADDING, 0);
+            HueClassMap {
+                width,
+                height,
+                data,
+            }
+        })
     }
 
     /// Width, pixels.
@@ -47,6 +66,12 @@ impl HueClassMap {
 
     /// The classes row by row.
     pub fn data(&self) -> &[u8] {
+        &self.data[..self.data.len() - PADDING]
+    }
+
+    /// The bytes followed by at least four zero bytes: the sentinel at index
+    /// `width · height` and the slack that a 4-byte gather at the last pixel reads.
+    pub(crate) fn padded_data(&self) -> &[u8] {
         &self.data
     }
 
@@ -61,7 +86,7 @@ impl HueClassMap {
 
     /// How many pixels match ball `bit`.
     pub fn count(&self, bit: usize) -> usize {
-        self.data.iter().filter(|&&c| c >> bit & 1 == 1).count()
+        self.data().iter().filter(|&&c| c >> bit & 1 == 1).count()
     }
 }
 
@@ -283,8 +308,8 @@ pub fn load_image(path: &Path, expected: Option<(u32, u32)>) -> Result<RgbImage>
             path: path.to_path_buf(),
         });
     }
-    if let Some((w, h)) = expected {
-        if (image.width(), image.height()) != (w, h) {
+    if let Some((w, h)) = expected
+        && (image.width(), image.height()) != (w, h) {
             return Err(Error::ImageSize {
                 path: path.to_path_buf(),
                 expected_w: w,
@@ -293,7 +318,6 @@ pub fn load_image(path: &Path, expected: Option<(u32, u32)>) -> Result<RgbImage>
                 found_h: image.height(),
             });
         }
-    }
     Ok(match image {
         DynamicImage::ImageRgb8(rgb) => rgb,
         other => other.to_rgb8(),

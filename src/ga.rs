@@ -1,0 +1,665 @@
+//! RM-GA, the real-time multi-step genetic algorithm (section 4.3.1, Fig. 6).
+//!
+//! A *chromosome* is a 72-bit string (Fig. 5): six 12-bit *genes* for x, y, z,
+//! ε1, ε2, ε3, each decoded linearly over its interval of the [`SearchSpace`].
+//! One *generation* on a frame's fitness does, in this order:
+//!
+//! 1. **Ranking** of the population by fitness (best first).
+//! 2. **Selection**: the best `round(selection_rate · population)` chromosomes
+//!    (at least one) are selected; they reproduce into the next generation
+//!    unchanged. This is the paper's "selection rate: the share of chromosomes
+//!    reproduced to form the next generation".
+//! 3. **Two-point crossover** fills the remaining places: two distinct selected
+//!    parents, two cut points uniform over the 71 gaps of the string, and the
+//!    segment between them exchanged; both children enter while there is room.
+//! 4. **Mutation**: every chromosome but the best is, with probability
+//!    `mutation_rate`, mutated by flipping `mutation_bits` bits chosen at random
+//!    (distinct). This is the paper's "mutation rate: the share of chromosomes
+//!    whose bits are randomly changed"; the expected share is exactly the rate.
+//! 5. **Elitist preservation**: the best chromosome passes unchanged, so the
+//!    best fitness on a frame never decreases.
+//!
+//! Only new or changed chromosomes are evaluated within a frame (the others'
+//! fitness on the same images is known). On a new frame the whole kept
+//! population is re-evaluated ([`Solver::rescore`]) and evolution continues
+//! from it: that is what makes the GA *real-time multi-step*.
+
+use rand::{RngExt, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+
+use crate::error::{Error, Result};
+use crate::geometry::PoseParams;
+use crate::optim::{Candidate, Objective, Solver};
+
+/// Bits per gene.
+pub const GENE_BITS: u32 = 12;
+/// Genes per chromosome: x, y, z, ε1, ε2, ε3.
+pub const GENES: usize = 6;
+const GENE_MAX: u32 = (1 << GENE_BITS) - 1;
+
+/// A 72-bit chromosome. String position 0 is the most significant bit of the
+/// x gene; position 71 the least significant bit of ε3.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Chromosome(u128);
+
+impl Chromosome {
+    /// Length of the bit string.
+    pub const BITS: u32 = GENE_BITS * GENES as u32;
+    const MASK: u128 = (1u128 << Self::BITS) - 1;
+
+    /// The chromosome with these six 12-bit genes (higher bits ignored).
+    pub fn from_genes(genes: [u16; GENES]) -> Self {
+        let mut bits = 0u128;
+        for g in genes {
+            bits = (bits << GENE_BITS) | (g as u128 & GENE_MAX as u128);
+        }
+        Chromosome(bits)
+    }
+
+    /// Gene `k` (0 = x … 5 = ε3).
+    pub fn gene(&self, k: usize) -> u16 {
+        ((self.0 >> (GENE_BITS as usize * (GENES - 1 - k))) & GENE_MAX as u128) as u16
+    }
+
+    /// All six genes.
+    pub fn genes(&self) -> [u16; GENES] {
+        std::array::from_fn(|k| self.gene(k))
+    }
+
+    /// The bit at string position `i` (0..72).
+    pub fn bit(&self, i: u32) -> bool {
+        (self.0 >> (Self::BITS - 1 - i)) & 1 == 1
+    }
+
+    fn random(rng: &mut Pcg64Mcg) -> Self {
+        Chromosome(rng.random::<u128>() & Self::MASK)
+    }
+
+    fn flip(&mut self, i: u32) {
+        self.0 ^= 1u128 << (Self::BITS - 1 - i);
+    }
+
+    /// Two-point crossover: the string positions `[cut1, cut2)` exchanged.
+    pub fn crossover(
+        a: Chromosome,
+        b: Chromosome,
+        cut1: u32,
+        cut2: u32,
+    ) -> (Chromosome, Chromosome) {
+        debug_assert!(cut1 < cut2 && cut2 <= Self::BITS);
+        let len = cut2 - cut1;
+        let mask = ((1u128 << len) - 1) << (Self::BITS - cut2);
+        (
+            Chromosome((a.0 & !mask) | (b.0 & mask)),
+            Chromosome((b.0 & !mask) | (a.0 & mask)),
+        )
+    }
+}
+
+/// How a gene's 12 bits map to its integer code `0..=4095`, which is then
+/// decoded linearly over the gene's interval.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum GeneCoding {
+    /// Reflected Gray code: neighbouring codes differ in one bit, so that a
+    /// single bit flip can always take one step (no Hamming cliffs such as
+    /// 0111 → 1000). seadock's default.
+    #[default]
+    Gray,
+    /// Plain binary.
+    Binary,
+}
+
+impl GeneCoding {
+    fn to_code(self, bits: u16) -> u16 {
+        match self {
+            GeneCoding::Binary => bits,
+            GeneCoding::Gray => {
+                let mut b = bits;
+                b ^= b >> 1;
+                b ^= b >> 2;
+                b ^= b >> 4;
+                b ^= b >> 8;
+                b
+            }
+        }
+    }
+
+    fn to_bits(self, code: u16) -> u16 {
+        match self {
+            GeneCoding::Binary => code,
+            GeneCoding::Gray => code ^ (code >> 1),
+        }
+    }
+}
+
+/// A closed interval `[lo, hi]` that a gene is decoded over.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Interval {
+    /// Lower end.
+    pub lo: f64,
+    /// Upper end.
+    pub hi: f64,
+}
+
+impl Interval {
+    /// `[lo, hi]`.
+    pub const fn new(lo: f64, hi: f64) -> Self {
+        Interval { lo, hi }
+    }
+
+    fn decode(&self, code: u16) -> f64 {
+        self.lo + (self.hi - self.lo) * code as f64 / GENE_MAX as f64
+    }
+
+    fn encode(&self, value: f64) -> u16 {
+        let t = ((value - self.lo) / (self.hi - self.lo)).clamp(0.0, 1.0);
+        (t * GENE_MAX as f64).round() as u16
+    }
+
+    /// The step between neighbouring codes.
+    pub fn resolution(&self) -> f64 {
+        (self.hi - self.lo) / GENE_MAX as f64
+    }
+}
+
+/// The GA search space (Fig. 3): one interval per gene, positions of Σ_M in
+/// Σ_H in millimetres and the quaternion's vector part.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SearchSpace {
+    /// x_H interval, mm.
+    pub x_mm: Interval,
+    /// y_H interval, mm.
+    pub y_mm: Interval,
+    /// z_H interval, mm.
+    pub z_mm: Interval,
+    /// ε1 interval.
+    pub e1: Interval,
+    /// ε2 interval.
+    pub e2: Interval,
+    /// ε3 interval.
+    pub e3: Interval,
+}
+
+impl Default for SearchSpace {
+    /// Table 2's search area: x ∈ [200, 1000] mm, y ∈ [−200, 200] mm,
+    /// z ∈ [−400, 400] mm; ε1, ε2 ∈ [−0.2, 0.2] (±23° of roll and pitch),
+    /// ε3 ∈ [−0.5, 0.5] (±60° of yaw).
+    fn default() -> Self {
+        SearchSpace {
+            x_mm: Interval::new(200.0, 1000.0),
+            y_mm: Interval::new(-200.0, 200.0),
+            z_mm: Interval::new(-400.0, 400.0),
+            e1: Interval::new(-0.2, 0.2),
+            e2: Interval::new(-0.2, 0.2),
+            e3: Interval::new(-0.5, 0.5),
+        }
+    }
+}
+
+impl SearchSpace {
+    /// The six intervals with their command-line names.
+    pub fn intervals(&self) -> [(&'static str, Interval); GENES] {
+        [
+            ("--x-range", self.x_mm),
+            ("--y-range", self.y_mm),
+            ("--z-range", self.z_mm),
+            ("--e1-range", self.e1),
+            ("--e2-range", self.e2),
+            ("--e3-range", self.e3),
+        ]
+    }
+
+    /// Checks that every interval is finite and non-empty and that ε stays in
+    /// [−1, 1].
+    pub fn validate(&self) -> Result<()> {
+        for (i, (name, iv)) in self.intervals().into_iter().enumerate() {
+            if !(iv.lo.is_finite() && iv.hi.is_finite() && iv.lo < iv.hi) {
+                return Err(Error::parameter(
+                    name,
+                    format!("needs finite lo < hi, got [{}, {}]", iv.lo, iv.hi),
+                ));
+            }
+            if i >= 3 && (iv.lo < -1.0 || iv.hi > 1.0) {
+                return Err(Error::parameter(
+                    name,
+                    "quaternion components lie in [-1, 1]",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The pose a chromosome stands for.
+    #[inline]
+    pub fn decode(&self, c: Chromosome, coding: GeneCoding) -> PoseParams {
+        let g = c.genes().map(|bits| coding.to_code(bits));
+        PoseParams {
+            position_mm: [
+                self.x_mm.decode(g[0]),
+                self.y_mm.decode(g[1]),
+                self.z_mm.decode(g[2]),
+            ],
+            epsilon: [
+                self.e1.decode(g[3]),
+                self.e2.decode(g[4]),
+                self.e3.decode(g[5]),
+            ],
+        }
+    }
+
+    /// The chromosome nearest to a pose (clamped into the space).
+    pub fn encode(&self, phi: &PoseParams, coding: GeneCoding) -> Chromosome {
+        let codes = [
+            self.x_mm.encode(phi.position_mm[0]),
+            self.y_mm.encode(phi.position_mm[1]),
+            self.z_mm.encode(phi.position_mm[2]),
+            self.e1.encode(phi.epsilon[0]),
+            self.e2.encode(phi.epsilon[1]),
+            self.e3.encode(phi.epsilon[2]),
+        ];
+        Chromosome::from_genes(codes.map(|c| coding.to_bits(c)))
+    }
+
+    /// Whether a pose lies inside the space.
+    pub fn contains(&self, phi: &PoseParams) -> bool {
+        let v = [
+            phi.position_mm[0],
+            phi.position_mm[1],
+            phi.position_mm[2],
+            phi.epsilon[0],
+            phi.epsilon[1],
+            phi.epsilon[2],
+        ];
+        self.intervals()
+            .iter()
+            .zip(v)
+            .all(|((_, iv), x)| x >= iv.lo && x <= iv.hi)
+    }
+}
+
+/// RM-GA's parameters; the defaults are the paper's optimum (Table 2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GaParams {
+    /// Chromosomes in the population.
+    pub population: usize,
+    /// Share of the ranked population selected to reproduce into the next
+    /// generation, in (0, 1].
+    pub selection_rate: f64,
+    /// Share of chromosomes (all but the best) whose bits are randomly changed
+    /// each generation, in [0, 1].
+    pub mutation_rate: f64,
+    /// Bits flipped in a mutated chromosome, 1..=72.
+    pub mutation_bits: u32,
+    /// How gene bits map to codes.
+    pub coding: GeneCoding,
+}
+
+impl Default for GaParams {
+    fn default() -> Self {
+        GaParams {
+            population: 40,
+            selection_rate: 0.6,
+            mutation_rate: 0.1,
+            mutation_bits: 1,
+            coding: GeneCoding::Gray,
+        }
+    }
+}
+
+impl GaParams {
+    /// Checks the ranges, naming the offending flag.
+    pub fn validate(&self) -> Result<()> {
+        if !(2..=100_000).contains(&self.population) {
+            return Err(Error::parameter(
+                "--population",
+                format!("must be 2..=100000, got {}", self.population),
+            ));
+        }
+        if !(self.selection_rate.is_finite()
+            && self.selection_rate > 0.0
+            && self.selection_rate <= 1.0)
+        {
+            return Err(Error::parameter(
+                "--selection-rate",
+                format!("must be in (0, 1], got {}", self.selection_rate),
+            ));
+        }
+        if !(self.mutation_rate.is_finite() && (0.0..=1.0).contains(&self.mutation_rate)) {
+            return Err(Error::parameter(
+                "--mutation-rate",
+                format!("must be in [0, 1], got {}", self.mutation_rate),
+            ));
+        }
+        if !(1..=Chromosome::BITS).contains(&self.mutation_bits) {
+            return Err(Error::parameter(
+                "--mutation-bits",
+                format!("must be 1..=72, got {}", self.mutation_bits),
+            ));
+        }
+        Ok(())
+    }
+
+    /// How many chromosomes selection keeps.
+    pub fn selected(&self) -> usize {
+        ((self.selection_rate * self.population as f64).round() as usize).clamp(1, self.population)
+    }
+}
+
+/// A chromosome with its fitness on the current frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Individual {
+    /// The chromosome.
+    pub chromosome: Chromosome,
+    /// Its fitness (meaningful when `evaluated`).
+    pub fitness: f64,
+    evaluated: bool,
+}
+
+/// The RM-GA solver: a population that persists across frames.
+#[derive(Debug, Clone)]
+pub struct RmGa {
+    params: GaParams,
+    space: SearchSpace,
+    rng: Pcg64Mcg,
+    population: Vec<Individual>,
+    next: Vec<Individual>,
+    generations: u64,
+    evaluations: u64,
+}
+
+impl RmGa {
+    /// A random initial population (Fig. 6b, first step), drawn from `seed`.
+    pub fn new(params: GaParams, space: SearchSpace, seed: u64) -> Result<Self> {
+        params.validate()?;
+        space.validate()?;
+        let mut rng = Pcg64Mcg::seed_from_u64(seed);
+        let population = (0..params.population)
+            .map(|_| Individual {
+                chromosome: Chromosome::random(&mut rng),
+                fitness: f64::NEG_INFINITY,
+                evaluated: false,
+            })
+            .collect();
+        Ok(RmGa {
+            params,
+            space,
+            rng,
+            population,
+            next: Vec::with_capacity(params.population),
+            generations: 0,
+            evaluations: 0,
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &GaParams {
+        &self.params
+    }
+
+    /// The search space.
+    pub fn space(&self) -> &SearchSpace {
+        &self.space
+    }
+
+    /// The population, best first once evaluated.
+    pub fn population(&self) -> &[Individual] {
+        &self.population
+    }
+
+    /// The pose of a chromosome under this solver's space and coding.
+    pub fn decode(&self, c: Chromosome) -> PoseParams {
+        self.space.decode(c, self.params.coding)
+    }
+
+    fn evaluate_pending<O: Objective + ?Sized>(&mut self, objective: &O) {
+        for ind in self.population.iter_mut().filter(|i| !i.evaluated) {
+            ind.fitness = objective.fitness(&self.space.decode(ind.chromosome, self.params.coding));
+            ind.evaluated = true;
+            self.evaluations += 1;
+        }
+        // Stable, so equal fitness keeps its order and runs stay reproducible.
+        self.population
+            .sort_by(|a, b| b.fitness.total_cmp(&a.fitness));
+    }
+
+    fn mutate(&mut self, c: &mut Chromosome) {
+        let bits = self.params.mutation_bits;
+        let mut flipped = 0u128;
+        while flipped.count_ones() < bits {
+            let i = self.rng.random_range(0..Chromosome::BITS);
+            if flipped >> i & 1 == 0 {
+                flipped |= 1 << i;
+                c.flip(i);
+            }
+        }
+    }
+}
+
+impl Solver for RmGa {
+    fn rescore<O: Objective + ?Sized>(&mut self, objective: &O) {
+        for ind in &mut self.population {
+            ind.evaluated = false;
+        }
+        self.evaluate_pending(objective);
+    }
+
+    fn step<O: Objective + ?Sized>(&mut self, objective: &O) {
+        self.evaluate_pending(objective);
+        let n = self.params.population;
+        let selected = self.params.selected();
+        let mut next = std::mem::take(&mut self.next);
+        next.clear();
+        next.extend_from_slice(&self.population[..selected]);
+        while next.len() < n {
+            let (a, b) = if selected >= 2 {
+                let i = self.rng.random_range(0..selected);
+                let mut j = self.rng.random_range(0..selected - 1);
+                if j >= i {
+                    j += 1;
+                }
+                (i, j)
+            } else {
+                (0, 0)
+            };
+            let cut1 = self.rng.random_range(1..Chromosome::BITS);
+            let mut cut2 = self.rng.random_range(1..Chromosome::BITS - 1);
+            if cut2 >= cut1 {
+                cut2 += 1;
+            }
+            let (lo, hi) = (cut1.min(cut2), cut1.max(cut2));
+            let (c1, c2) = Chromosome::crossover(
+                self.population[a].chromosome,
+                self.population[b].chromosome,
+                lo,
+                hi,
+            );
+            for c in [c1, c2] {
+                if next.len() < n {
+                    next.push(Individual {
+                        chromosome: c,
+                        fitness: f64::NEG_INFINITY,
+                        evaluated: false,
+                    });
+                }
+            }
+        }
+        // Elitist preservation: index 0 (the best) is never mutated.
+        for ind in next.iter_mut().skip(1) {
+            if self.rng.random::<f64>() < self.params.mutation_rate {
+                self.mutate(&mut ind.chromosome);
+                ind.evaluated = false;
+            }
+        }
+        self.next = std::mem::replace(&mut self.population, next);
+        self.evaluate_pending(objective);
+        self.generations += 1;
+    }
+
+    fn seed(&mut self, phi: &PoseParams) {
+        let chromosome = self.space.encode(phi, self.params.coding);
+        // The worst place is taken; the elite and its selected kin are kept.
+        if let Some(last) = self.population.last_mut() {
+            *last = Individual {
+                chromosome,
+                fitness: f64::NEG_INFINITY,
+                evaluated: false,
+            };
+        }
+    }
+
+    fn best(&self) -> Candidate {
+        let best = &self.population[0];
+        Candidate {
+            params: self.decode(best.chromosome),
+            fitness: best.fitness,
+        }
+    }
+
+    fn evaluations(&self) -> u64 {
+        self.evaluations
+    }
+
+    fn iterations(&self) -> u64 {
+        self.generations
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn genes_round_trip_and_lie_where_fig5_puts_them() {
+        let c = Chromosome::from_genes([0xabc, 0x123, 0xfff, 0x000, 0x800, 0x001]);
+        assert_eq!(c.genes(), [0xabc, 0x123, 0xfff, 0x000, 0x800, 0x001]);
+        // String position 0 is the top bit of x (0xabc = 1010…).
+        assert!(c.bit(0) && !c.bit(1) && c.bit(2));
+        // Position 71 is the bottom bit of ε3.
+        assert!(c.bit(71) && !c.bit(70));
+    }
+
+    #[test]
+    fn two_point_crossover_exchanges_the_middle_segment() {
+        let a = Chromosome(Chromosome::MASK);
+        let b = Chromosome(0);
+        let (c, d) = Chromosome::crossover(a, b, 10, 20);
+        for i in 0..72 {
+            let middle = (10..20).contains(&i);
+            assert_eq!(c.bit(i), !middle, "bit {i}");
+            assert_eq!(d.bit(i), middle, "bit {i}");
+        }
+    }
+
+    #[test]
+    fn decoding_is_linear_over_the_search_space() {
+        let s = SearchSpace::default();
+        let b = GeneCoding::Binary;
+        let lo = s.decode(Chromosome::from_genes([0; 6]), b);
+        let hi = s.decode(Chromosome::from_genes([4095; 6]), b);
+        assert_eq!(lo.position_mm, [200.0, -200.0, -400.0]);
+        assert_eq!(hi.epsilon, [0.2, 0.2, 0.5]);
+        let phi = PoseParams {
+            position_mm: [600.0, 12.3, -45.6],
+            epsilon: [0.01, -0.02, 0.1],
+        };
+        for coding in [GeneCoding::Binary, GeneCoding::Gray] {
+            let back = s.decode(s.encode(&phi, coding), coding);
+            assert!((back.position_mm[0] - 600.0).abs() <= s.x_mm.resolution() / 2.0 + 1e-9);
+            assert!((back.epsilon[2] - 0.1).abs() <= s.e3.resolution() / 2.0 + 1e-12);
+        }
+    }
+
+    #[test]
+    fn gray_neighbours_differ_in_one_bit() {
+        let g = GeneCoding::Gray;
+        for code in 0..4095u16 {
+            assert_eq!((g.to_bits(code) ^ g.to_bits(code + 1)).count_ones(), 1);
+            assert_eq!(g.to_code(g.to_bits(code)), code);
+        }
+    }
+
+    /// A smooth single-peak objective stands in for Eq. (1).
+    fn bowl(target: [f64; 3]) -> impl Fn(&PoseParams) -> f64 {
+        move |p: &PoseParams| {
+            let d2: f64 = (0..3).map(|i| (p.position_mm[i] - target[i]).powi(2)).sum();
+            let e2: f64 = p.epsilon.iter().map(|e| e * e).sum();
+            1.0 - (d2 / 1e4 + e2 * 10.0).min(2.0)
+        }
+    }
+
+    #[test]
+    fn converges_and_never_loses_its_best() {
+        let f = bowl([640.0, 30.0, -50.0]);
+        let mut ga = RmGa::new(GaParams::default(), SearchSpace::default(), 7).unwrap();
+        let mut last = f64::NEG_INFINITY;
+        for _ in 0..600 {
+            ga.step(&f);
+            assert!(ga.best().fitness >= last, "elitism keeps the best");
+            last = ga.best().fitness;
+        }
+        let best = ga.best().params;
+        assert!((best.position_mm[0] - 640.0).abs() < 5.0, "{best:?}");
+        assert!(ga.evaluations() > 600 && ga.iterations() == 600);
+    }
+
+    #[test]
+    fn same_seed_same_run() {
+        let f = bowl([500.0, 0.0, 0.0]);
+        let run = |seed| {
+            let mut ga = RmGa::new(GaParams::default(), SearchSpace::default(), seed).unwrap();
+            for _ in 0..50 {
+                ga.step(&f);
+            }
+            (ga.best(), ga.evaluations())
+        };
+        assert_eq!(run(3), run(3));
+        assert_ne!(run(3).0, run(4).0);
+    }
+
+    #[test]
+    fn mutation_rate_is_the_share_of_mutated_chromosomes() {
+        let params = GaParams {
+            population: 200,
+            selection_rate: 1.0,
+            mutation_rate: 0.1,
+            mutation_bits: 3,
+            coding: GeneCoding::Gray,
+        };
+        let mut ga = RmGa::new(params, SearchSpace::default(), 1).unwrap();
+        let f = |_: &PoseParams| 0.0;
+        ga.rescore(&f);
+        let mut changed = 0;
+        for _ in 0..50 {
+            let e0 = ga.evaluations();
+            ga.step(&f);
+            // With selection rate 1 every place is a survivor: re-evaluations are mutants.
+            changed += ga.evaluations() - e0;
+        }
+        let share = changed as f64 / (50.0 * 199.0);
+        assert!((share - 0.1).abs() < 0.02, "share {share}");
+    }
+
+    #[test]
+    fn bad_parameters_name_their_flag() {
+        let bad = GaParams {
+            selection_rate: f64::NAN,
+            ..GaParams::default()
+        };
+        assert!(
+            RmGa::new(bad, SearchSpace::default(), 0)
+                .unwrap_err()
+                .to_string()
+                .starts_with("--selection-rate")
+        );
+        let space = SearchSpace {
+            e3: Interval::new(-1.5, 0.5),
+            ..SearchSpace::default()
+        };
+        assert!(
+            RmGa::new(GaParams::default(), space, 0)
+                .unwrap_err()
+                .to_string()
+                .starts_with("--e3-range")
+        );
+    }
+}

@@ -26,6 +26,7 @@ pub mod ga;
 pub mod geometry;
 pub mod marker;
 pub mod optim;
+pub mod sim;
 pub mod vision;
 
 pub use error::{Error, Result};

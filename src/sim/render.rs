@@ -1,0 +1,465 @@
+//! A ray-casting renderer of the docking scene for any calibrated rig.
+//!
+//! Each pixel's ray (lens distortion included) is cast into the scene: the
+//! marker's shaded balls in front of the docking-station panel with its Ø130 mm
+//! hole (section 6.1.1), lit from above, seen through a [`Water`] model and
+//! recorded by a sensor with gamma and Gaussian noise. Ball edges are
+//! anti-aliased by their exact coverage of the pixel, so that the images have
+//! the sub-pixel edge information a real camera gives.
+
+use image::RgbImage;
+use nalgebra::{Matrix3, Vector3};
+use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
+use rand_pcg::Pcg64Mcg;
+use rayon::prelude::*;
+
+use super::water::{Radiance, RadianceImage, Water};
+use crate::camera::{Pixel, Side, StereoRig};
+use crate::geometry::{Marker, MarkerPose, Point};
+use crate::marker::MarkerModel;
+
+/// The docking station's face: a panel behind the marker with the docking hole.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Station {
+    /// The panel lies in the plane `x_M = panel_offset_mm`, facing −x_M (the vehicle).
+    pub panel_offset_mm: f64,
+    /// Half the panel's extent along y_M, mm.
+    pub panel_half_width_mm: f64,
+    /// Half the panel's extent along z_M, mm.
+    pub panel_half_height_mm: f64,
+    /// Centre of the docking hole in the panel, `(y_M, z_M)` mm.
+    pub hole_center_mm: [f64; 2],
+    /// Radius of the docking hole, mm.
+    pub hole_radius_mm: f64,
+    /// Linear albedo of the panel.
+    pub panel_albedo: Radiance,
+}
+
+impl Default for Station {
+    /// Section 6.1.1: the Ø130 mm hole 145 mm from the marker centre, on the
+    /// station's left (the vehicle's starboard, where its rod is, Fig. 17).
+    fn default() -> Self {
+        Station {
+            panel_offset_mm: 50.0,
+            panel_half_width_mm: 300.0,
+            panel_half_height_mm: 500.0,
+            hole_center_mm: [145.0, 0.0],
+            hole_radius_mm: 65.0,
+            panel_albedo: [0.42, 0.42, 0.40],
+        }
+    }
+}
+
+/// What to render besides the pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderOptions {
+    /// Standard deviation of the sensor noise, 8-bit digital numbers.
+    pub noise_sigma_dn: f32,
+    /// Exposure: radiance is multiplied by this before the sensor's gamma.
+    pub exposure: f32,
+    /// Whether the marker's balls are in the scene (false for negative tests).
+    pub show_marker: bool,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            noise_sigma_dn: 2.0,
+            exposure: 1.0,
+            show_marker: true,
+        }
+    }
+}
+
+/// A rendered stereo pair.
+#[derive(Debug, Clone)]
+pub struct StereoPair {
+    /// The left camera's raw image.
+    pub left: RgbImage,
+    /// The right camera's raw image.
+    pub right: RgbImage,
+}
+
+const AMBIENT: f32 = 0.30;
+const DIFFUSE: f32 = 0.85;
+const SPECULAR: f32 = 0.30;
+const SHININESS: i32 = 32;
+/// Cavity depth behind the hole's rim, mm.
+const HOLE_DEPTH_MM: f32 = 200.0;
+const HOLE_ALBEDO: f32 = 0.02;
+
+/// Renders stereo pairs of the scene for one rig, marker and water.
+pub struct Renderer<W: Water> {
+    rig: StereoRig,
+    marker: MarkerModel,
+    station: Station,
+    water: W,
+    /// Per camera, per pixel: the unit ray in the optical frame (NaN where the
+    /// distortion model cannot be inverted).
+    rays: [Vec<[f32; 3]>; 2],
+    albedo: Vec<Radiance>,
+}
+
+/// The scene as one camera sees it for one pose, in its optical frame.
+struct CameraScene {
+    /// Ball centre, radius, albedo; farthest first, for compositing.
+    balls: Vec<([f32; 3], f32, Radiance)>,
+    panel_normal: Vector3<f32>,
+    panel_k: f32,
+    /// Optical → Σ_M rotation and the marker origin in the optical frame.
+    to_marker: Matrix3<f32>,
+    marker_origin: Vector3<f32>,
+    /// Optical → Σ_H rotation, for the water's direction-dependent light.
+    to_vehicle: Matrix3<f32>,
+    light: Vector3<f32>,
+    focal_px: f32,
+}
+
+impl<W: Water> Renderer<W> {
+    /// A renderer; precomputes every pixel's ray of both cameras.
+    pub fn new(rig: StereoRig, marker: MarkerModel, station: Station, water: W) -> Self {
+        let rays = Side::BOTH.map(|side| {
+            let cam = rig.camera(side);
+            let mut rays = Vec::with_capacity(cam.width() as usize * cam.height() as usize);
+            for v in 0..cam.height() {
+                for u in 0..cam.width() {
+                    let ray = cam.ray(Pixel {
+                        u: u as f64,
+                        v: v as f64,
+                    });
+                    rays.push(ray.map_or([f32::NAN; 3], |r| [r.x as f32, r.y as f32, r.z as f32]));
+                }
+            }
+            rays
+        });
+        let albedo = marker
+            .balls()
+            .iter()
+            .map(|b| albedo_of_hue(b.hue.hue_deg))
+            .collect();
+        Renderer {
+            rig,
+            marker,
+            station,
+            water,
+            rays,
+            albedo,
+        }
+    }
+
+    /// The rig rendered for.
+    pub fn rig(&self) -> &StereoRig {
+        &self.rig
+    }
+
+    /// The marker rendered.
+    pub fn marker(&self) -> &MarkerModel {
+        &self.marker
+    }
+
+    /// Both cameras' images of the marker at `pose` (Σ_M in Σ_H); the noise is
+    /// drawn from `seed`, so the same seed gives the same pixels.
+    pub fn render(&self, pose: &MarkerPose, options: &RenderOptions, seed: u64) -> StereoPair {
+        StereoPair {
+            left: self.render_side(Side::Left, pose, options, seed),
+            right: self.render_side(Side::Right, pose, options, seed),
+        }
+    }
+
+    /// One camera's image.
+    pub fn render_side(
+        &self,
+        side: Side,
+        pose: &MarkerPose,
+        options: &RenderOptions,
+        seed: u64,
+    ) -> RgbImage {
+        let cam = self.rig.camera(side);
+        let (w, h) = (cam.width(), cam.height());
+        let scene = self.camera_scene(side, pose, options);
+        let rays = &self.rays[side as usize];
+        let mut radiance = RadianceImage {
+            width: w,
+            height: h,
+            radiance: vec![[0.0; 3]; rays.len()],
+            distance_mm: vec![f32::INFINITY; rays.len()],
+        };
+        radiance
+            .radiance
+            .par_chunks_mut(w as usize)
+            .zip(radiance.distance_mm.par_chunks_mut(w as usize))
+            .zip(rays.par_chunks(w as usize))
+            .for_each(|((rad, dist), rays)| {
+                for ((r, d), ray) in rad.iter_mut().zip(dist.iter_mut()).zip(rays) {
+                    (*r, *d) = self.shade(&scene, Vector3::from(*ray));
+                }
+            });
+        self.water.scatter(&mut radiance);
+        sensor(
+            &radiance,
+            options,
+            seed ^ (side as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+        )
+    }
+
+    fn camera_scene(&self, side: Side, pose: &MarkerPose, options: &RenderOptions) -> CameraScene {
+        let to_cam = self.rig.camera_from_vehicle(side) * *pose;
+        let f32v = |p: Point<crate::geometry::Optical>| {
+            [p.mm().x as f32, p.mm().y as f32, p.mm().z as f32]
+        };
+        let mut balls: Vec<([f32; 3], f32, Radiance)> = if options.show_marker {
+            self.marker
+                .balls()
+                .iter()
+                .zip(&self.albedo)
+                .map(|(b, a)| (f32v(to_cam.apply(&b.center)), b.radius_mm() as f32, *a))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let norm2 = |c: &[f32; 3]| c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
+        balls.sort_by(|a, b| norm2(&b.0).total_cmp(&norm2(&a.0)));
+        let r = to_cam.rotation_matrix().cast::<f32>();
+        let panel_point = Vector3::from(f32v(to_cam.apply(&Point::<Marker>::new(
+            self.station.panel_offset_mm,
+            0.0,
+            0.0,
+        ))));
+        let panel_normal = r * Vector3::new(-1.0, 0.0, 0.0);
+        let to_vehicle = self
+            .rig
+            .camera_from_vehicle(side)
+            .rotation_matrix()
+            .transpose()
+            .cast::<f32>();
+        // Light falls from above (−z_H) and a little from ahead.
+        let light_h = Vector3::new(-0.3f32, 0.15, -1.0).normalize();
+        let k = self.rig.camera(side).intrinsics();
+        CameraScene {
+            balls,
+            panel_normal,
+            panel_k: panel_normal.dot(&panel_point),
+            to_marker: r.transpose(),
+            marker_origin: to_cam.translation_mm().cast::<f32>(),
+            to_vehicle,
+            light: to_vehicle.transpose() * light_h,
+            focal_px: (k.fx * k.fy).sqrt() as f32,
+        }
+    }
+
+    /// The radiance reaching the camera along one ray, and the distance to the
+    /// surface that dominates the pixel.
+    fn shade(&self, scene: &CameraScene, d: Vector3<f32>) -> (Radiance, f32) {
+        if !d.x.is_finite() {
+            return ([0.0; 3], f32::INFINITY);
+        }
+        let dir_h = scene.to_vehicle * d;
+        let (mut colour, mut depth) = match self.panel_hit(scene, d) {
+            Some((albedo, t)) => {
+                let lambert = scene.panel_normal.dot(&scene.light).max(0.0);
+                let surface = albedo.map(|a| a * (AMBIENT + DIFFUSE * lambert));
+                (self.water.through(surface, t, dir_h), t)
+            }
+            None => (self.water.open(dir_h), f32::INFINITY),
+        };
+        for (c, radius, albedo) in &scene.balls {
+            let c = Vector3::from(*c);
+            let along = d.dot(&c);
+            if along <= 0.0 {
+                continue;
+            }
+            let miss = (c.norm_squared() - along * along).max(0.0).sqrt();
+            let edge_px = (miss - radius) / along * scene.focal_px;
+            let coverage = (0.5 - edge_px).clamp(0.0, 1.0);
+            if coverage <= 0.0 {
+                continue;
+            }
+            // The visible point: the ray's hit, or the silhouette point for a
+            // ray that grazes past the edge.
+            let (point, normal) = if miss < *radius {
+                let t = along - (radius * radius - miss * miss).sqrt();
+                let p = d * t;
+                (p, (p - c) / *radius)
+            } else {
+                let n = (d * along - c).normalize();
+                (c + n * *radius, n)
+            };
+            let lambert = normal.dot(&scene.light).max(0.0);
+            let half = (scene.light - d).normalize();
+            let spec = SPECULAR * normal.dot(&half).max(0.0).powi(SHININESS);
+            let surface = albedo.map(|a| a * (AMBIENT + DIFFUSE * lambert) + spec);
+            let t = point.norm();
+            let seen = self.water.through(surface, t, dir_h);
+            for ch in 0..3 {
+                colour[ch] = coverage * seen[ch] + (1.0 - coverage) * colour[ch];
+            }
+            if coverage >= 0.5 {
+                depth = t;
+            }
+        }
+        (colour, depth)
+    }
+
+    /// Where the ray meets the panel: its albedo there (dark inside the hole)
+    /// and the distance.
+    fn panel_hit(&self, scene: &CameraScene, d: Vector3<f32>) -> Option<(Radiance, f32)> {
+        let denom = scene.panel_normal.dot(&d);
+        if denom >= -1e-6 {
+            return None;
+        }
+        let t = scene.panel_k / denom;
+        if t <= 0.0 {
+            return None;
+        }
+        let q = scene.to_marker * (d * t - scene.marker_origin);
+        let s = &self.station;
+        if q.y.abs() as f64 > s.panel_half_width_mm || q.z.abs() as f64 > s.panel_half_height_mm {
+            return None;
+        }
+        let (dy, dz) = (
+            q.y as f64 - s.hole_center_mm[0],
+            q.z as f64 - s.hole_center_mm[1],
+        );
+        if dy * dy + dz * dz < s.hole_radius_mm * s.hole_radius_mm {
+            return Some(([HOLE_ALBEDO; 3], t + HOLE_DEPTH_MM));
+        }
+        Some((s.panel_albedo, t))
+    }
+}
+
+/// The linear albedo of paint of hue `h` (degrees): saturated, fairly bright.
+fn albedo_of_hue(h: f64) -> Radiance {
+    let (s, v) = (0.92, 0.85);
+    let c = v * s;
+    let hp = h.rem_euclid(360.0) / 60.0;
+    let x = c * (1.0 - (hp % 2.0 - 1.0).abs());
+    let (r, g, b) = match hp as u32 {
+        0 => (c, x, 0.0),
+        1 => (x, c, 0.0),
+        2 => (0.0, c, x),
+        3 => (0.0, x, c),
+        4 => (x, 0.0, c),
+        _ => (c, 0.0, x),
+    };
+    let m = v - c;
+    // Display-referred to linear.
+    [r + m, g + m, b + m].map(|ch| (ch as f32).powf(2.2))
+}
+
+/// The sensor: exposure, gamma 1/2.2, Gaussian noise, 8-bit quantisation.
+fn sensor(image: &RadianceImage, options: &RenderOptions, seed: u64) -> RgbImage {
+    let (w, h) = (image.width, image.height);
+    let mut out = RgbImage::new(w, h);
+    out.par_chunks_mut(w as usize * 3)
+        .zip(image.radiance.par_chunks(w as usize))
+        .enumerate()
+        .for_each(|(row, (px, rad))| {
+            // One stream per row: the same seed gives the same image whatever
+            // the thread schedule.
+            let mut rng = Pcg64Mcg::seed_from_u64(
+                seed.wrapping_add(row as u64)
+                    .wrapping_mul(0xd134_2543_de82_ef95),
+            );
+            for (dst, r) in px.chunks_exact_mut(3).zip(rad) {
+                for ch in 0..3 {
+                    let linear = (r[ch] * options.exposure).clamp(0.0, 1.0);
+                    let noise: f32 = if options.noise_sigma_dn > 0.0 {
+                        StandardNormal.sample(&mut rng)
+                    } else {
+                        0.0
+                    };
+                    let dn = linear.powf(1.0 / 2.2) * 255.0 + noise * options.noise_sigma_dn;
+                    dst[ch] = dn.round().clamp(0.0, 255.0) as u8;
+                }
+            }
+        });
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::rotation_from_rpy_deg;
+    use crate::sim::ClearWater;
+    use crate::vision::rgb_to_hsv;
+
+    fn renderer() -> Renderer<ClearWater> {
+        Renderer::new(
+            StereoRig::paper(),
+            MarkerModel::default(),
+            Station::default(),
+            ClearWater::default(),
+        )
+    }
+
+    #[test]
+    fn balls_appear_where_the_camera_projects_them_with_their_hue() {
+        let r = renderer();
+        let pose = MarkerPose::from_parts(
+            Vector3::new(600.0, 0.0, 0.0),
+            rotation_from_rpy_deg(0.0, 0.0, 10.0),
+        );
+        let pair = r.render(&pose, &RenderOptions::default(), 1);
+        for side in Side::BOTH {
+            let img = if side == Side::Left {
+                &pair.left
+            } else {
+                &pair.right
+            };
+            let to_cam = r.rig().camera_from_vehicle(side) * pose;
+            for ball in r.marker().balls() {
+                let px = r
+                    .rig()
+                    .camera(side)
+                    .project(&to_cam.apply(&ball.center))
+                    .unwrap();
+                let p = img.get_pixel(px.u.round() as u32, px.v.round() as u32);
+                let (h, s, v) = rgb_to_hsv(p[0], p[1], p[2]);
+                assert!(
+                    ball.hue.matches(h, s, v),
+                    "{} on {side:?} at {px:?}: hsv ({h}, {s}, {v})",
+                    ball.name
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_docking_hole_is_dark_and_the_panel_grey() {
+        let r = renderer();
+        let pose = MarkerPose::from_parts(
+            Vector3::new(600.0, 0.0, 0.0),
+            rotation_from_rpy_deg(0.0, 0.0, 0.0),
+        );
+        let img = r.render_side(Side::Left, &pose, &RenderOptions::default(), 1);
+        let to_cam = r.rig().camera_from_vehicle(Side::Left) * pose;
+        let project = |y, z| {
+            let px = r
+                .rig()
+                .camera(Side::Left)
+                .project(&to_cam.apply(&Point::new(50.0, y, z)))
+                .unwrap();
+            *img.get_pixel(px.u.round() as u32, px.v.round() as u32)
+        };
+        let hole = project(145.0, 0.0);
+        let panel = project(-150.0, 150.0);
+        assert!(hole.0.iter().all(|&c| c < 60), "hole {hole:?}");
+        let (_, s, v) = rgb_to_hsv(panel[0], panel[1], panel[2]);
+        assert!(s < 0.35 && v > 0.3, "panel {panel:?}");
+    }
+
+    #[test]
+    fn same_seed_same_image() {
+        let r = renderer();
+        let pose = MarkerPose::from_parts(
+            Vector3::new(500.0, 10.0, 0.0),
+            rotation_from_rpy_deg(0.0, 0.0, 0.0),
+        );
+        let a = r.render_side(Side::Right, &pose, &RenderOptions::default(), 5);
+        let b = r.render_side(Side::Right, &pose, &RenderOptions::default(), 5);
+        let c = r.render_side(Side::Right, &pose, &RenderOptions::default(), 6);
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+    }
+}

@@ -21,11 +21,13 @@
 
 pub mod camera;
 pub mod error;
+pub mod estimator;
 pub mod fitness;
 pub mod ga;
 pub mod geometry;
 pub mod marker;
 pub mod optim;
+pub mod seeding;
 pub mod sim;
 pub mod vision;
 

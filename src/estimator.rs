@@ -1,0 +1,264 @@
+//! The per-frame loop of dual-eye pose estimation (Fig. 6b): each stereo frame
+//! is preprocessed into hue-class maps, the kept population is re-evaluated on
+//! it, evolved for the frame's budget, and the best gene is the frame's pose.
+
+use std::time::{Duration, Instant};
+
+use image::RgbImage;
+
+use crate::camera::StereoRig;
+use crate::error::{Error, Result};
+use crate::fitness::{FitnessModel, FrameFitness, SamplePattern, ball_centres_left};
+use crate::ga::{GaParams, RmGa, SearchSpace};
+use crate::geometry::{MarkerPose, Optical, Point, PoseParams};
+use crate::marker::MarkerModel;
+use crate::optim::Solver;
+use crate::seeding::Seeder;
+use crate::vision::{StereoFrame, Vision};
+
+/// The paper's detection threshold: below it the pose is not used (section 6.1.4).
+pub const DETECTION_THRESHOLD: f64 = 0.2;
+/// The paper's "good" fitness, the convergence criterion of section 5.3.
+pub const GOOD_FITNESS: f64 = 0.6;
+/// The paper's control period, 33 ms (30 fps).
+pub const CONTROL_PERIOD: Duration = Duration::from_millis(33);
+
+/// How far to evolve on one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Budget {
+    /// A fixed number of generations: deterministic for a given seed.
+    Generations(u64),
+    /// As many generations as fit in this wall-clock time (at least one).
+    WallClock(Duration),
+}
+
+impl Budget {
+    /// Checks that the budget allows at least one generation.
+    pub fn validate(&self) -> Result<()> {
+        match self {
+            Budget::Generations(0) => Err(Error::parameter("--generations", "must be at least 1")),
+            Budget::WallClock(d) if d.is_zero() => {
+                Err(Error::parameter("--budget-ms", "must be positive"))
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// The outcome of one frame.
+#[derive(Debug, Clone)]
+pub struct Estimate {
+    /// Whether the best fitness reached the detection threshold.
+    pub detected: bool,
+    /// The best gene's fitness, Eq. (1), on this frame.
+    pub fitness: f64,
+    /// The best gene's pose of Σ_M in Σ_H.
+    pub pose: MarkerPose,
+    /// Each ball's centre at that pose in the left camera's optical frame.
+    pub balls: Vec<(String, Point<Optical>)>,
+    /// Generations evolved on this frame.
+    pub generations: u64,
+    /// Fitness evaluations on this frame.
+    pub evaluations: u64,
+    /// Time spent on this frame from the decoded images to the pose.
+    pub elapsed: Duration,
+}
+
+/// Settings of the RM-GA estimator.
+#[derive(Debug, Clone)]
+pub struct EstimatorConfig {
+    /// GA parameters.
+    pub ga: GaParams,
+    /// Search space.
+    pub space: SearchSpace,
+    /// Seed of the GA's random stream.
+    pub seed: u64,
+    /// Detection threshold on the fitness.
+    pub threshold: f64,
+    /// The fitness's sample pattern.
+    pub pattern: SamplePattern,
+    /// Whether each frame adds a blob-triangulated pose to the population
+    /// (see [`crate::seeding`]); off, the search is the paper's RM-GA alone.
+    pub seeding: bool,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        EstimatorConfig {
+            ga: GaParams::default(),
+            space: SearchSpace::default(),
+            seed: 0,
+            threshold: DETECTION_THRESHOLD,
+            pattern: SamplePattern::default(),
+            seeding: true,
+        }
+    }
+}
+
+/// A dual-eye pose estimator: vision, fitness and a solver (RM-GA by default)
+/// whose state is carried from frame to frame.
+pub struct PoseEstimator<S: Solver = RmGa> {
+    rig: StereoRig,
+    marker: MarkerModel,
+    vision: Vision,
+    model: FitnessModel,
+    solver: S,
+    frame: StereoFrame,
+    threshold: f64,
+    seeder: Option<Seeder>,
+}
+
+impl PoseEstimator<RmGa> {
+    /// The RM-GA estimator for a rig and marker.
+    pub fn new(rig: StereoRig, marker: MarkerModel, config: EstimatorConfig) -> Result<Self> {
+        let solver = RmGa::new(config.ga, config.space, config.seed)?;
+        let mut estimator =
+            Self::with_solver(rig, marker, config.pattern, solver, config.threshold)?;
+        estimator.set_seeding(config.seeding);
+        Ok(estimator)
+    }
+}
+
+impl<S: Solver> PoseEstimator<S> {
+    /// An estimator around any solver.
+    pub fn with_solver(
+        rig: StereoRig,
+        marker: MarkerModel,
+        pattern: SamplePattern,
+        solver: S,
+        threshold: f64,
+    ) -> Result<Self> {
+        if !(threshold.is_finite() && (-1.0..=1.0).contains(&threshold)) {
+            return Err(Error::parameter(
+                "--threshold",
+                format!("must be in [-1, 1], got {threshold}"),
+            ));
+        }
+        Ok(PoseEstimator {
+            vision: Vision::new(&rig, &marker),
+            model: FitnessModel::new(&rig, &marker, pattern),
+            frame: StereoFrame::for_rig(&rig),
+            rig,
+            marker,
+            seeder: None,
+            solver,
+            threshold,
+        })
+    }
+
+    /// Turns seeding from colour blobs on or off.
+    pub fn set_seeding(&mut self, on: bool) {
+        self.seeder = on.then(|| Seeder::new(&self.rig, &self.marker));
+    }
+
+    /// The solver, for inspecting its state (RM-GA's population).
+    pub fn solver(&self) -> &S {
+        &self.solver
+    }
+
+    /// The fitness model.
+    pub fn model(&self) -> &FitnessModel {
+        &self.model
+    }
+
+    /// The current frame's hue-class maps.
+    pub fn frame(&self) -> &StereoFrame {
+        &self.frame
+    }
+
+    /// One video frame: preprocess the pair, re-evaluate the kept population on
+    /// it and evolve it for `budget`.
+    pub fn track(&mut self, left: &RgbImage, right: &RgbImage, budget: Budget) -> Result<Estimate> {
+        self.run(left, right, budget, None)
+    }
+
+    /// A still pair, treated as a static video: evolve for `budget` in all,
+    /// stopping early once the best fitness has not improved for `patience`
+    /// generations (when given).
+    pub fn estimate_still(
+        &mut self,
+        left: &RgbImage,
+        right: &RgbImage,
+        budget: Budget,
+        patience: Option<u64>,
+    ) -> Result<Estimate> {
+        self.run(left, right, budget, patience)
+    }
+
+    fn run(
+        &mut self,
+        left: &RgbImage,
+        right: &RgbImage,
+        budget: Budget,
+        patience: Option<u64>,
+    ) -> Result<Estimate> {
+        let start = Instant::now();
+        self.vision.prepare(left, right, &mut self.frame)?;
+        let (g0, e0) = (self.solver.iterations(), self.solver.evaluations());
+        let objective = FrameFitness::new(&self.model, &self.frame);
+        self.solver.rescore(&objective);
+        if let Some(pose) = self.seeder.as_mut().and_then(|s| s.hypothesis(&self.frame)) {
+            self.solver.seed(&PoseParams::from_pose(&pose));
+        }
+        evolve(&mut self.solver, &objective, budget, start, patience);
+        Ok(self.estimate(start, g0, e0))
+    }
+
+    fn estimate(&self, start: Instant, g0: u64, e0: u64) -> Estimate {
+        let best = self.solver.best();
+        let pose = best.params.to_pose().unwrap_or_else(|| {
+            PoseParams {
+                epsilon: [0.0; 3],
+                ..best.params
+            }
+            .to_pose()
+            .expect("ε = 0 is valid")
+        });
+        let balls = self
+            .marker
+            .balls()
+            .iter()
+            .zip(ball_centres_left(&self.rig, &self.marker, &pose))
+            .map(|(b, c)| (b.name.clone(), c))
+            .collect();
+        Estimate {
+            detected: best.fitness >= self.threshold,
+            fitness: best.fitness,
+            pose,
+            balls,
+            generations: self.solver.iterations() - g0,
+            evaluations: self.solver.evaluations() - e0,
+            elapsed: start.elapsed(),
+        }
+    }
+}
+
+fn evolve<S: Solver>(
+    solver: &mut S,
+    objective: &FrameFitness,
+    budget: Budget,
+    start: Instant,
+    patience: Option<u64>,
+) {
+    let mut best = solver.best().fitness;
+    let mut since_improvement = 0u64;
+    let mut done = 0u64;
+    loop {
+        let more = match budget {
+            Budget::Generations(n) => done < n,
+            Budget::WallClock(d) => done == 0 || start.elapsed() < d,
+        };
+        if !more || patience.is_some_and(|p| since_improvement >= p) {
+            break;
+        }
+        solver.step(objective);
+        done += 1;
+        let f = solver.best().fitness;
+        if f > best {
+            best = f;
+            since_improvement = 0;
+        } else {
+            since_improvement += 1;
+        }
+    }
+}

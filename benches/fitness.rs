@@ -1,0 +1,77 @@
+//! Fitness evaluations per second on one core (Eq. 1, the shipped sample
+//! pattern), on a rendered stereo pair at 600 mm.
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use rand::{RngExt, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+use seadock::camera::StereoRig;
+use seadock::fitness::{FitnessModel, SamplePattern};
+use seadock::ga::{Chromosome, GeneCoding, SearchSpace};
+use seadock::geometry::{MarkerPose, PoseParams, rotation_from_rpy_deg};
+use seadock::marker::MarkerModel;
+use seadock::sim::{ClearWater, RenderOptions, Renderer, Station};
+use seadock::vision::{StereoFrame, Vision};
+
+fn setup() -> (FitnessModel, StereoFrame, PoseParams) {
+    let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
+    let truth = MarkerPose::from_parts(
+        nalgebra::Vector3::new(600.0, 20.0, -30.0),
+        rotation_from_rpy_deg(3.0, -5.0, 15.0),
+    );
+    let pair = Renderer::new(
+        rig.clone(),
+        marker.clone(),
+        Station::default(),
+        ClearWater::default(),
+    )
+    .render(&truth, &RenderOptions::default(), 1);
+    let mut frame = StereoFrame::for_rig(&rig);
+    Vision::new(&rig, &marker)
+        .prepare(&pair.left, &pair.right, &mut frame)
+        .unwrap();
+    (
+        FitnessModel::new(&rig, &marker, SamplePattern::default()),
+        frame,
+        PoseParams::from_pose(&truth),
+    )
+}
+
+fn genes(n: usize, near: Option<PoseParams>) -> Vec<PoseParams> {
+    let mut rng = Pcg64Mcg::seed_from_u64(7);
+    let space = SearchSpace::default();
+    (0..n)
+        .map(|_| match near {
+            // A converged population: within a few millimetres and degrees of the truth.
+            Some(t) => {
+                let mut p = t;
+                for i in 0..3 {
+                    p.position_mm[i] += rng.random_range(-5.0..5.0);
+                    p.epsilon[i] += rng.random_range(-0.02..0.02);
+                }
+                p
+            }
+            None => space.decode(
+                Chromosome::from_genes(std::array::from_fn(|_| rng.random_range(0..4096u16))),
+                GeneCoding::Gray,
+            ),
+        })
+        .collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let (model, frame, truth) = setup();
+    let mut group = c.benchmark_group("fitness");
+    for (name, set) in [
+        ("tracking", genes(4096, Some(truth))),
+        ("random", genes(4096, None)),
+    ] {
+        group.throughput(Throughput::Elements(set.len() as u64));
+        group.bench_function(name, |b| {
+            b.iter(|| set.iter().map(|p| model.evaluate(&frame, p)).sum::<f64>());
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -27,6 +27,7 @@ pub mod ga;
 pub mod geometry;
 pub mod marker;
 pub mod optim;
+pub mod report;
 pub mod seeding;
 pub mod sim;
 pub mod vision;

@@ -1,0 +1,299 @@
+//! What seadock writes: the JSON records of `INTERFACE.md`, JSON-lines and CSV
+//! sinks that flush record by record, and plots.
+
+pub mod plot;
+
+use std::io::Write;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::estimator::Estimate;
+use crate::geometry::{MarkerPose, Optical, Point};
+
+/// A pose as the contract writes it: Σ_M in Σ_H.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PoseRecord {
+    /// Position, millimetres.
+    pub position_mm: [f64; 3],
+    /// Orientation, `[w, x, y, z]`, unit, `w >= 0`.
+    pub quaternion_wxyz: [f64; 4],
+}
+
+impl From<&MarkerPose> for PoseRecord {
+    fn from(pose: &MarkerPose) -> Self {
+        let t = pose.translation_mm();
+        PoseRecord {
+            position_mm: [t.x, t.y, t.z].map(|v| round(v, 3)),
+            quaternion_wxyz: pose.quaternion_wxyz().map(|v| round(v, 6)),
+        }
+    }
+}
+
+/// One ball centre in the left camera's optical frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BallRecord {
+    /// The ball's name in the marker file.
+    pub name: String,
+    /// Its centre, millimetres, left camera optical frame.
+    pub center_mm: [f64; 3],
+}
+
+impl BallRecord {
+    fn new(name: &str, p: &Point<Optical>) -> Self {
+        BallRecord {
+            name: name.to_string(),
+            center_mm: p.to_array().map(|v| round(v, 3)),
+        }
+    }
+}
+
+/// The output of `seadock estimate` (one JSON object).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EstimateRecord {
+    /// `fitness >= ` the detection threshold.
+    pub detected: bool,
+    /// Eq. (1) of the best gene on this pair, in [−1, 1].
+    pub fitness: f64,
+    /// The best gene's pose of Σ_M in Σ_H.
+    pub pose: PoseRecord,
+    /// Each ball's centre at that pose, left camera optical frame.
+    pub balls: Vec<BallRecord>,
+    /// Generations evolved on this pair.
+    pub generations: u64,
+    /// Fitness evaluations on this pair.
+    pub evaluations: u64,
+    /// Estimation time after the images were decoded, milliseconds.
+    pub elapsed_ms: f64,
+}
+
+impl From<&Estimate> for EstimateRecord {
+    fn from(e: &Estimate) -> Self {
+        EstimateRecord {
+            detected: e.detected,
+            fitness: round(e.fitness, 6),
+            pose: PoseRecord::from(&e.pose),
+            balls: e.balls.iter().map(|(n, p)| BallRecord::new(n, p)).collect(),
+            generations: e.generations,
+            evaluations: e.evaluations,
+            elapsed_ms: round(e.elapsed.as_secs_f64() * 1000.0, 3),
+        }
+    }
+}
+
+/// One line of `seadock track`: the frame, its time and its estimate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrameRecord {
+    /// 0-based frame index.
+    pub frame: usize,
+    /// The frame's time, seconds.
+    pub t_s: f64,
+    /// The estimate's fields.
+    #[serde(flatten)]
+    pub estimate: EstimateRecord,
+}
+
+/// The ground truth of one rendered frame (`truth.jsonl`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TruthRecord {
+    /// 0-based frame index.
+    pub frame: usize,
+    /// The frame's time, seconds.
+    pub t_s: f64,
+    /// Whether the marker was rendered (false for marker-free negatives).
+    pub marker_visible: bool,
+    /// The pose of Σ_M in Σ_H.
+    pub pose: PoseRecord,
+    /// Each ball's centre, left camera optical frame.
+    pub balls: Vec<BallRecord>,
+}
+
+impl TruthRecord {
+    /// The record of a frame rendered at `pose` with these ball centres.
+    pub fn new(
+        frame: usize,
+        t_s: f64,
+        marker_visible: bool,
+        pose: &MarkerPose,
+        balls: &[(String, Point<Optical>)],
+    ) -> Self {
+        TruthRecord {
+            frame,
+            t_s: round(t_s, 6),
+            marker_visible,
+            pose: PoseRecord::from(pose),
+            balls: balls.iter().map(|(n, p)| BallRecord::new(n, p)).collect(),
+        }
+    }
+}
+
+fn round(v: f64, decimals: i32) -> f64 {
+    let k = 10f64.powi(decimals);
+    (v * k).round() / k
+}
+
+/// Where frame records go, one at a time; each is flushed as it is written so
+/// that an interrupted run keeps every frame already done.
+pub trait RecordSink {
+    /// Writes one record.
+    fn write(&mut self, record: &FrameRecord) -> Result<()>;
+}
+
+/// JSON lines: one object per line.
+pub struct JsonLines<W: Write> {
+    out: W,
+    name: String,
+}
+
+impl<W: Write> JsonLines<W> {
+    /// A sink on `out`; `name` names it in errors.
+    pub fn new(out: W, name: impl Into<String>) -> Self {
+        JsonLines {
+            out,
+            name: name.into(),
+        }
+    }
+}
+
+impl<W: Write> RecordSink for JsonLines<W> {
+    fn write(&mut self, record: &FrameRecord) -> Result<()> {
+        let line = serde_json::to_string(record).expect("records always serialise");
+        writeln!(self.out, "{line}")
+            .and_then(|_| self.out.flush())
+            .map_err(|e| Error::io(&self.name, e))
+    }
+}
+
+/// CSV with a header naming every column, ball columns by the balls' names.
+pub struct Csv<W: Write> {
+    out: W,
+    name: String,
+    header_written: bool,
+}
+
+impl<W: Write> Csv<W> {
+    /// A sink on `out`; `name` names it in errors.
+    pub fn new(out: W, name: impl Into<String>) -> Self {
+        Csv {
+            out,
+            name: name.into(),
+            header_written: false,
+        }
+    }
+}
+
+impl<W: Write> RecordSink for Csv<W> {
+    fn write(&mut self, r: &FrameRecord) -> Result<()> {
+        let e = &r.estimate;
+        let mut text = String::new();
+        if !self.header_written {
+            text.push_str("frame,t_s,detected,fitness,x_mm,y_mm,z_mm,qw,qx,qy,qz");
+            for b in &e.balls {
+                let n = &b.name;
+                text.push_str(&format!(",{n}_x_mm,{n}_y_mm,{n}_z_mm"));
+            }
+            text.push_str(",generations,evaluations,elapsed_ms\n");
+            self.header_written = true;
+        }
+        let [x, y, z] = e.pose.position_mm;
+        let [qw, qx, qy, qz] = e.pose.quaternion_wxyz;
+        text.push_str(&format!(
+            "{},{},{},{},{x},{y},{z},{qw},{qx},{qy},{qz}",
+            r.frame, r.t_s, e.detected, e.fitness
+        ));
+        for b in &e.balls {
+            let [bx, by, bz] = b.center_mm;
+            text.push_str(&format!(",{bx},{by},{bz}"));
+        }
+        text.push_str(&format!(
+            ",{},{},{}\n",
+            e.generations, e.evaluations, e.elapsed_ms
+        ));
+        self.out
+            .write_all(text.as_bytes())
+            .and_then(|_| self.out.flush())
+            .map_err(|e| Error::io(&self.name, e))
+    }
+}
+
+/// Opens a sink for `path`: CSV for `.csv`, JSON lines for `.jsonl`/`.json`.
+pub fn file_sink(path: &Path) -> Result<Box<dyn RecordSink>> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    let open = || std::fs::File::create(path).map_err(|e| Error::io(path, e));
+    let name = path.display().to_string();
+    match ext.as_deref() {
+        Some("csv") => Ok(Box::new(Csv::new(std::io::BufWriter::new(open()?), name))),
+        Some("jsonl") | Some("json") => Ok(Box::new(JsonLines::new(
+            std::io::BufWriter::new(open()?),
+            name,
+        ))),
+        _ => Err(Error::parameter(
+            "--out",
+            format!("{name}: give a .jsonl or .csv file"),
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    fn record() -> FrameRecord {
+        let pose = MarkerPose::identity();
+        let est = Estimate {
+            detected: true,
+            fitness: 0.8765432,
+            pose,
+            balls: vec![("red".into(), Point::new(1.0, 2.0, 3.00049))],
+            generations: 10,
+            evaluations: 400,
+            elapsed: Duration::from_micros(1234),
+        };
+        FrameRecord {
+            frame: 3,
+            t_s: 0.1,
+            estimate: EstimateRecord::from(&est),
+        }
+    }
+
+    #[test]
+    fn json_has_the_contract_fields() {
+        let v: serde_json::Value = serde_json::to_value(record()).unwrap();
+        for key in [
+            "frame",
+            "t_s",
+            "detected",
+            "fitness",
+            "pose",
+            "balls",
+            "generations",
+            "evaluations",
+            "elapsed_ms",
+        ] {
+            assert!(v.get(key).is_some(), "{key}");
+        }
+        assert_eq!(v["pose"]["quaternion_wxyz"][0], 1.0);
+        assert_eq!(v["balls"][0]["center_mm"][2], 3.0);
+        assert_eq!(v["elapsed_ms"], 1.234);
+    }
+
+    #[test]
+    fn csv_names_ball_columns() {
+        let mut buf = Vec::new();
+        {
+            let mut sink = Csv::new(&mut buf, "mem");
+            sink.write(&record()).unwrap();
+            sink.write(&record()).unwrap();
+        }
+        let text = String::from_utf8(buf).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines.len(), 3);
+        assert!(lines[0].contains("red_x_mm"));
+        assert_eq!(lines[0].split(',').count(), lines[1].split(',').count());
+    }
+}

@@ -88,17 +88,19 @@ fn detect(path: &Path, text: &str) -> Result<CalibrationFormat> {
     if trimmed.starts_with("%YAML") || text.contains("!!opencv-matrix") {
         return Ok(CalibrationFormat::OpenCv);
     }
-    if let Ok(table) = text.parse::<toml::Table>() {
-        if table.contains_key("left") || table.contains_key("right") {
-            return Ok(CalibrationFormat::Seadock);
-        }
+    if let Ok(table) = text.parse::<toml::Table>()
+        && (table.contains_key("left") || table.contains_key("right"))
+    {
+        return Ok(CalibrationFormat::Seadock);
     }
     let doc = yaml::load(path, text).map_err(|e| {
+        let why = match e {
+            Error::Calibration { message, .. } => message,
+            other => other.to_string(),
+        };
         Error::calibration(
             path,
-            format!(
-                "not OpenCV FileStorage YAML, ROS camera_info YAML or a seadock TOML rig file ({e})"
-            ),
+            format!("not OpenCV FileStorage YAML, ROS camera_info YAML or a seadock TOML rig file ({why})"),
         )
     })?;
     if yaml::has_any(&doc, &["camera_matrix"])

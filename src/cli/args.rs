@@ -1,0 +1,254 @@
+//! Arguments shared by several commands, and the value parsers that turn bad
+//! flag values into one-line errors naming the flag.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::{Args, ValueEnum};
+use seadock::Result;
+use seadock::camera::{StereoRig, load_calibration};
+use seadock::estimator::{Budget, DETECTION_THRESHOLD, EstimatorConfig};
+use seadock::ga::{GaParams, GeneCoding, Interval, SearchSpace};
+use seadock::marker::MarkerModel;
+use seadock::sim::Keyframe;
+
+/// The rig and the marker.
+#[derive(Debug, Args)]
+pub struct RigArgs {
+    /// Stereo calibration: once (OpenCV FileStorage or seadock TOML) or twice
+    /// (ROS camera_info left then right, or OpenCV intrinsics then extrinsics);
+    /// default: the paper's 640×480 rig, 178 mm baseline
+    #[arg(long, value_name = "FILE")]
+    pub calib: Vec<PathBuf>,
+
+    /// Marker TOML; default: the built-in red/green/blue 40 mm marker
+    #[arg(long, value_name = "FILE")]
+    pub marker: Option<PathBuf>,
+}
+
+impl RigArgs {
+    /// Loads the rig and the marker.
+    pub fn load(&self) -> Result<(StereoRig, MarkerModel)> {
+        let rig = if self.calib.is_empty() {
+            StereoRig::paper()
+        } else {
+            load_calibration(&self.calib)?
+        };
+        let marker = match &self.marker {
+            Some(path) => MarkerModel::load(path)?,
+            None => MarkerModel::default(),
+        };
+        Ok((rig, marker))
+    }
+}
+
+/// How genes are coded.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Coding {
+    /// Reflected Gray code (default)
+    Gray,
+    /// Plain binary
+    Binary,
+}
+
+/// RM-GA's parameters, search space and seeding.
+#[derive(Debug, Args)]
+pub struct SearchArgs {
+    /// Seed of every random stream (GA, rendered noise)
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+
+    /// Chromosomes in the population (Table 2: 40)
+    #[arg(long, default_value_t = 40, value_name = "N")]
+    pub population: usize,
+
+    /// Share of the ranked population selected to reproduce (Table 2: 0.6)
+    #[arg(long, default_value_t = 0.6, value_parser = unit_open, value_name = "RATE")]
+    pub selection_rate: f64,
+
+    /// Share of chromosomes whose bits are changed each generation (Table 2: 0.1)
+    #[arg(long, default_value_t = 0.1, value_parser = unit_closed, value_name = "RATE")]
+    pub mutation_rate: f64,
+
+    /// Bits flipped in a mutated chromosome
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub mutation_bits: u32,
+
+    /// How the 12 bits of a gene code its value
+    #[arg(long, value_enum, default_value_t = Coding::Gray)]
+    pub coding: Coding,
+
+    /// Search interval of x_H, mm
+    #[arg(long, allow_hyphen_values = true, value_parser = interval, default_value = "200,1000", value_name = "LO,HI")]
+    pub x_range: Interval,
+
+    /// Search interval of y_H, mm
+    #[arg(long, allow_hyphen_values = true, value_parser = interval, default_value = "-200,200", value_name = "LO,HI")]
+    pub y_range: Interval,
+
+    /// Search interval of z_H, mm
+    #[arg(long, allow_hyphen_values = true, value_parser = interval, default_value = "-400,400", value_name = "LO,HI")]
+    pub z_range: Interval,
+
+    /// Search interval of ε1
+    #[arg(long, allow_hyphen_values = true, value_parser = interval, default_value = "-0.2,0.2", value_name = "LO,HI")]
+    pub e1_range: Interval,
+
+    /// Search interval of ε2
+    #[arg(long, allow_hyphen_values = true, value_parser = interval, default_value = "-0.2,0.2", value_name = "LO,HI")]
+    pub e2_range: Interval,
+
+    /// Search interval of ε3
+    #[arg(long, allow_hyphen_values = true, value_parser = interval, default_value = "-0.5,0.5", value_name = "LO,HI")]
+    pub e3_range: Interval,
+
+    /// Fitness at and above which the marker counts as detected
+    #[arg(long, allow_hyphen_values = true, default_value_t = DETECTION_THRESHOLD, value_parser = finite, value_name = "F")]
+    pub threshold: f64,
+
+    /// Search with RM-GA alone, as the paper: no blob-triangulated candidate
+    /// joins the population
+    #[arg(long)]
+    pub no_seeding: bool,
+}
+
+impl SearchArgs {
+    /// The estimator's configuration, validated.
+    pub fn config(&self) -> Result<EstimatorConfig> {
+        let config = EstimatorConfig {
+            ga: GaParams {
+                population: self.population,
+                selection_rate: self.selection_rate,
+                mutation_rate: self.mutation_rate,
+                mutation_bits: self.mutation_bits,
+                coding: match self.coding {
+                    Coding::Gray => GeneCoding::Gray,
+                    Coding::Binary => GeneCoding::Binary,
+                },
+            },
+            space: SearchSpace {
+                x_mm: self.x_range,
+                y_mm: self.y_range,
+                z_mm: self.z_range,
+                e1: self.e1_range,
+                e2: self.e2_range,
+                e3: self.e3_range,
+            },
+            seed: self.seed,
+            threshold: self.threshold,
+            seeding: !self.no_seeding,
+            ..EstimatorConfig::default()
+        };
+        config.ga.validate()?;
+        config.space.validate()?;
+        Ok(config)
+    }
+}
+
+/// The per-frame budget: a generation count or a wall-clock time.
+#[derive(Debug, Args)]
+pub struct BudgetArgs {
+    /// Generations per frame (deterministic: the same seed and input give the
+    /// same output)
+    #[arg(long, value_name = "N", conflicts_with = "budget_ms")]
+    pub generations: Option<u64>,
+
+    /// Wall-clock budget per frame, milliseconds
+    #[arg(long, allow_hyphen_values = true, value_name = "MS", value_parser = positive)]
+    pub budget_ms: Option<f64>,
+}
+
+impl BudgetArgs {
+    /// The budget, `default_ms` of wall clock when no flag is given.
+    pub fn budget(&self, default_ms: f64) -> Result<Budget> {
+        let budget = match (self.generations, self.budget_ms) {
+            (Some(n), _) => Budget::Generations(n),
+            (None, ms) => {
+                Budget::WallClock(Duration::from_secs_f64(ms.unwrap_or(default_ms) / 1000.0))
+            }
+        };
+        budget.validate()?;
+        Ok(budget)
+    }
+}
+
+/// A finite number.
+pub fn finite(s: &str) -> std::result::Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err("must be a finite number".into()),
+        Err(_) => Err("not a number".into()),
+    }
+}
+
+/// A finite number > 0.
+pub fn positive(s: &str) -> std::result::Result<f64, String> {
+    finite(s).and_then(|v| {
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err("must be positive".into())
+        }
+    })
+}
+
+/// A finite number >= 0.
+pub fn non_negative(s: &str) -> std::result::Result<f64, String> {
+    finite(s).and_then(|v| {
+        if v >= 0.0 {
+            Ok(v)
+        } else {
+            Err("must be zero or more".into())
+        }
+    })
+}
+
+fn unit_open(s: &str) -> std::result::Result<f64, String> {
+    finite(s).and_then(|v| {
+        if v > 0.0 && v <= 1.0 {
+            Ok(v)
+        } else {
+            Err("must be in (0, 1]".into())
+        }
+    })
+}
+
+fn unit_closed(s: &str) -> std::result::Result<f64, String> {
+    finite(s).and_then(|v| {
+        if (0.0..=1.0).contains(&v) {
+            Ok(v)
+        } else {
+            Err("must be in [0, 1]".into())
+        }
+    })
+}
+
+/// `N` comma-separated finite numbers.
+fn numbers<const N: usize>(s: &str) -> std::result::Result<[f64; N], String> {
+    let values = s
+        .split(',')
+        .map(finite)
+        .collect::<std::result::Result<Vec<f64>, String>>()?;
+    values
+        .try_into()
+        .map_err(|v: Vec<f64>| format!("expected {N} comma-separated numbers, got {}", v.len()))
+}
+
+fn interval(s: &str) -> std::result::Result<Interval, String> {
+    let [lo, hi] = numbers::<2>(s)?;
+    if lo < hi {
+        Ok(Interval::new(lo, hi))
+    } else {
+        Err("needs LO < HI".into())
+    }
+}
+
+/// `x,y,z,roll,pitch,yaw`: millimetres and degrees, Σ_M in Σ_H.
+pub fn pose(s: &str) -> std::result::Result<Keyframe, String> {
+    let [x, y, z, roll, pitch, yaw] = numbers::<6>(s)?;
+    Ok(Keyframe {
+        t_s: 0.0,
+        position_mm: [x, y, z],
+        rpy_deg: [roll, pitch, yaw],
+    })
+}

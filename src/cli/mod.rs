@@ -1,0 +1,70 @@
+//! The `seadock` command line: a thin layer over the library that parses
+//! flags, loads files, runs a command and turns every error into one line on
+//! stderr with exit status 2.
+
+mod args;
+mod estimate;
+mod render;
+mod track;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Dual-eye pose estimation of a docking marker with the real-time
+/// multi-step GA (RM-GA).
+#[derive(Debug, Parser)]
+#[command(name = "seadock", version, about, long_about = None, max_term_width = 100)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Render synthetic stereo pairs with ground truth
+    Render(render::RenderArgs),
+    /// Estimate the marker pose in one stereo pair (one JSON object)
+    Estimate(estimate::EstimateArgs),
+    /// Track the marker through a stereo sequence (one JSON line per frame)
+    Track(track::TrackArgs),
+}
+
+/// Runs the command line; the process's exit status.
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => {
+            // --help and --version.
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            eprintln!("seadock: {}", one_line(&e.render().to_string()));
+            return ExitCode::from(2);
+        }
+    };
+    let result = match &cli.command {
+        Command::Render(a) => render::run(a),
+        Command::Estimate(a) => estimate::run(a),
+        Command::Track(a) => track::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("seadock: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// clap's message up to its first blank line, on one line: the error and
+/// the arguments it names, without the usage block.
+fn one_line(message: &str) -> String {
+    let text: Vec<&str> = message
+        .lines()
+        .take_while(|l| !l.trim().is_empty())
+        .map(str::trim)
+        .collect();
+    text.join(" ").trim_start_matches("error: ").to_string()
+}

@@ -309,15 +309,16 @@ pub fn load_image(path: &Path, expected: Option<(u32, u32)>) -> Result<RgbImage>
         });
     }
     if let Some((w, h)) = expected
-        && (image.width(), image.height()) != (w, h) {
-            return Err(Error::ImageSize {
-                path: path.to_path_buf(),
-                expected_w: w,
-                expected_h: h,
-                found_w: image.width(),
-                found_h: image.height(),
-            });
-        }
+        && (image.width(), image.height()) != (w, h)
+    {
+        return Err(Error::ImageSize {
+            path: path.to_path_buf(),
+            expected_w: w,
+            expected_h: h,
+            found_w: image.width(),
+            found_h: image.height(),
+        });
+    }
     Ok(match image {
         DynamicImage::ImageRgb8(rgb) => rgb,
         other => other.to_rgb8(),

@@ -8,6 +8,8 @@ use nalgebra::{Matrix3, Vector3};
 
 /// A lens distortion model.
 #[derive(Debug, Clone, PartialEq)]
+// Cameras are few and the model is read per pixel: no box.
+#[allow(clippy::large_enum_variant)]
 pub enum Distortion {
     /// An ideal pinhole lens.
     None,

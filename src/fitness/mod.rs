@@ -277,7 +277,8 @@ impl FitnessModel {
             })
             .collect();
         let points_per_image = (balls.len() * pattern.points_per_ball()) as f64;
-        let pattern_blocks_of_8 = pattern.inner.is_multiple_of(8) && pattern.points_per_ball().is_multiple_of(8);
+        let pattern_blocks_of_8 =
+            pattern.inner.is_multiple_of(8) && pattern.points_per_ball().is_multiple_of(8);
         FitnessModel {
             cameras: [camera(Side::Left), camera(Side::Right)],
             balls,

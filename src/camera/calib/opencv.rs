@@ -187,12 +187,12 @@ R1: !!opencv-matrix
         let rig = parse_calibration(&[(Path::new("stereo.yml"), STEREO_YML)]).unwrap();
         let left = rig.camera(Side::Left);
         assert_eq!((left.width(), left.height()), (640, 480));
-        assert!((left.intrinsics().fx - 605.12345678901234).abs() < 1e-9);
+        assert!((left.intrinsics().fx - 605.123_456_789_012_4).abs() < 1e-9);
         assert!((left.intrinsics().cy - 240.87654321098765).abs() < 1e-9);
         match left.distortion() {
             Distortion::RadialTangential(m) => {
                 assert!((m.coefficients()[0] + 0.12345678901234567).abs() < 1e-15);
-                assert!((m.coefficients()[4] + 0.0067890123456789012).abs() < 1e-15);
+                assert!((m.coefficients()[4] + 0.006_789_012_345_678_901).abs() < 1e-15);
             }
             other => panic!("expected radial-tangential, got {other:?}"),
         }

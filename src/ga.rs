@@ -1,28 +1,31 @@
 //! RM-GA, the real-time multi-step genetic algorithm (section 4.3.1, Fig. 6).
 //!
 //! A *chromosome* is a 72-bit string (Fig. 5): six 12-bit *genes* for x, y, z,
-//! ε1, ε2, ε3, each decoded linearly over its interval of the [`SearchSpace`].
-//! One *generation* on a frame's fitness does, in this order:
+//! ε1, ε2, ε3, each decoded linearly over its interval of the [`SearchSpace`]
+//! (Gray-coded by default, see [`GeneCoding`]). With population `P`, selection
+//! rate `s` and mutation rate `m`, one *generation* on a frame's fitness does:
 //!
-//! 1. **Ranking** of the population by fitness (best first).
-//! 2. **Selection**: the best `round(selection_rate · population)` chromosomes
-//!    (at least one) are selected; they reproduce into the next generation
-//!    unchanged. This is the paper's "selection rate: the share of chromosomes
-//!    reproduced to form the next generation".
-//! 3. **Two-point crossover** fills the remaining places: two distinct selected
-//!    parents, two cut points uniform over the 71 gaps of the string, and the
-//!    segment between them exchanged; both children enter while there is room.
-//! 4. **Mutation**: every chromosome but the best is, with probability
-//!    `mutation_rate`, mutated by flipping `mutation_bits` bits chosen at random
-//!    (distinct). This is the paper's "mutation rate: the share of chromosomes
-//!    whose bits are randomly changed"; the expected share is exactly the rate.
-//! 5. **Elitist preservation**: the best chromosome passes unchanged, so the
-//!    best fitness on a frame never decreases.
+//! 1. **Ranking** of the population by fitness, best first.
+//! 2. **Selection**: the best `S = round(s · P)` chromosomes (at least one)
+//!    are selected to reproduce; they, and only they, form the next
+//!    generation's top `S` places. This is the paper's "selection rate: the
+//!    share of chromosomes reproduced to form the next generation".
+//! 3. **Elitist preservation**: the best chromosome takes the first place
+//!    unchanged, so the best fitness on a frame never decreases.
+//! 4. **Two-point crossover** makes the other `S − 1` places: two distinct
+//!    selected parents, two cut points uniform over the 71 gaps of the string,
+//!    the segment between them exchanged.
+//! 5. **Mutation** of the crossover progeny: `m · P` of them on average (the
+//!    paper's "mutation rate: the share of chromosomes whose bits are randomly
+//!    changed") get `mutation_bits` distinct random bits flipped.
+//! 6. The remaining `P − S` places receive **new random chromosomes**: the
+//!    bottom genes that the paper shows spread over the whole search area
+//!    (Figs. 21–23), so that the search does not miss a marker that moves.
 //!
-//! Only new or changed chromosomes are evaluated within a frame (the others'
-//! fitness on the same images is known). On a new frame the whole kept
-//! population is re-evaluated ([`Solver::rescore`]) and evolution continues
-//! from it: that is what makes the GA *real-time multi-step*.
+//! Every place but the elite's is new, so a generation costs `P − 1` fitness
+//! evaluations (the elite's fitness on the same images is known). On a new
+//! frame the whole kept population is re-evaluated ([`Solver::rescore`]) and
+//! evolution continues from it: that is what makes the GA *real-time multi-step*.
 
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -285,10 +288,11 @@ pub struct GaParams {
     /// Share of the ranked population selected to reproduce into the next
     /// generation, in (0, 1].
     pub selection_rate: f64,
-    /// Share of chromosomes (all but the best) whose bits are randomly changed
-    /// each generation, in [0, 1].
+    /// Share of the population, taken from the crossover progeny, whose bits
+    /// are randomly changed each generation, in [0, 1].
     pub mutation_rate: f64,
-    /// Bits flipped in a mutated chromosome, 1..=72.
+    /// Bits flipped in a mutated chromosome, 1..=72 (the paper does not say;
+    /// 3 converged fastest from a random population in our measurements).
     pub mutation_bits: u32,
     /// How gene bits map to codes.
     pub coding: GeneCoding,
@@ -300,7 +304,7 @@ impl Default for GaParams {
             population: 40,
             selection_rate: 0.6,
             mutation_rate: 0.1,
-            mutation_bits: 1,
+            mutation_bits: 3,
             coding: GeneCoding::Gray,
         }
     }
@@ -355,6 +359,16 @@ pub struct Individual {
     evaluated: bool,
 }
 
+impl Individual {
+    fn new(chromosome: Chromosome) -> Self {
+        Individual {
+            chromosome,
+            fitness: f64::NEG_INFINITY,
+            evaluated: false,
+        }
+    }
+}
+
 /// The RM-GA solver: a population that persists across frames.
 #[derive(Debug, Clone)]
 pub struct RmGa {
@@ -374,11 +388,7 @@ impl RmGa {
         space.validate()?;
         let mut rng = Pcg64Mcg::seed_from_u64(seed);
         let population = (0..params.population)
-            .map(|_| Individual {
-                chromosome: Chromosome::random(&mut rng),
-                fitness: f64::NEG_INFINITY,
-                evaluated: false,
-            })
+            .map(|_| Individual::new(Chromosome::random(&mut rng)))
             .collect();
         Ok(RmGa {
             params,
@@ -422,6 +432,14 @@ impl RmGa {
             .sort_by(|a, b| b.fitness.total_cmp(&a.fitness));
     }
 
+    /// How many of `progeny` to mutate this generation: `m · P` rounded down
+    /// or up at random so that its expectation is exactly `m · P`.
+    fn mutant_count(&mut self, progeny: usize) -> usize {
+        let x = self.params.mutation_rate * self.params.population as f64;
+        let whole = x.floor();
+        (whole as usize + (self.rng.random::<f64>() < x - whole) as usize).min(progeny)
+    }
+
     fn mutate(&mut self, c: &mut Chromosome) {
         let bits = self.params.mutation_bits;
         let mut flipped = 0u128;
@@ -449,8 +467,8 @@ impl Solver for RmGa {
         let selected = self.params.selected();
         let mut next = std::mem::take(&mut self.next);
         next.clear();
-        next.extend_from_slice(&self.population[..selected]);
-        while next.len() < n {
+        next.push(self.population[0]);
+        while next.len() < selected {
             let (a, b) = if selected >= 2 {
                 let i = self.rng.random_range(0..selected);
                 let mut j = self.rng.random_range(0..selected - 1);
@@ -467,28 +485,24 @@ impl Solver for RmGa {
                 cut2 += 1;
             }
             let (lo, hi) = (cut1.min(cut2), cut1.max(cut2));
-            let (c1, c2) = Chromosome::crossover(
-                self.population[a].chromosome,
-                self.population[b].chromosome,
-                lo,
-                hi,
-            );
-            for c in [c1, c2] {
-                if next.len() < n {
-                    next.push(Individual {
-                        chromosome: c,
-                        fitness: f64::NEG_INFINITY,
-                        evaluated: false,
-                    });
-                }
+            let (pa, pb) = (self.population[a].chromosome, self.population[b].chromosome);
+            let (c1, c2) = Chromosome::crossover(pa, pb, lo, hi);
+            for chromosome in [c1, c2].into_iter().take(selected - next.len()) {
+                next.push(Individual::new(chromosome));
             }
         }
-        // Elitist preservation: index 0 (the best) is never mutated.
-        for ind in next.iter_mut().skip(1) {
-            if self.rng.random::<f64>() < self.params.mutation_rate {
-                self.mutate(&mut ind.chromosome);
-                ind.evaluated = false;
-            }
+        let progeny = selected - 1;
+        let mutants = self.mutant_count(progeny);
+        for k in 0..mutants {
+            // A partial Fisher–Yates shuffle picks distinct progeny.
+            let pick = 1 + k + self.rng.random_range(0..progeny - k);
+            next.swap(1 + k, pick);
+            let mut c = next[1 + k].chromosome;
+            self.mutate(&mut c);
+            next[1 + k] = Individual::new(c);
+        }
+        while next.len() < n {
+            next.push(Individual::new(Chromosome::random(&mut self.rng)));
         }
         self.next = std::mem::replace(&mut self.population, next);
         self.evaluate_pending(objective);
@@ -499,11 +513,7 @@ impl Solver for RmGa {
         let chromosome = self.space.encode(phi, self.params.coding);
         // The worst place is taken; the elite and its selected kin are kept.
         if let Some(last) = self.population.last_mut() {
-            *last = Individual {
-                chromosome,
-                fitness: f64::NEG_INFINITY,
-                evaluated: false,
-            };
+            *last = Individual::new(chromosome);
         }
     }
 
@@ -617,26 +627,50 @@ mod tests {
     }
 
     #[test]
-    fn mutation_rate_is_the_share_of_mutated_chromosomes() {
+    fn a_generation_keeps_the_elite_breeds_the_selected_and_spreads_the_rest() {
         let params = GaParams {
-            population: 200,
-            selection_rate: 1.0,
+            population: 40,
+            selection_rate: 0.6,
             mutation_rate: 0.1,
-            mutation_bits: 3,
+            mutation_bits: 1,
             coding: GeneCoding::Gray,
         };
+        let f = bowl([600.0, 0.0, 0.0]);
         let mut ga = RmGa::new(params, SearchSpace::default(), 1).unwrap();
-        let f = |_: &PoseParams| 0.0;
-        ga.rescore(&f);
-        let mut changed = 0;
-        for _ in 0..50 {
-            let e0 = ga.evaluations();
+        for _ in 0..30 {
             ga.step(&f);
-            // With selection rate 1 every place is a survivor: re-evaluations are mutants.
-            changed += ga.evaluations() - e0;
         }
-        let share = changed as f64 / (50.0 * 199.0);
-        assert!((share - 0.1).abs() < 0.02, "share {share}");
+        let (e0, best) = (ga.evaluations(), ga.population()[0]);
+        ga.step(&f);
+        // Every place but the elite's is new: P − 1 evaluations.
+        assert_eq!(ga.evaluations() - e0, 39);
+        assert!(
+            ga.population()
+                .iter()
+                .any(|i| i.chromosome == best.chromosome)
+        );
+        // The 16 random places spread over the search space: far from the rest.
+        let spread = ga.population().iter().filter(|i| i.fitness < 0.5).count();
+        assert!(spread >= 10, "{spread} chromosomes off the peak");
+    }
+
+    #[test]
+    fn mutation_rate_is_the_share_of_mutated_chromosomes() {
+        for (population, rate) in [(10, 0.15), (40, 0.1), (60, 0.05)] {
+            let params = GaParams {
+                population,
+                mutation_rate: rate,
+                ..GaParams::default()
+            };
+            let mut ga = RmGa::new(params, SearchSpace::default(), 3).unwrap();
+            let trials = 20_000;
+            let total: usize = (0..trials).map(|_| ga.mutant_count(population)).sum();
+            let share = total as f64 / (trials * population) as f64;
+            assert!(
+                (share - rate).abs() < 0.003,
+                "P = {population}: share {share}, rate {rate}"
+            );
+        }
     }
 
     #[test]

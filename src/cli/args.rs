@@ -71,7 +71,7 @@ pub struct SearchArgs {
     pub mutation_rate: f64,
 
     /// Bits flipped in a mutated chromosome
-    #[arg(long, default_value_t = 1, value_name = "N")]
+    #[arg(long, default_value_t = 3, value_name = "N")]
     pub mutation_bits: u32,
 
     /// How the 12 bits of a gene code its value

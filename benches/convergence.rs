@@ -1,0 +1,76 @@
+//! Frames until the best fitness reaches 0.6 (section 5.3's convergence
+//! criterion), from a random population, on section 5.1's static scene
+//! (successive frames differ only by sensor noise): with the paper's budget
+//! (9 generations per 33 ms frame at population 40) and with as many
+//! generations as this machine completes in 33 ms, with and without seeding.
+//! Prints a table; a measurement, not a timing, so it has its own harness.
+
+mod common;
+
+use seadock::estimator::{Budget, CONTROL_PERIOD, EstimatorConfig, GOOD_FITNESS, PoseEstimator};
+
+const TRIALS: u64 = 30;
+const HORIZON: usize = 90;
+
+fn frames_to_good(
+    frames: &[seadock::sim::StereoPair],
+    budget: Budget,
+    seeding: bool,
+    seed: u64,
+) -> Option<usize> {
+    let (rig, marker) = common::rig_and_marker();
+    let config = EstimatorConfig {
+        seed,
+        seeding,
+        ..EstimatorConfig::default()
+    };
+    let mut estimator = PoseEstimator::new(rig, marker, config).unwrap();
+    frames.iter().enumerate().find_map(|(i, f)| {
+        let e = estimator.track(&f.left, &f.right, budget).unwrap();
+        (e.fitness >= GOOD_FITNESS).then_some(i + 1)
+    })
+}
+
+fn main() {
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
+    let frames = common::tank_frames(HORIZON);
+    println!(
+        "frames (33 ms each) to F >= 0.6 from a random population, {TRIALS} trials, horizon {HORIZON} frames"
+    );
+    println!(
+        "{:<28} {:<9} {:>7} {:>5} {:>5} {:>13}",
+        "budget", "seeding", "median", "p25", "p75", "not converged"
+    );
+    for (name, budget) in [
+        ("paper: 9 generations/frame", Budget::Generations(9)),
+        (
+            "native: 33 ms wall clock",
+            Budget::WallClock(CONTROL_PERIOD),
+        ),
+    ] {
+        for seeding in [false, true] {
+            let mut done: Vec<usize> = Vec::new();
+            for trial in 0..TRIALS {
+                if let Some(n) = frames_to_good(&frames, budget, seeding, trial) {
+                    done.push(n);
+                }
+            }
+            done.sort_unstable();
+            let q = |p: f64| -> String {
+                // Non-converged trials count as beyond the horizon.
+                let k = ((TRIALS - 1) as f64 * p).round() as usize;
+                done.get(k).map_or(format!(">{HORIZON}"), |n| n.to_string())
+            };
+            println!(
+                "{name:<28} {:<9} {:>7} {:>5} {:>5} {:>13}",
+                if seeding { "on" } else { "off" },
+                q(0.5),
+                q(0.25),
+                q(0.75),
+                TRIALS as usize - done.len()
+            );
+        }
+    }
+}

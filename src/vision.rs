@@ -15,7 +15,9 @@ use image::{DynamicImage, ImageReader, RgbImage};
 
 use crate::camera::{Camera, Pixel, Side, StereoRig};
 use crate::error::{Error, Result};
-use crate::marker::{HueWindow, MarkerModel};
+#[cfg(doc)]
+use crate::marker::HueWindow;
+use crate::marker::MarkerModel;
 
 /// Zero bytes after a map's pixels.
 const PADDING: usize = 4;
@@ -121,24 +123,77 @@ impl StereoFrame {
 /// Classifies RGB pixels by the hue windows of a marker's balls.
 #[derive(Debug, Clone)]
 pub struct HueClassifier {
-    windows: Vec<HueWindow>,
+    windows: Vec<Window>,
+    /// The lowest value and saturation any window accepts: a pixel below
+    /// either matches nothing and needs no hue (most background pixels).
+    gate_value: f32,
+    gate_saturation: f32,
+}
+
+/// A [`HueWindow`] in the single-precision, 0–255 terms of the classifier.
+#[derive(Debug, Clone, Copy)]
+struct Window {
+    hue_deg: f32,
+    tolerance_deg: f32,
+    min_saturation: f32,
+    min_value: f32,
 }
 
 impl HueClassifier {
     /// The classifier for a marker: bit `b` is ball `b`'s window.
     pub fn new(marker: &MarkerModel) -> Self {
+        let windows: Vec<Window> = marker
+            .balls()
+            .iter()
+            .map(|b| Window {
+                hue_deg: b.hue.hue_deg as f32,
+                tolerance_deg: b.hue.tolerance_deg as f32,
+                min_saturation: b.hue.min_saturation as f32,
+                min_value: b.hue.min_value as f32 * 255.0,
+            })
+            .collect();
         HueClassifier {
-            windows: marker.balls().iter().map(|b| b.hue).collect(),
+            gate_value: windows
+                .iter()
+                .map(|w| w.min_value)
+                .fold(f32::INFINITY, f32::min),
+            gate_saturation: windows
+                .iter()
+                .map(|w| w.min_saturation)
+                .fold(f32::INFINITY, f32::min),
+            windows,
         }
     }
 
-    /// The class byte of one RGB colour.
+    /// The class byte of one RGB colour: bit `b` set when the colour lies in
+    /// ball `b`'s window ([`HueWindow::matches`] on [`rgb_to_hsv`]).
     #[inline]
     pub fn classify_rgb(&self, r: u8, g: u8, b: u8) -> u8 {
-        let (h, s, v) = rgb_to_hsv(r, g, b);
+        let (rf, gf, bf) = (r as f32, g as f32, b as f32);
+        let max = rf.max(gf).max(bf);
+        let delta = max - rf.min(gf).min(bf);
+        if max < self.gate_value || delta <= 0.0 || delta < self.gate_saturation * max {
+            return 0;
+        }
+        let saturation = delta / max;
+        let sector = if max == rf {
+            (gf - bf) / delta
+        } else if max == gf {
+            (bf - rf) / delta + 2.0
+        } else {
+            (rf - gf) / delta + 4.0
+        };
+        let mut hue = 60.0 * sector;
+        if hue < 0.0 {
+            hue += 360.0;
+        }
         let mut classes = 0u8;
         for (bit, w) in self.windows.iter().enumerate() {
-            classes |= (w.matches(h, s, v) as u8) << bit;
+            let d = (hue - w.hue_deg).abs();
+            let matched = d.min(360.0 - d) <= w.tolerance_deg
+                && saturation >= w.min_saturation
+                && max >= w.min_value;
+            classes |= (matched as u8) << bit;
         }
         classes
     }
@@ -340,6 +395,34 @@ mod tests {
         assert_eq!(rgb_to_hsv(0, 0, 255).0, 240.0);
         assert_eq!(rgb_to_hsv(255, 0, 51).0.round(), 348.0);
         assert_eq!(rgb_to_hsv(128, 128, 128).1, 0.0);
+    }
+
+    #[test]
+    fn the_fast_classifier_agrees_with_hsv_and_the_windows() {
+        let marker = MarkerModel::default();
+        let c = HueClassifier::new(&marker);
+        let mut disagreements = 0;
+        for r in (0..=255u32).step_by(5) {
+            for g in (0..=255u32).step_by(5) {
+                for b in (0..=255u32).step_by(5) {
+                    let (r, g, b) = (r as u8, g as u8, b as u8);
+                    let (h, s, v) = rgb_to_hsv(r, g, b);
+                    let want = marker
+                        .balls()
+                        .iter()
+                        .enumerate()
+                        .fold(0u8, |acc, (i, ball)| {
+                            acc | ((ball.hue.matches(h, s, v) as u8) << i)
+                        });
+                    disagreements += (c.classify_rgb(r, g, b) != want) as u32;
+                }
+            }
+        }
+        // Single against double precision may differ exactly on a window's edge.
+        assert!(
+            disagreements <= 3,
+            "{disagreements} colours classified differently"
+        );
     }
 
     #[test]

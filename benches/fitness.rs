@@ -73,5 +73,29 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
+/// The once-per-frame preprocessing of a 640×480 pair (classification on
+/// both cores), and the blob seeding that follows it.
+fn frame(c: &mut Criterion) {
+    let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
+    let truth = MarkerPose::from_parts(
+        nalgebra::Vector3::new(600.0, 20.0, -30.0),
+        rotation_from_rpy_deg(3.0, -5.0, 15.0),
+    );
+    let pair = Renderer::new(
+        rig.clone(),
+        marker.clone(),
+        Station::default(),
+        ClearWater::default(),
+    )
+    .render(&truth, &RenderOptions::default(), 1);
+    let vision = Vision::new(&rig, &marker);
+    let mut maps = StereoFrame::for_rig(&rig);
+    c.bench_function("frame/prepare", |b| {
+        b.iter(|| vision.prepare(&pair.left, &pair.right, &mut maps).unwrap())
+    });
+    let mut seeder = seadock::seeding::Seeder::new(&rig, &marker);
+    c.bench_function("frame/seed", |b| b.iter(|| seeder.hypothesis(&maps)));
+}
+
+criterion_group!(benches, bench, frame);
 criterion_main!(benches);

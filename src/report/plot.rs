@@ -306,14 +306,18 @@ fn draw_pattern(
         .map(|(_, x, y)| x.hypot(*y))
         .fold(rho, f64::max)
         * 1.1;
-    let mut chart = ChartBuilder::on(area)
-        .caption(
-            format!("sample pattern, ρ = {rho:.0} px"),
-            ("sans-serif", 18),
-        )
-        .margin(8)
-        .x_label_area_size(30)
-        .y_label_area_size(40)
+    // Room above and below so that the plot is square and the ball round.
+    let (w, h) = area.dim_in_pixel();
+    let (caption, x_labels, y_labels, margin) = (28, 30, 40, 8);
+    let plot = w as i32 - y_labels - 2 * margin;
+    let spare = (h as i32 - plot - caption - x_labels - 2 * margin).max(0);
+    let area = area.margin(spare / 2, spare / 2, 0, 0);
+    let title = format!("pattern at ρ = {rho:.0} px: inner red, outer blue");
+    let mut chart = ChartBuilder::on(&area)
+        .caption(title, ("sans-serif", 18))
+        .margin(margin)
+        .x_label_area_size(x_labels)
+        .y_label_area_size(y_labels)
         .build_cartesian_2d(-reach..reach, -reach..reach)?;
     chart
         .configure_mesh()
@@ -339,20 +343,8 @@ fn draw_pattern(
         .iter()
         .filter(|p| p.0 == Region::Outer)
         .map(|p| (p.1, p.2));
-    chart
-        .draw_series(inner.map(|p| Circle::new(p, 4, ball.filled())))?
-        .label("inner point (S_in)")
-        .legend(move |(x, y)| Circle::new((x, y), 4, ball.filled()));
-    let bg = RGBColor(31, 119, 180);
-    chart
-        .draw_series(outer.map(|p| Circle::new(p, 4, bg.filled())))?
-        .label("outer point (S_out)")
-        .legend(move |(x, y)| Circle::new((x, y), 4, bg.filled()));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()?;
+    chart.draw_series(inner.map(|p| Circle::new(p, 4, ball.filled())))?;
+    let background = RGBColor(31, 119, 180);
+    chart.draw_series(outer.map(|p| Circle::new(p, 4, background.filled())))?;
     Ok(())
 }

@@ -122,9 +122,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         progress.inc(1);
     }
     progress.finish_and_clear();
+    let n = poses.len();
+    let plural = if n == 1 { "" } else { "s" };
     eprintln!(
-        "seadock: rendered {} stereo pairs into {}",
-        poses.len(),
+        "seadock: rendered {n} stereo pair{plural} into {}",
         args.out.display()
     );
     Ok(())

@@ -32,7 +32,16 @@ fn frames_to_good(
 }
 
 fn main() {
-    if std::env::args().any(|a| a == "--list") {
+    // Behave like a criterion bench under `cargo bench [-- FILTER]`: list
+    // nothing, and run only when no filter or a matching one is given.
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let filters: Vec<&String> = args
+        .iter()
+        .filter(|a| !a.starts_with('-') && a.parse::<f64>().is_err())
+        .collect();
+    if args.iter().any(|a| a == "--list")
+        || !(filters.is_empty() || filters.iter().any(|f| "convergence".contains(f.as_str())))
+    {
         return;
     }
     let frames = common::tank_frames(HORIZON);

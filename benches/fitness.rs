@@ -1,30 +1,22 @@
 //! Fitness evaluations per second on one core (Eq. 1, the shipped sample
-//! pattern), on a rendered stereo pair at 600 mm.
+//! pattern), on a rendered stereo pair at 600 mm; and the per-frame work around it.
+
+mod common;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
-use seadock::camera::StereoRig;
 use seadock::fitness::{FitnessModel, SamplePattern};
 use seadock::ga::{Chromosome, GeneCoding, SearchSpace};
-use seadock::geometry::{MarkerPose, PoseParams, rotation_from_rpy_deg};
-use seadock::marker::MarkerModel;
-use seadock::sim::{ClearWater, RenderOptions, Renderer, Station};
+use seadock::geometry::PoseParams;
+use seadock::seeding::Seeder;
 use seadock::vision::{StereoFrame, Vision};
 
+/// The fitness model and the preprocessed frame of the oblique pose.
 fn setup() -> (FitnessModel, StereoFrame, PoseParams) {
-    let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
-    let truth = MarkerPose::from_parts(
-        nalgebra::Vector3::new(600.0, 20.0, -30.0),
-        rotation_from_rpy_deg(3.0, -5.0, 15.0),
-    );
-    let pair = Renderer::new(
-        rig.clone(),
-        marker.clone(),
-        Station::default(),
-        ClearWater::default(),
-    )
-    .render(&truth, &RenderOptions::default(), 1);
+    let (rig, marker) = common::rig_and_marker();
+    let truth = common::oblique_pose();
+    let pair = common::render(&truth);
     let mut frame = StereoFrame::for_rig(&rig);
     Vision::new(&rig, &marker)
         .prepare(&pair.left, &pair.right, &mut frame)
@@ -76,24 +68,14 @@ fn bench(c: &mut Criterion) {
 /// The once-per-frame preprocessing of a 640×480 pair (classification on
 /// both cores), and the blob seeding that follows it.
 fn frame(c: &mut Criterion) {
-    let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
-    let truth = MarkerPose::from_parts(
-        nalgebra::Vector3::new(600.0, 20.0, -30.0),
-        rotation_from_rpy_deg(3.0, -5.0, 15.0),
-    );
-    let pair = Renderer::new(
-        rig.clone(),
-        marker.clone(),
-        Station::default(),
-        ClearWater::default(),
-    )
-    .render(&truth, &RenderOptions::default(), 1);
+    let (rig, marker) = common::rig_and_marker();
+    let pair = common::render(&common::oblique_pose());
     let vision = Vision::new(&rig, &marker);
     let mut maps = StereoFrame::for_rig(&rig);
     c.bench_function("frame/prepare", |b| {
         b.iter(|| vision.prepare(&pair.left, &pair.right, &mut maps).unwrap())
     });
-    let mut seeder = seadock::seeding::Seeder::new(&rig, &marker);
+    let mut seeder = Seeder::new(&rig, &marker);
     c.bench_function("frame/seed", |b| b.iter(|| seeder.hypothesis(&maps)));
 }
 

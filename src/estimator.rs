@@ -169,23 +169,14 @@ impl<S: Solver> PoseEstimator<S> {
     /// One video frame: preprocess the pair, re-evaluate the kept population on
     /// it and evolve it for `budget`.
     pub fn track(&mut self, left: &RgbImage, right: &RgbImage, budget: Budget) -> Result<Estimate> {
-        self.run(left, right, budget, None)
+        self.estimate_still(left, right, budget, None)
     }
 
     /// A still pair, treated as a static video: evolve for `budget` in all,
     /// stopping early once the best fitness has not improved for `patience`
-    /// generations (when given).
+    /// generations (when given). [`PoseEstimator::track`] is this without
+    /// patience: a frame of video is a still pair with its own budget.
     pub fn estimate_still(
-        &mut self,
-        left: &RgbImage,
-        right: &RgbImage,
-        budget: Budget,
-        patience: Option<u64>,
-    ) -> Result<Estimate> {
-        self.run(left, right, budget, patience)
-    }
-
-    fn run(
         &mut self,
         left: &RgbImage,
         right: &RgbImage,

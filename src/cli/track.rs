@@ -243,19 +243,7 @@ fn summary(records: &[FrameRecord], truth: Option<&[TruthRecord]>) -> String {
             .iter()
             .zip(truth)
             .skip(3)
-            .map(|(r, t)| {
-                r.estimate
-                    .balls
-                    .iter()
-                    .zip(&t.balls)
-                    .map(|(a, b)| {
-                        (0..3)
-                            .map(|i| (a.center_mm[i] - b.center_mm[i]).powi(2))
-                            .sum::<f64>()
-                            .sqrt()
-                    })
-                    .fold(0.0, f64::max)
-            })
+            .map(|(r, t)| r.estimate.worst_ball_error_mm(t))
             .collect();
         if !errors.is_empty() {
             let max = errors.iter().cloned().fold(0.0, f64::max);

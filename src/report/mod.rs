@@ -82,6 +82,23 @@ impl From<&Estimate> for EstimateRecord {
     }
 }
 
+impl EstimateRecord {
+    /// The largest distance between a ball of this estimate and the same
+    /// ball of the truth, millimetres.
+    pub fn worst_ball_error_mm(&self, truth: &TruthRecord) -> f64 {
+        self.balls
+            .iter()
+            .zip(&truth.balls)
+            .map(|(a, b)| {
+                (0..3)
+                    .map(|i| (a.center_mm[i] - b.center_mm[i]).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .fold(0.0, f64::max)
+    }
+}
+
 /// One line of `seadock track`: the frame, its time and its estimate.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FrameRecord {

@@ -236,18 +236,7 @@ pub fn track_png(
                     .iter()
                     .zip(tr)
                     .map(|(r, tr)| {
-                        let worst = r
-                            .estimate
-                            .balls
-                            .iter()
-                            .zip(&tr.balls)
-                            .map(|(a, b)| {
-                                (0..3)
-                                    .map(|i| (a.center_mm[i] - b.center_mm[i]).powi(2))
-                                    .sum::<f64>()
-                                    .sqrt()
-                            })
-                            .fold(0.0, f64::max);
+                        let worst = r.estimate.worst_ball_error_mm(tr);
                         (t(r), worst)
                     })
                     .collect(),

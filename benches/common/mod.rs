@@ -1,4 +1,6 @@
-//! The scenes the benchmarks run on.
+//! The scenes the benchmarks run on (each benchmark uses some of them).
+
+#![allow(dead_code)]
 
 use seadock::camera::StereoRig;
 use seadock::geometry::{MarkerPose, rotation_from_rpy_deg};
@@ -8,6 +10,25 @@ use seadock::sim::{ClearWater, RenderOptions, Renderer, Station, StereoPair};
 /// The paper's rig and the built-in marker.
 pub fn rig_and_marker() -> (StereoRig, MarkerModel) {
     (StereoRig::paper(), MarkerModel::default())
+}
+
+/// A pose off-centre and turned: 600 mm ahead, 20 mm to starboard, 30 mm
+/// up; roll 3°, pitch −5°, yaw 15°.
+pub fn oblique_pose() -> MarkerPose {
+    MarkerPose::from_parts(
+        nalgebra::Vector3::new(600.0, 20.0, -30.0),
+        rotation_from_rpy_deg(3.0, -5.0, 15.0),
+    )
+}
+
+/// The rendered pair of the marker at `pose`, in clear water.
+pub fn render(pose: &MarkerPose) -> StereoPair {
+    let (rig, marker) = rig_and_marker();
+    Renderer::new(rig, marker, Station::default(), ClearWater::default()).render(
+        pose,
+        &RenderOptions::default(),
+        1,
+    )
 }
 
 /// Section 5.1's static scene: the marker 415 mm ahead of the cameras, 10 mm

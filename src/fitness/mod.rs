@@ -20,8 +20,11 @@
 //! `docs/sample-pattern.png` shows the shipped pattern.
 //!
 //! [`FitnessModel::evaluate`] is the hot path: it allocates nothing, skips balls
-//! whose points all fall off the image, and reads the map without bounds checks
-//! when the whole pattern is known to lie inside it.
+//! whose points all fall off the image, reads the map without bounds checks
+//! when the whole pattern is known to lie inside it, sends points off the image
+//! to a sentinel byte instead of branching, and on CPUs with AVX2 computes and
+//! gathers eight sample points at a time (`avx2.rs`; the portable code gives
+//! the same counts, which a test checks).
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
@@ -56,10 +59,6 @@ pub struct Ring {
     /// Angular offset of the first point, as a fraction of the spacing.
     pub phase: f32,
 }
-
-/// The most sample points a ball may have (the hot path indexes them from a
-/// fixed-size buffer on the stack).
-pub const MAX_POINTS_PER_BALL: usize = 256;
 
 /// The sample points of one ball model (Fig. 4c), as rings.
 ///
@@ -125,12 +124,6 @@ impl SamplePattern {
             return Err(format!(
                 "a pattern needs as many inner as outer points (has {} and {outer})",
                 pattern.inner
-            ));
-        }
-        if pattern.cos.len() > MAX_POINTS_PER_BALL {
-            return Err(format!(
-                "a pattern has at most {MAX_POINTS_PER_BALL} points, this one {}",
-                pattern.cos.len()
             ));
         }
         Ok(pattern)

@@ -24,7 +24,7 @@ const PADDING: usize = 4;
 
 /// One byte per pixel; bit `b` is set where the pixel matches ball `b`'s hue.
 ///
-/// The bytes are followed by zero padding (see [`HueClassMap::padded_data`])
+/// The bytes are followed by four zero bytes
 /// so that the fitness can read four bytes at any pixel without a check.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct HueClassMap {

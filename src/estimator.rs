@@ -98,12 +98,17 @@ impl Default for EstimatorConfig {
 /// A dual-eye pose estimator: vision, fitness and a solver (RM-GA by default)
 /// whose state is carried from frame to frame.
 pub struct PoseEstimator<S: Solver = RmGa> {
+    vision: Vision,
+    frame: StereoFrame,
+    core: Core<S>,
+}
+
+/// Everything but the images: what runs on a prepared frame.
+struct Core<S> {
     rig: StereoRig,
     marker: MarkerModel,
-    vision: Vision,
     model: FitnessModel,
     solver: S,
-    frame: StereoFrame,
     threshold: f64,
     seeder: Option<Seeder>,
 }
@@ -136,32 +141,40 @@ impl<S: Solver> PoseEstimator<S> {
         }
         Ok(PoseEstimator {
             vision: Vision::new(&rig, &marker),
-            model: FitnessModel::new(&rig, &marker, pattern),
             frame: StereoFrame::for_rig(&rig),
-            rig,
-            marker,
-            seeder: None,
-            solver,
-            threshold,
+            core: Core {
+                model: FitnessModel::new(&rig, &marker, pattern),
+                rig,
+                marker,
+                solver,
+                threshold,
+                seeder: None,
+            },
         })
     }
 
     /// Turns seeding from colour blobs on or off.
     pub fn set_seeding(&mut self, on: bool) {
-        self.seeder = on.then(|| Seeder::new(&self.rig, &self.marker));
+        let core = &mut self.core;
+        core.seeder = on.then(|| Seeder::new(&core.rig, &core.marker));
     }
 
     /// The solver, for inspecting its state (RM-GA's population).
     pub fn solver(&self) -> &S {
-        &self.solver
+        &self.core.solver
     }
 
     /// The fitness model.
     pub fn model(&self) -> &FitnessModel {
-        &self.model
+        &self.core.model
     }
 
-    /// The current frame's hue-class maps.
+    /// The preprocessing, to prepare frames once for many runs.
+    pub fn vision(&self) -> &Vision {
+        &self.vision
+    }
+
+    /// The last frame's hue-class maps.
     pub fn frame(&self) -> &StereoFrame {
         &self.frame
     }
@@ -185,14 +198,33 @@ impl<S: Solver> PoseEstimator<S> {
     ) -> Result<Estimate> {
         let start = Instant::now();
         self.vision.prepare(left, right, &mut self.frame)?;
+        Ok(self.core.run(&self.frame, budget, patience, start))
+    }
+
+    /// One frame already prepared by [`Vision::prepare`] (an experiment
+    /// replaying the same frames many times prepares them once); `elapsed`
+    /// then leaves the preprocessing out.
+    pub fn track_prepared(&mut self, frame: &StereoFrame, budget: Budget) -> Estimate {
+        self.core.run(frame, budget, None, Instant::now())
+    }
+}
+
+impl<S: Solver> Core<S> {
+    fn run(
+        &mut self,
+        frame: &StereoFrame,
+        budget: Budget,
+        patience: Option<u64>,
+        start: Instant,
+    ) -> Estimate {
         let (g0, e0) = (self.solver.iterations(), self.solver.evaluations());
-        let objective = FrameFitness::new(&self.model, &self.frame);
+        let objective = FrameFitness::new(&self.model, frame);
         self.solver.rescore(&objective);
-        if let Some(pose) = self.seeder.as_mut().and_then(|s| s.hypothesis(&self.frame)) {
+        if let Some(pose) = self.seeder.as_mut().and_then(|s| s.hypothesis(frame)) {
             self.solver.seed(&PoseParams::from_pose(&pose));
         }
         evolve(&mut self.solver, &objective, budget, start, patience);
-        Ok(self.estimate(start, g0, e0))
+        self.estimate(start, g0, e0)
     }
 
     fn estimate(&self, start: Instant, g0: u64, e0: u64) -> Estimate {

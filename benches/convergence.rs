@@ -5,28 +5,29 @@
 //! generations as this machine completes in 33 ms, with and without seeding.
 //! Prints a table; a measurement, not a timing, so it has its own harness.
 
-mod common;
-
 use seadock::estimator::{Budget, CONTROL_PERIOD, EstimatorConfig, GOOD_FITNESS, PoseEstimator};
+use seadock::experiment::TankScene;
+use seadock::vision::StereoFrame;
 
 const TRIALS: u64 = 30;
 const HORIZON: usize = 90;
 
 fn frames_to_good(
-    frames: &[seadock::sim::StereoPair],
+    scene: &TankScene,
+    frames: &[StereoFrame],
     budget: Budget,
     seeding: bool,
     seed: u64,
 ) -> Option<usize> {
-    let (rig, marker) = common::rig_and_marker();
     let config = EstimatorConfig {
         seed,
         seeding,
         ..EstimatorConfig::default()
     };
-    let mut estimator = PoseEstimator::new(rig, marker, config).unwrap();
+    let mut estimator =
+        PoseEstimator::new(scene.rig.clone(), scene.marker.clone(), config).unwrap();
     frames.iter().enumerate().find_map(|(i, f)| {
-        let e = estimator.track(&f.left, &f.right, budget).unwrap();
+        let e = estimator.track_prepared(f, budget);
         (e.fitness >= GOOD_FITNESS).then_some(i + 1)
     })
 }
@@ -44,7 +45,8 @@ fn main() {
     {
         return;
     }
-    let frames = common::tank_frames(HORIZON);
+    let scene = TankScene::default();
+    let frames = scene.frames(HORIZON, 1000);
     println!(
         "frames (33 ms each) to F >= 0.6 from a random population, {TRIALS} trials, horizon {HORIZON} frames"
     );
@@ -62,7 +64,7 @@ fn main() {
         for seeding in [false, true] {
             let mut done: Vec<usize> = Vec::new();
             for trial in 0..TRIALS {
-                if let Some(n) = frames_to_good(&frames, budget, seeding, trial) {
+                if let Some(n) = frames_to_good(&scene, &frames, budget, seeding, trial) {
                     done.push(n);
                 }
             }

@@ -2,18 +2,18 @@
 //! population size, on one core: the time of one generation on the frame of
 //! section 5.1, from a population that has converged on it. Throughput is in
 //! generations per second; × 0.033 gives generations per 33 ms.
-
-mod common;
+//! (`seadock generations` measures whole 33 ms periods, re-scoring included.)
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use seadock::estimator::{Budget, EstimatorConfig, PoseEstimator};
+use seadock::experiment::TankScene;
 use seadock::fitness::FrameFitness;
 use seadock::ga::GaParams;
 use seadock::optim::Solver;
 
 fn bench(c: &mut Criterion) {
-    let (rig, marker) = common::rig_and_marker();
-    let frame = &common::tank_frames(1)[0];
+    let scene = TankScene::default();
+    let frame = &scene.frames(1, 0)[0];
     let mut group = c.benchmark_group("generation");
     group.throughput(Throughput::Elements(1));
     for population in [10, 20, 40, 60, 80, 160, 320, 500] {
@@ -24,13 +24,12 @@ fn bench(c: &mut Criterion) {
             },
             ..EstimatorConfig::default()
         };
-        let mut estimator = PoseEstimator::new(rig.clone(), marker.clone(), config).unwrap();
-        estimator
-            .track(&frame.left, &frame.right, Budget::Generations(200))
-            .unwrap();
-        let (model, maps) = (estimator.model().clone(), estimator.frame().clone());
+        let mut estimator =
+            PoseEstimator::new(scene.rig.clone(), scene.marker.clone(), config).unwrap();
+        estimator.track_prepared(frame, Budget::Generations(200));
+        let model = estimator.model().clone();
         let mut ga = estimator.solver().clone();
-        let objective = FrameFitness::new(&model, &maps);
+        let objective = FrameFitness::new(&model, frame);
         group.bench_with_input(
             BenchmarkId::from_parameter(population),
             &population,

@@ -17,11 +17,13 @@
 //!
 //! [`camera`] and [`marker`] describe the rig and the marker, [`geometry`] the
 //! frames and poses they live in, [`sim`] renders synthetic stereo video with
-//! ground truth, and [`report`] writes the records and plots.
+//! ground truth, [`experiment`] runs the paper's parameter experiments, and
+//! [`report`] writes the records and plots.
 
 pub mod camera;
 pub mod error;
 pub mod estimator;
+pub mod experiment;
 pub mod fitness;
 pub mod ga;
 pub mod geometry;

@@ -30,17 +30,3 @@ pub fn render(pose: &MarkerPose) -> StereoPair {
         1,
     )
 }
-
-/// Section 5.1's static scene: the marker 415 mm ahead of the cameras, 10 mm
-/// below them, facing them; `frames` pairs that differ only by sensor noise.
-pub fn tank_frames(frames: usize) -> Vec<StereoPair> {
-    let (rig, marker) = rig_and_marker();
-    let renderer = Renderer::new(rig, marker, Station::default(), ClearWater::default());
-    let pose = MarkerPose::from_parts(
-        nalgebra::Vector3::new(415.0, 0.0, 10.0),
-        rotation_from_rpy_deg(0.0, 0.0, 0.0),
-    );
-    (0..frames)
-        .map(|i| renderer.render(&pose, &RenderOptions::default(), 1000 + i as u64))
-        .collect()
-}

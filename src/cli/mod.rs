@@ -4,6 +4,7 @@
 
 mod args;
 mod estimate;
+mod experiment;
 mod render;
 mod track;
 
@@ -28,6 +29,10 @@ enum Command {
     Estimate(estimate::EstimateArgs),
     /// Track the marker through a stereo sequence (one JSON line per frame)
     Track(track::TrackArgs),
+    /// Generations per 33 ms control period against population (Fig. 8)
+    Generations(experiment::GenerationsArgs),
+    /// The parameter sweep of section 5.3 (Tables 1-2, Figs. 9-14)
+    Sweep(experiment::SweepArgs),
 }
 
 /// Runs the command line; the process's exit status.
@@ -48,6 +53,8 @@ pub fn main() -> ExitCode {
         Command::Render(a) => render::run(a),
         Command::Estimate(a) => estimate::run(a),
         Command::Track(a) => track::run(a),
+        Command::Generations(a) => experiment::generations(a),
+        Command::Sweep(a) => experiment::sweep(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

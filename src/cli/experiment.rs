@@ -1,0 +1,273 @@
+//! `seadock generations` and `seadock sweep`: the paper's parameter
+//! experiments of section 5.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::{Args, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use seadock::experiment::generations::{FIG8_POPULATIONS, measure};
+use seadock::experiment::sweep::{self, BudgetMode, RunOptions, Shard, SweepConfig, read_budget};
+use seadock::experiment::{FPS, TankScene};
+use seadock::report::plot::generations_png;
+use seadock::{Error, Result};
+
+use super::args::positive;
+
+/// Generations completed per control period against population (Fig. 8),
+/// on this machine, one core; median and spread over repeated periods.
+#[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
+pub struct GenerationsArgs {
+    /// Populations to measure, comma-separated
+    #[arg(long, value_delimiter = ',', default_values_t = FIG8_POPULATIONS)]
+    pub populations: Vec<usize>,
+
+    /// Control periods measured per population
+    #[arg(long, default_value_t = 30, value_name = "N")]
+    pub periods: usize,
+
+    /// Length of a control period, milliseconds
+    #[arg(long, default_value_t = 33.0, value_parser = positive, allow_hyphen_values = true, value_name = "MS")]
+    pub period_ms: f64,
+
+    /// Seed of the GA and the frames' noise
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+
+    /// Print the table as a JSON array instead
+    #[arg(long)]
+    pub json: bool,
+
+    /// Draw the figure into this PNG
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
+}
+
+pub fn generations(args: &GenerationsArgs) -> Result<()> {
+    if args.populations.is_empty()
+        || args
+            .populations
+            .iter()
+            .any(|&p| !(2..=100_000).contains(&p))
+    {
+        return Err(Error::parameter(
+            "--populations",
+            "give populations in 2..=100000",
+        ));
+    }
+    if args.periods == 0 {
+        return Err(Error::parameter("--periods", "must be at least 1"));
+    }
+    let scene = TankScene::default();
+    let frames = scene.frames(8, args.seed);
+    let progress = bar(args.populations.len(), "measuring {pos}/{len} populations");
+    let period = Duration::from_secs_f64(args.period_ms / 1000.0);
+    let rows = measure(
+        &scene,
+        &frames,
+        &args.populations,
+        args.periods,
+        period,
+        args.seed,
+        || progress.inc(1),
+    )?;
+    progress.finish_and_clear();
+    if let Some(path) = &args.plot {
+        generations_png(path, &rows)?;
+    }
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&rows).expect("rows always serialise")
+        );
+    } else {
+        println!(
+            "{:>10} {:>12} {:>8} {:>8} {:>8}",
+            "population", "median", "p10", "p90", "paper"
+        );
+        for r in &rows {
+            println!(
+                "{:>10} {:>12.0} {:>8.0} {:>8.0} {:>8}",
+                r.population, r.generations_median, r.generations_p10, r.generations_p90, r.paper
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The per-frame budget of a sweep.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum BudgetArg {
+    /// The generations the paper's PC completed per 33 ms (≈ 370 / population)
+    Paper,
+    /// The generations this machine completes per 33 ms, measured at the start
+    Native,
+}
+
+/// The static-environment experiment of section 5.3: seeded trials of RM-GA
+/// for every combination of population, selection rate and mutation rate,
+/// with the report of Tables 1–2 and Figs. 9–14.
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true, allow_negative_numbers = true)]
+pub struct SweepArgs {
+    #[command(subcommand)]
+    pub command: Option<SweepCommand>,
+
+    #[command(flatten)]
+    pub run: SweepRunArgs,
+}
+
+/// Sub-commands of `sweep`.
+#[derive(Debug, Subcommand)]
+pub enum SweepCommand {
+    /// Join the outputs of shards into the report one run would write
+    Merge(MergeArgs),
+}
+
+/// `sweep merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The shard output directories
+    #[arg(required = true, value_name = "SHARD_DIR")]
+    pub shards: Vec<PathBuf>,
+
+    /// Where to write the merged sweep
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+/// `sweep` itself.
+#[derive(Debug, Args)]
+pub struct SweepRunArgs {
+    /// Output directory
+    #[arg(long, value_name = "DIR", default_value = "sweep")]
+    pub out: PathBuf,
+
+    /// Generations per frame
+    #[arg(long, value_enum, default_value_t = BudgetArg::Paper)]
+    pub budget: BudgetArg,
+
+    /// Trials per combination [default: 30; 2 with --quick]
+    #[arg(long, value_name = "N")]
+    pub trials: Option<u32>,
+
+    /// Seconds of video before a trial counts as not converged [default: 3; 1 with --quick]
+    #[arg(long, value_parser = positive, allow_hyphen_values = true, value_name = "S")]
+    pub horizon_s: Option<f64>,
+
+    /// Few trials on a short horizon: for CI and a first look
+    #[arg(long)]
+    pub quick: bool,
+
+    /// Continue the sweep already in --out
+    #[arg(long)]
+    pub resume: bool,
+
+    /// Run only share K of N of the trials (for a Slurm job array or GNU
+    /// parallel); join the shards with `seadock sweep merge`
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<Shard>,
+
+    /// Seed of every trial and of the frames' noise
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+
+    /// With --budget native: generations per frame from this budget.csv
+    /// (another shard's) instead of measuring them
+    #[arg(long, value_name = "FILE")]
+    pub native_budget: Option<PathBuf>,
+
+    /// Populations, comma-separated
+    #[arg(long, value_delimiter = ',', value_name = "P,...")]
+    pub populations: Option<Vec<usize>>,
+
+    /// Selection rates, comma-separated
+    #[arg(long, value_delimiter = ',', value_name = "S,...")]
+    pub selection_rates: Option<Vec<f64>>,
+
+    /// Mutation rates, comma-separated
+    #[arg(long, value_delimiter = ',', value_name = "M,...")]
+    pub mutation_rates: Option<Vec<f64>>,
+}
+
+pub fn sweep(args: &SweepArgs) -> Result<()> {
+    if let Some(SweepCommand::Merge(m)) = &args.command {
+        sweep::merge(&m.shards, &m.out)?;
+        eprintln!(
+            "seadock: merged {} shards into {}",
+            m.shards.len(),
+            m.out.display()
+        );
+        return Ok(());
+    }
+    let a = &args.run;
+    let mode = match a.budget {
+        BudgetArg::Paper => BudgetMode::Paper,
+        BudgetArg::Native => BudgetMode::Native,
+    };
+    let mut config = if a.quick {
+        SweepConfig::quick(mode)
+    } else {
+        SweepConfig::paper(mode)
+    };
+    config.seed = a.seed;
+    if let Some(t) = a.trials {
+        config.trials = t;
+    }
+    if let Some(h) = a.horizon_s {
+        config.horizon_s = h;
+    }
+    if let Some(p) = &a.populations {
+        config.populations = p.clone();
+    }
+    if let Some(s) = &a.selection_rates {
+        config.selection_rates = s.clone();
+    }
+    if let Some(m) = &a.mutation_rates {
+        config.mutation_rates = m.clone();
+    }
+    config.validate()?;
+    let native_budget = match (&a.native_budget, mode) {
+        (Some(_), BudgetMode::Paper) => {
+            return Err(Error::parameter(
+                "--native-budget",
+                "goes with --budget native",
+            ));
+        }
+        (Some(path), BudgetMode::Native) => Some(read_budget(path)?),
+        (None, _) => None,
+    };
+    let options = RunOptions {
+        shard: a.shard,
+        resume: a.resume,
+        native_budget,
+    };
+    let progress = bar(0, "sweep [{bar:30}] {pos}/{len} trials, eta {eta}");
+    let started = std::time::Instant::now();
+    sweep::run(&a.out, &config, &options, &|done, total| {
+        progress.set_length(total as u64);
+        progress.set_position(done as u64);
+    })?;
+    progress.finish_and_clear();
+    let what = match a.shard {
+        Some(s) => format!("shard {s} of the sweep"),
+        None => "the sweep and its report".to_string(),
+    };
+    eprintln!(
+        "seadock: wrote {what} into {} in {:.1} s ({} frames of {:.0} ms per trial)",
+        a.out.display(),
+        started.elapsed().as_secs_f64(),
+        config.frames(),
+        1000.0 / FPS
+    );
+    Ok(())
+}
+
+fn bar(len: usize, template: &str) -> ProgressBar {
+    ProgressBar::new(len as u64).with_style(
+        ProgressStyle::with_template(&format!("{{spinner}} {template}"))
+            .expect("valid template")
+            .progress_chars("=> "),
+    )
+}

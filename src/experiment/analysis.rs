@@ -1,0 +1,381 @@
+//! The analysis a sweep writes beside its trials: the per-combination
+//! statistics, the equivalents of Tables 1 and 2, the figures in the manner of
+//! Figs. 9–14 and a Markdown report that sets them beside the paper's.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use plotters::style::RGBColor;
+
+use super::sweep::{
+    BudgetMode, Combination, PAPER_TABLE1, SweepConfig, TimingRecord, TrialRecord, best_of,
+    combinations, paper_comparison, total_wall,
+};
+use super::{FPS, generations::paper_generations};
+use crate::error::{Error, Result};
+use crate::report::plot::{Panel, Series, panels_png};
+
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// Seconds for a table: three decimals, or "never" past the horizon.
+fn seconds(s: f64) -> String {
+    if s.is_finite() {
+        format!("{s:.3}")
+    } else {
+        "never".into()
+    }
+}
+
+/// Writes `combinations.csv`, `table1.csv`, `table2.csv`, the figures and
+/// `report.md` into `dir`.
+pub fn write(
+    dir: &Path,
+    config: &SweepConfig,
+    trials: &[TrialRecord],
+    timings: &[TimingRecord],
+) -> Result<()> {
+    let combos = combinations(config, trials, timings);
+    let save = |name: &str, text: String| {
+        let path = dir.join(name);
+        std::fs::write(&path, text).map_err(|e| Error::io(&path, e))
+    };
+    let mut csv = String::from(
+        "population,selection_rate,mutation_rate,trials,not_converged,median_s,q1_s,q3_s\n",
+    );
+    for c in &combos {
+        let q = c.seconds;
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{:.6},{:.6},{:.6}",
+            c.population,
+            c.selection_rate,
+            c.mutation_rate,
+            c.trials,
+            c.not_converged,
+            q.median,
+            q.q1,
+            q.q3
+        );
+    }
+    save("combinations.csv", csv)?;
+
+    let mut table1 = String::from(
+        "population,selection_rate,mutation_rate,median_s,q1_s,q3_s,not_converged,trials,paper_selection_rate,paper_mutation_rate,paper_s,paper_combination_median_s,paper_combination_not_converged,mann_whitney_p\n",
+    );
+    for &p in &config.populations {
+        let Some(best) = best_of(&combos, p) else {
+            continue;
+        };
+        let q = best.seconds;
+        let _ = write!(
+            table1,
+            "{p},{},{},{:.6},{:.6},{:.6},{},{}",
+            best.selection_rate,
+            best.mutation_rate,
+            q.median,
+            q.q1,
+            q.q3,
+            best.not_converged,
+            best.trials
+        );
+        match (
+            PAPER_TABLE1.iter().find(|r| r.0 == p),
+            paper_comparison(&combos, p),
+        ) {
+            (Some((_, s, m, t)), Some((theirs, _, pv))) => {
+                let pv = pv.map_or(String::new(), |v| format!("{v:.4}"));
+                let _ = writeln!(
+                    table1,
+                    ",{s},{m},{t},{:.6},{},{pv}",
+                    theirs.seconds.median, theirs.not_converged
+                );
+            }
+            _ => table1.push_str(",,,,,,\n"),
+        }
+    }
+    save("table1.csv", table1)?;
+
+    let optimum = combos.iter().min_by(|a, b| {
+        a.rank_key()
+            .partial_cmp(&b.rank_key())
+            .expect("no NaN in rank keys")
+    });
+    let mut table2 = String::from(
+        "population,selection_rate,mutation_rate,median_s,q1_s,q3_s,not_converged,trials\n",
+    );
+    if let Some(o) = optimum {
+        let q = o.seconds;
+        let _ = writeln!(
+            table2,
+            "{},{},{},{:.6},{:.6},{:.6},{},{}",
+            o.population,
+            o.selection_rate,
+            o.mutation_rate,
+            q.median,
+            q.q1,
+            q.q3,
+            o.not_converged,
+            o.trials
+        );
+    }
+    save("table2.csv", table2)?;
+
+    let figures = figures(dir, config, &combos)?;
+    save(
+        "report.md",
+        markdown(config, &combos, optimum, timings, &figures),
+    )
+}
+
+/// Figs. 9–13 (one per population: a panel per selection rate, a curve per
+/// mutation rate) and Fig. 14 (each population's fastest combination);
+/// returns the file names.
+fn figures(dir: &Path, config: &SweepConfig, combos: &[Combination]) -> Result<Vec<String>> {
+    let time = |k: usize| (k + 1) as f64 / FPS;
+    let curve = |c: &Combination| {
+        c.median_curve
+            .iter()
+            .enumerate()
+            .map(|(k, f)| (time(k), *f))
+            .collect::<Vec<_>>()
+    };
+    let good = |n: usize| Series {
+        label: "0.6",
+        points: vec![(time(0), 0.6), (time(n.max(1) - 1), 0.6)],
+        color: RGBColor(120, 120, 120),
+    };
+    let frames = config.frames();
+    let mut names = Vec::new();
+    let labels: Vec<String> = config
+        .mutation_rates
+        .iter()
+        .map(|m| format!("mutation {m}"))
+        .collect();
+    let titles: Vec<String> = config
+        .selection_rates
+        .iter()
+        .map(|s| format!("selection rate {s}"))
+        .collect();
+    for (i, &p) in config.populations.iter().enumerate() {
+        let panels: Vec<Panel> = config
+            .selection_rates
+            .iter()
+            .zip(&titles)
+            .map(|(&s, title)| {
+                let mut series: Vec<Series> = config
+                    .mutation_rates
+                    .iter()
+                    .zip(&labels)
+                    .enumerate()
+                    .filter_map(|(k, (&m, label))| {
+                        let c = combos.iter().find(|c| {
+                            c.population == p && c.selection_rate == s && c.mutation_rate == m
+                        })?;
+                        Some(Series {
+                            label,
+                            points: curve(c),
+                            color: PALETTE[k % PALETTE.len()],
+                        })
+                    })
+                    .collect();
+                series.push(good(frames));
+                Panel {
+                    title,
+                    x_label: "t [s]",
+                    y_label: "median best fitness",
+                    series,
+                }
+            })
+            .collect();
+        let name = format!("fig{:02}_population_{p}.png", 9 + i);
+        let cols = panels.len().min(2);
+        panels_png(
+            &dir.join(&name),
+            (1200, 420 * panels.len().div_ceil(2) as u32),
+            panels.len().div_ceil(2),
+            cols.max(1),
+            &panels,
+        )?;
+        names.push(name);
+    }
+    let best: Vec<(String, &Combination)> = config
+        .populations
+        .iter()
+        .filter_map(|&p| {
+            best_of(combos, p).map(|c| {
+                (
+                    format!("P {p}: s {} m {}", c.selection_rate, c.mutation_rate),
+                    c,
+                )
+            })
+        })
+        .collect();
+    let mut series: Vec<Series> = best
+        .iter()
+        .enumerate()
+        .map(|(k, (label, c))| Series {
+            label,
+            points: curve(c),
+            color: PALETTE[k % PALETTE.len()],
+        })
+        .collect();
+    series.push(good(frames));
+    let panel = Panel {
+        title: "fastest combination of each population (Fig. 14)",
+        x_label: "t [s]",
+        y_label: "median best fitness",
+        series,
+    };
+    let name = "fig14_best.png".to_string();
+    panels_png(&dir.join(&name), (1000, 600), 1, 1, &[panel])?;
+    names.push(name);
+    Ok(names)
+}
+
+fn markdown(
+    config: &SweepConfig,
+    combos: &[Combination],
+    optimum: Option<&Combination>,
+    timings: &[TimingRecord],
+    figures: &[String],
+) -> String {
+    let mut md = String::new();
+    let budget = match config.budget {
+        BudgetMode::Paper => "the paper's: the generations per 33 ms frame that its PC managed (Fig. 8, ≈ 370 / population)".to_string(),
+        BudgetMode::Native => "this machine's: the generations it completes per 33 ms frame, measured at the start".to_string(),
+    };
+    let generations: Vec<String> = config
+        .populations
+        .iter()
+        .map(|&p| {
+            let g = combos
+                .iter()
+                .find(|c| c.population == p)
+                .map(|_| match config.budget {
+                    BudgetMode::Paper => paper_generations(p).to_string(),
+                    BudgetMode::Native => "see budget.csv".to_string(),
+                })
+                .unwrap_or_default();
+            format!("{p}: {g}")
+        })
+        .collect();
+    let _ = writeln!(md, "# RM-GA parameter sweep (section 5.3)\n");
+    let _ = writeln!(
+        md,
+        "Section 5.1's static scene (marker 415 mm ahead, clear water, frames differing only by sensor noise), \
+         RM-GA from a random population without seeding, {} trials per combination, a {} s horizon ({} frames), seed {}. \
+         Budget: {budget} (population: generations per frame: {}). A trial converges at the first frame whose best \
+         fitness reaches 0.6; trials that never do count as slower than any that do. Compute time of all trials: {:.1} s.\n",
+        config.trials,
+        config.horizon_s,
+        config.frames(),
+        config.seed,
+        generations.join(", "),
+        total_wall(timings).as_secs_f64()
+    );
+    let _ = writeln!(
+        md,
+        "## Table 1: the fastest combination of each population\n"
+    );
+    let _ = writeln!(
+        md,
+        "| population | seadock: selection, mutation | median [IQR] s | not converged | paper: selection, mutation | paper: time s | paper's combination here: median [IQR] s, not converged | Mann–Whitney p | verdict |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    for &p in &config.populations {
+        let Some(best) = best_of(combos, p) else {
+            continue;
+        };
+        let q = best.seconds;
+        let ours = format!(
+            "| {p} | {}, {} | {} [{}, {}] | {}/{} |",
+            best.selection_rate,
+            best.mutation_rate,
+            seconds(q.median),
+            seconds(q.q1),
+            seconds(q.q3),
+            best.not_converged,
+            best.trials
+        );
+        let theirs = match (
+            PAPER_TABLE1.iter().find(|r| r.0 == p),
+            paper_comparison(combos, p),
+        ) {
+            (Some(&(_, s, m, t)), Some((c, _, pv))) => {
+                let same = c.selection_rate == best.selection_rate
+                    && c.mutation_rate == best.mutation_rate;
+                let verdict = match pv {
+                    _ if same => "same combination".to_string(),
+                    Some(v) if v < 0.05 => {
+                        format!("seadock's is faster beyond the noise (p = {v:.3})")
+                    }
+                    Some(v) => format!("within the noise (p = {v:.2})"),
+                    None => "no difference measurable".to_string(),
+                };
+                format!(
+                    " {s}, {m} | {t} | {} [{}, {}], {}/{} | {} | {verdict} |",
+                    seconds(c.seconds.median),
+                    seconds(c.seconds.q1),
+                    seconds(c.seconds.q3),
+                    c.not_converged,
+                    c.trials,
+                    pv.map_or("–".into(), |v| format!("{v:.3}"))
+                )
+            }
+            _ => " – | – | – | – | – |".to_string(),
+        };
+        let _ = writeln!(md, "{ours}{theirs}");
+    }
+    let _ = writeln!(md, "\n## Table 2: the optimum\n");
+    match optimum {
+        Some(o) => {
+            let _ = writeln!(
+                md,
+                "seadock: population {}, selection rate {}, mutation rate {}: median {} s [{}, {}], {}/{} not converged. \
+                 The paper (Table 2): population 40, selection rate 0.6, mutation rate 0.1, 0.125 s.\n",
+                o.population,
+                o.selection_rate,
+                o.mutation_rate,
+                seconds(o.seconds.median),
+                seconds(o.seconds.q1),
+                seconds(o.seconds.q3),
+                o.not_converged,
+                o.trials
+            );
+        }
+        None => md.push_str("No trial ran.\n\n"),
+    }
+    let _ = writeln!(md, "## Figures\n");
+    for f in figures {
+        let _ = writeln!(md, "![{f}]({f})\n");
+    }
+    let _ = writeln!(md, "## Every combination\n");
+    let _ = writeln!(
+        md,
+        "| population | selection | mutation | median s | IQR s | not converged | median compute ms/trial |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    for c in combos {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {}–{} | {}/{} | {} |",
+            c.population,
+            c.selection_rate,
+            c.mutation_rate,
+            seconds(c.seconds.median),
+            seconds(c.seconds.q1),
+            seconds(c.seconds.q3),
+            c.not_converged,
+            c.trials,
+            c.wall_ms_median.map_or("–".into(), |w| format!("{w:.1}"))
+        );
+    }
+    md
+}

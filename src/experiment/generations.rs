@@ -1,0 +1,100 @@
+//! How many RM-GA generations one control period holds, against population
+//! size (section 5.2, Fig. 8), measured on this machine.
+
+use std::time::Duration;
+
+use serde::{Deserialize, Serialize};
+
+use super::TankScene;
+use super::stats::quantile;
+use crate::estimator::{Budget, EstimatorConfig, PoseEstimator};
+use crate::ga::GaParams;
+use crate::vision::StereoFrame;
+
+/// The populations of Fig. 8.
+pub const FIG8_POPULATIONS: [usize; 11] = [10, 20, 40, 60, 80, 100, 160, 240, 320, 400, 500];
+
+/// The generations the paper's PC completed in 33 ms at `population`: Fig. 8
+/// falls as about 370 / population (37 at 10, 9 at 40, 1 from 360 on), and at
+/// least one generation always ran.
+pub fn paper_generations(population: usize) -> u64 {
+    ((370.0 / population as f64).round() as u64).max(1)
+}
+
+/// One row of the Fig. 8 table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GenerationsRow {
+    /// Chromosomes in the population.
+    pub population: usize,
+    /// Median generations per period over the measured periods.
+    pub generations_median: f64,
+    /// 10th percentile.
+    pub generations_p10: f64,
+    /// 90th percentile.
+    pub generations_p90: f64,
+    /// Periods measured.
+    pub periods: usize,
+    /// The paper's figure for this population (≈ 370 / population, ≥ 1).
+    pub paper: u64,
+}
+
+/// Measures, for each population, the generations completed in `periods`
+/// successive control periods of length `period` on the prepared `frames`
+/// (cycled): each period re-evaluates the kept population on a new frame, then
+/// evolves until the period ends, as `seadock track` does (without the 1.5 ms
+/// of image preprocessing, done beforehand). Seeding is off: this is RM-GA.
+pub fn measure(
+    scene: &TankScene,
+    frames: &[StereoFrame],
+    populations: &[usize],
+    periods: usize,
+    period: Duration,
+    seed: u64,
+    mut progress: impl FnMut(),
+) -> crate::Result<Vec<GenerationsRow>> {
+    let mut rows = Vec::with_capacity(populations.len());
+    for &population in populations {
+        let config = EstimatorConfig {
+            ga: GaParams {
+                population,
+                ..GaParams::default()
+            },
+            seed,
+            seeding: false,
+            ..EstimatorConfig::default()
+        };
+        let mut estimator = PoseEstimator::new(scene.rig.clone(), scene.marker.clone(), config)?;
+        // One unmeasured period warms caches and the population.
+        estimator.track_prepared(&frames[0], Budget::WallClock(period));
+        let counts: Vec<f64> = (0..periods)
+            .map(|k| {
+                let e = estimator
+                    .track_prepared(&frames[(k + 1) % frames.len()], Budget::WallClock(period));
+                e.generations as f64
+            })
+            .collect();
+        rows.push(GenerationsRow {
+            population,
+            generations_median: quantile(&counts, 0.5).unwrap_or(0.0),
+            generations_p10: quantile(&counts, 0.1).unwrap_or(0.0),
+            generations_p90: quantile(&counts, 0.9).unwrap_or(0.0),
+            periods,
+            paper: paper_generations(population),
+        });
+        progress();
+    }
+    Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_paper_budget_follows_fig8() {
+        assert_eq!(paper_generations(10), 37);
+        assert_eq!(paper_generations(40), 9);
+        assert_eq!(paper_generations(360), 1);
+        assert_eq!(paper_generations(500), 1);
+    }
+}

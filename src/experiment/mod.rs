@@ -1,0 +1,77 @@
+//! The paper's parameter experiments (section 5): the static tank scene of
+//! section 5.1, the generations RM-GA completes per control period (Fig. 8)
+//! and the sweep over population, selection and mutation rate (section 5.3,
+//! Figs. 9–14, Tables 1–2).
+
+mod analysis;
+pub mod generations;
+pub mod stats;
+pub mod sweep;
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+use crate::camera::StereoRig;
+use crate::geometry::{MarkerPose, rotation_from_rpy_deg};
+use crate::marker::MarkerModel;
+use crate::sim::{ClearWater, RenderOptions, Renderer, Station};
+use crate::vision::{StereoFrame, Vision};
+
+/// Frames per second of the paper's cameras (NTSC): one frame per 33 ms period.
+pub const FPS: f64 = 30.0;
+
+/// Section 5.1's static environment: the paper's rig in clear tank water, the
+/// marker 415 mm ahead of the cameras and 10 mm below them (130 mm and 120 mm
+/// above the tank floor), facing them. Successive frames differ only by
+/// sensor noise, the paper's "dynamic images".
+#[derive(Debug, Clone)]
+pub struct TankScene {
+    /// The rig.
+    pub rig: StereoRig,
+    /// The marker.
+    pub marker: MarkerModel,
+    /// The marker's pose, Σ_M in Σ_H.
+    pub pose: MarkerPose,
+}
+
+impl Default for TankScene {
+    fn default() -> Self {
+        TankScene {
+            rig: StereoRig::paper(),
+            marker: MarkerModel::default(),
+            pose: MarkerPose::from_parts(
+                Vector3::new(415.0, 0.0, 10.0),
+                rotation_from_rpy_deg(0.0, 0.0, 0.0),
+            ),
+        }
+    }
+}
+
+impl TankScene {
+    /// `n` frames rendered with noise seeds `seed, seed + 1, …` and prepared
+    /// into hue-class maps, ready to be replayed by many trials.
+    pub fn frames(&self, n: usize, seed: u64) -> Vec<StereoFrame> {
+        let renderer = Renderer::new(
+            self.rig.clone(),
+            self.marker.clone(),
+            Station::default(),
+            ClearWater::default(),
+        );
+        let vision = Vision::new(&self.rig, &self.marker);
+        (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let pair = renderer.render(
+                    &self.pose,
+                    &RenderOptions::default(),
+                    seed.wrapping_add(i as u64),
+                );
+                let mut frame = StereoFrame::for_rig(&self.rig);
+                vision
+                    .prepare(&pair.left, &pair.right, &mut frame)
+                    .expect("rendered images have the rig's size");
+                frame
+            })
+            .collect()
+    }
+}

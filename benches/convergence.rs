@@ -5,16 +5,18 @@
 //! generations as this machine completes in 33 ms, with and without seeding.
 //! Prints a table; a measurement, not a timing, so it has its own harness.
 
-use seadock::estimator::{Budget, CONTROL_PERIOD, EstimatorConfig, GOOD_FITNESS, PoseEstimator};
+use seadock::estimator::{
+    Budget, COARSE_SCALES_PX, CONTROL_PERIOD, EstimatorConfig, GOOD_FITNESS, PoseEstimator,
+};
 use seadock::experiment::TankScene;
-use seadock::vision::StereoFrame;
+use seadock::vision::ScaledFrame;
 
 const TRIALS: u64 = 30;
 const HORIZON: usize = 90;
 
 fn frames_to_good(
     scene: &TankScene,
-    frames: &[StereoFrame],
+    frames: &[ScaledFrame],
     budget: Budget,
     seeding: bool,
     seed: u64,
@@ -46,7 +48,7 @@ fn main() {
         return;
     }
     let scene = TankScene::default();
-    let frames = scene.frames(HORIZON, 1000);
+    let frames = scene.frames(HORIZON, 1000, &COARSE_SCALES_PX);
     println!(
         "frames (33 ms each) to F >= 0.6 from a random population, {TRIALS} trials, horizon {HORIZON} frames"
     );

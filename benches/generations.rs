@@ -13,7 +13,7 @@ use seadock::optim::Solver;
 
 fn bench(c: &mut Criterion) {
     let scene = TankScene::default();
-    let frame = &scene.frames(1, 0)[0];
+    let frame = &scene.frames(1, 0, &[])[0];
     let mut group = c.benchmark_group("generation");
     group.throughput(Throughput::Elements(1));
     for population in [10, 20, 40, 60, 80, 160, 320, 500] {
@@ -22,6 +22,7 @@ fn bench(c: &mut Criterion) {
                 population,
                 ..GaParams::default()
             },
+            coarse_scales_px: Vec::new(),
             ..EstimatorConfig::default()
         };
         let mut estimator =
@@ -29,7 +30,7 @@ fn bench(c: &mut Criterion) {
         estimator.track_prepared(frame, Budget::Generations(200));
         let model = estimator.model().clone();
         let mut ga = estimator.solver().clone();
-        let objective = FrameFitness::new(&model, frame);
+        let objective = FrameFitness::new(&model, frame.fine());
         group.bench_with_input(
             BenchmarkId::from_parameter(population),
             &population,

@@ -14,12 +14,20 @@ use crate::geometry::{MarkerPose, Optical, Point, PoseParams};
 use crate::marker::MarkerModel;
 use crate::optim::Solver;
 use crate::seeding::Seeder;
-use crate::vision::{StereoFrame, Vision};
+use crate::vision::{ScaledFrame, StereoFrame, Vision};
 
 /// The paper's detection threshold: below it the pose is not used (section 6.1.4).
 pub const DETECTION_THRESHOLD: f64 = 0.2;
 /// The paper's "good" fitness, the convergence criterion of section 5.3.
 pub const GOOD_FITNESS: f64 = 0.6;
+/// The fitness at a coarse scale from which the search moves to the next
+/// finer one.
+pub const PROMOTION_FITNESS: f64 = 0.8;
+
+/// The default scales of the coarse-to-fine acquisition: dilation radii in
+/// pixels, coarsest first.
+pub const COARSE_SCALES_PX: [u32; 3] = [64, 24, 8];
+
 /// The paper's control period, 33 ms (30 fps).
 pub const CONTROL_PERIOD: Duration = Duration::from_millis(33);
 
@@ -80,6 +88,9 @@ pub struct EstimatorConfig {
     /// Whether each frame adds a blob-triangulated pose to the population
     /// (see [`crate::seeding`]); off, the search is the paper's RM-GA alone.
     pub seeding: bool,
+    /// Dilation radii of the coarse-to-fine acquisition, coarsest first;
+    /// empty for Eq. (1) alone, as the paper.
+    pub coarse_scales_px: Vec<u32>,
 }
 
 impl Default for EstimatorConfig {
@@ -91,6 +102,7 @@ impl Default for EstimatorConfig {
             threshold: DETECTION_THRESHOLD,
             pattern: SamplePattern::default(),
             seeding: true,
+            coarse_scales_px: COARSE_SCALES_PX.to_vec(),
         }
     }
 }
@@ -99,7 +111,7 @@ impl Default for EstimatorConfig {
 /// whose state is carried from frame to frame.
 pub struct PoseEstimator<S: Solver = RmGa> {
     vision: Vision,
-    frame: StereoFrame,
+    frame: ScaledFrame,
     core: Core<S>,
 }
 
@@ -111,6 +123,10 @@ struct Core<S> {
     solver: S,
     threshold: f64,
     seeder: Option<Seeder>,
+    /// Dilation radii of the coarse-to-fine acquisition, coarsest first.
+    scales: Vec<u32>,
+    /// Index into `scales`; `scales.len()` is Eq. (1) itself.
+    level: usize,
 }
 
 impl PoseEstimator<RmGa> {
@@ -120,6 +136,7 @@ impl PoseEstimator<RmGa> {
         let mut estimator =
             Self::with_solver(rig, marker, config.pattern, solver, config.threshold)?;
         estimator.set_seeding(config.seeding);
+        estimator.set_coarse_scales(&config.coarse_scales_px);
         Ok(estimator)
     }
 }
@@ -141,7 +158,7 @@ impl<S: Solver> PoseEstimator<S> {
         }
         Ok(PoseEstimator {
             vision: Vision::new(&rig, &marker),
-            frame: StereoFrame::for_rig(&rig),
+            frame: ScaledFrame::new(StereoFrame::for_rig(&rig), &[]),
             core: Core {
                 model: FitnessModel::new(&rig, &marker, pattern),
                 rig,
@@ -149,6 +166,8 @@ impl<S: Solver> PoseEstimator<S> {
                 solver,
                 threshold,
                 seeder: None,
+                scales: Vec::new(),
+                level: 0,
             },
         })
     }
@@ -157,6 +176,19 @@ impl<S: Solver> PoseEstimator<S> {
     pub fn set_seeding(&mut self, on: bool) {
         let core = &mut self.core;
         core.seeder = on.then(|| Seeder::new(&core.rig, &core.marker));
+    }
+
+    /// Sets the dilation radii of the coarse-to-fine acquisition, coarsest
+    /// first (empty: search with Eq. (1) alone, as the paper); the search
+    /// starts again at the coarsest scale.
+    pub fn set_coarse_scales(&mut self, radii_px: &[u32]) {
+        self.core.scales = radii_px.iter().copied().filter(|&r| r > 0).collect();
+        self.core.level = 0;
+        let fine = std::mem::replace(
+            &mut self.frame,
+            ScaledFrame::new(StereoFrame::for_rig(&self.core.rig), &[]),
+        );
+        self.frame = ScaledFrame::new(fine.fine().clone(), &self.core.scales);
     }
 
     /// The solver, for inspecting its state (RM-GA's population).
@@ -176,7 +208,7 @@ impl<S: Solver> PoseEstimator<S> {
 
     /// The last frame's hue-class maps.
     pub fn frame(&self) -> &StereoFrame {
-        &self.frame
+        self.frame.fine()
     }
 
     /// One video frame: preprocess the pair, re-evaluate the kept population on
@@ -197,37 +229,89 @@ impl<S: Solver> PoseEstimator<S> {
         patience: Option<u64>,
     ) -> Result<Estimate> {
         let start = Instant::now();
-        self.vision.prepare(left, right, &mut self.frame)?;
+        self.vision.prepare_scaled(left, right, &mut self.frame)?;
         Ok(self.core.run(&self.frame, budget, patience, start))
     }
 
     /// One frame already prepared by [`Vision::prepare`] (an experiment
-    /// replaying the same frames many times prepares them once); `elapsed`
-    /// then leaves the preprocessing out.
-    pub fn track_prepared(&mut self, frame: &StereoFrame, budget: Budget) -> Estimate {
+    /// replaying the same frames many times prepares them, and their
+    /// dilations, once); `elapsed` then leaves the preprocessing out.
+    pub fn track_prepared(&mut self, frame: &ScaledFrame, budget: Budget) -> Estimate {
         self.core.run(frame, budget, None, Instant::now())
     }
 }
 
 impl<S: Solver> Core<S> {
+    /// The scale the search is at: a dilation radius, 0 for Eq. (1) itself.
+    fn dilation(&self) -> u32 {
+        self.scales.get(self.level).copied().unwrap_or(0)
+    }
+
     fn run(
         &mut self,
-        frame: &StereoFrame,
+        frame: &ScaledFrame,
         budget: Budget,
         patience: Option<u64>,
         start: Instant,
     ) -> Estimate {
         let (g0, e0) = (self.solver.iterations(), self.solver.evaluations());
-        let objective = FrameFitness::new(&self.model, frame);
-        self.solver.rescore(&objective);
-        if let Some(pose) = self.seeder.as_mut().and_then(|s| s.hypothesis(frame)) {
+        let fine = self.scales.len();
+        let maps = frame.at(self.dilation());
+        self.solver
+            .rescore(&FrameFitness::dilated(&self.model, &maps, self.dilation()));
+        if self.level == fine && fine > 0 && self.solver.best().fitness < self.threshold {
+            // The marker is lost: search again from the coarsest scale.
+            self.level = 0;
+            let maps = frame.at(self.dilation());
+            self.solver
+                .rescore(&FrameFitness::dilated(&self.model, &maps, self.dilation()));
+        }
+        if let Some(pose) = self
+            .seeder
+            .as_mut()
+            .and_then(|s| s.hypothesis(frame.fine()))
+        {
             self.solver.seed(&PoseParams::from_pose(&pose));
         }
-        evolve(&mut self.solver, &objective, budget, start, patience);
-        self.estimate(start, g0, e0)
+        let (mut best, mut since_improvement, mut done) = (self.solver.best().fitness, 0u64, 0u64);
+        let mut maps = frame.at(self.dilation());
+        loop {
+            let more = match budget {
+                Budget::Generations(n) => done < n,
+                Budget::WallClock(d) => done == 0 || start.elapsed() < d,
+            };
+            if !more || patience.is_some_and(|p| since_improvement >= p) {
+                break;
+            }
+            self.solver
+                .step(&FrameFitness::dilated(&self.model, &maps, self.dilation()));
+            done += 1;
+            let f = self.solver.best().fitness;
+            if self.level < fine && f >= PROMOTION_FITNESS {
+                // Good enough at this scale: continue at the next finer one.
+                self.level += 1;
+                maps = frame.at(self.dilation());
+                self.solver
+                    .rescore(&FrameFitness::dilated(&self.model, &maps, self.dilation()));
+                (best, since_improvement) = (self.solver.best().fitness, 0);
+            } else if f > best {
+                (best, since_improvement) = (f, 0);
+            } else {
+                since_improvement += 1;
+            }
+        }
+        // The reported fitness is always Eq. (1) itself.
+        let fitness = if self.level == fine {
+            self.solver.best().fitness
+        } else {
+            self.model
+                .evaluate(frame.fine(), &self.solver.best().params)
+        };
+        let extra = u64::from(self.level != fine);
+        self.estimate(fitness, start, g0, e0 - extra)
     }
 
-    fn estimate(&self, start: Instant, g0: u64, e0: u64) -> Estimate {
+    fn estimate(&self, fitness: f64, start: Instant, g0: u64, e0: u64) -> Estimate {
         let best = self.solver.best();
         let pose = best.params.to_pose().unwrap_or_else(|| {
             PoseParams {
@@ -245,43 +329,13 @@ impl<S: Solver> Core<S> {
             .map(|(b, c)| (b.name.clone(), c))
             .collect();
         Estimate {
-            detected: best.fitness >= self.threshold,
-            fitness: best.fitness,
+            detected: fitness >= self.threshold,
+            fitness,
             pose,
             balls,
             generations: self.solver.iterations() - g0,
             evaluations: self.solver.evaluations() - e0,
             elapsed: start.elapsed(),
-        }
-    }
-}
-
-fn evolve<S: Solver>(
-    solver: &mut S,
-    objective: &FrameFitness,
-    budget: Budget,
-    start: Instant,
-    patience: Option<u64>,
-) {
-    let mut best = solver.best().fitness;
-    let mut since_improvement = 0u64;
-    let mut done = 0u64;
-    loop {
-        let more = match budget {
-            Budget::Generations(n) => done < n,
-            Budget::WallClock(d) => done == 0 || start.elapsed() < d,
-        };
-        if !more || patience.is_some_and(|p| since_improvement >= p) {
-            break;
-        }
-        solver.step(objective);
-        done += 1;
-        let f = solver.best().fitness;
-        if f > best {
-            best = f;
-            since_improvement = 0;
-        } else {
-            since_improvement += 1;
         }
     }
 }

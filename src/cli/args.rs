@@ -7,7 +7,7 @@ use std::time::Duration;
 use clap::{Args, ValueEnum};
 use seadock::Result;
 use seadock::camera::{StereoRig, load_calibration};
-use seadock::estimator::{Budget, DETECTION_THRESHOLD, EstimatorConfig};
+use seadock::estimator::{Budget, COARSE_SCALES_PX, DETECTION_THRESHOLD, EstimatorConfig};
 use seadock::ga::{GaParams, GeneCoding, Interval, SearchSpace};
 use seadock::marker::MarkerModel;
 use seadock::sim::Keyframe;
@@ -110,6 +110,11 @@ pub struct SearchArgs {
     /// joins the population
     #[arg(long)]
     pub no_seeding: bool,
+
+    /// Search on Eq. (1) alone from the start, as the paper, instead of
+    /// acquiring the marker on coarser scales first
+    #[arg(long)]
+    pub no_coarse_to_fine: bool,
 }
 
 impl SearchArgs {
@@ -137,6 +142,11 @@ impl SearchArgs {
             seed: self.seed,
             threshold: self.threshold,
             seeding: !self.no_seeding,
+            coarse_scales_px: if self.no_coarse_to_fine {
+                Vec::new()
+            } else {
+                COARSE_SCALES_PX.to_vec()
+            },
             ..EstimatorConfig::default()
         };
         config.ga.validate()?;

@@ -60,7 +60,7 @@ pub fn generations(args: &GenerationsArgs) -> Result<()> {
         return Err(Error::parameter("--periods", "must be at least 1"));
     }
     let scene = TankScene::default();
-    let frames = scene.frames(8, args.seed);
+    let frames = scene.frames(8, args.seed, &[]);
     let progress = bar(args.populations.len(), "measuring {pos}/{len} populations");
     let period = Duration::from_secs_f64(args.period_ms / 1000.0);
     let rows = measure(
@@ -189,6 +189,11 @@ pub struct SweepRunArgs {
     /// Mutation rates, comma-separated
     #[arg(long, value_delimiter = ',', value_name = "M,...")]
     pub mutation_rates: Option<Vec<f64>>,
+
+    /// Acquire the marker coarse to fine, as seadock does, instead of on
+    /// Eq. (1) alone, as the paper
+    #[arg(long)]
+    pub coarse_to_fine: bool,
 }
 
 pub fn sweep(args: &SweepArgs) -> Result<()> {
@@ -212,6 +217,7 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
         SweepConfig::paper(mode)
     };
     config.seed = a.seed;
+    config.coarse_to_fine = a.coarse_to_fine;
     if let Some(t) = a.trials {
         config.trials = t;
     }

@@ -9,7 +9,7 @@ use super::TankScene;
 use super::stats::quantile;
 use crate::estimator::{Budget, EstimatorConfig, PoseEstimator};
 use crate::ga::GaParams;
-use crate::vision::StereoFrame;
+use crate::vision::ScaledFrame;
 
 /// The populations of Fig. 8.
 pub const FIG8_POPULATIONS: [usize; 11] = [10, 20, 40, 60, 80, 100, 160, 240, 320, 400, 500];
@@ -42,10 +42,11 @@ pub struct GenerationsRow {
 /// successive control periods of length `period` on the prepared `frames`
 /// (cycled): each period re-evaluates the kept population on a new frame, then
 /// evolves until the period ends, as `seadock track` does (without the 1.5 ms
-/// of image preprocessing, done beforehand). Seeding is off: this is RM-GA.
+/// of image preprocessing, done beforehand). Seeding and the coarse-to-fine
+/// acquisition are off: this is RM-GA on Eq. (1).
 pub fn measure(
     scene: &TankScene,
-    frames: &[StereoFrame],
+    frames: &[ScaledFrame],
     populations: &[usize],
     periods: usize,
     period: Duration,
@@ -61,6 +62,7 @@ pub fn measure(
             },
             seed,
             seeding: false,
+            coarse_scales_px: Vec::new(),
             ..EstimatorConfig::default()
         };
         let mut estimator = PoseEstimator::new(scene.rig.clone(), scene.marker.clone(), config)?;

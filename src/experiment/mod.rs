@@ -15,7 +15,7 @@ use crate::camera::StereoRig;
 use crate::geometry::{MarkerPose, rotation_from_rpy_deg};
 use crate::marker::MarkerModel;
 use crate::sim::{ClearWater, RenderOptions, Renderer, Station};
-use crate::vision::{StereoFrame, Vision};
+use crate::vision::{ScaledFrame, StereoFrame, Vision};
 
 /// Frames per second of the paper's cameras (NTSC): one frame per 33 ms period.
 pub const FPS: f64 = 30.0;
@@ -49,8 +49,9 @@ impl Default for TankScene {
 
 impl TankScene {
     /// `n` frames rendered with noise seeds `seed, seed + 1, …` and prepared
-    /// into hue-class maps, ready to be replayed by many trials.
-    pub fn frames(&self, n: usize, seed: u64) -> Vec<StereoFrame> {
+    /// into hue-class maps with their dilations by `coarse_scales_px`, ready to
+    /// be replayed by many trials.
+    pub fn frames(&self, n: usize, seed: u64, coarse_scales_px: &[u32]) -> Vec<ScaledFrame> {
         let renderer = Renderer::new(
             self.rig.clone(),
             self.marker.clone(),
@@ -70,7 +71,9 @@ impl TankScene {
                 vision
                     .prepare(&pair.left, &pair.right, &mut frame)
                     .expect("rendered images have the rig's size");
-                frame
+                let scaled = ScaledFrame::new(frame, coarse_scales_px);
+                scaled.precompute();
+                scaled
             })
             .collect()
     }

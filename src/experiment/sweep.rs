@@ -34,9 +34,11 @@ use super::generations::{measure, paper_generations};
 use super::stats::{Quartiles, mann_whitney_p, quartiles};
 use super::{FPS, TankScene};
 use crate::error::{Error, Result, read_text, toml_error};
-use crate::estimator::{Budget, CONTROL_PERIOD, EstimatorConfig, GOOD_FITNESS, PoseEstimator};
+use crate::estimator::{
+    Budget, COARSE_SCALES_PX, CONTROL_PERIOD, EstimatorConfig, GOOD_FITNESS, PoseEstimator,
+};
 use crate::ga::GaParams;
-use crate::vision::StereoFrame;
+use crate::vision::ScaledFrame;
 
 /// The paper's Table 1: population, selection rate, mutation rate and the
 /// fastest convergence time to fitness 0.6, seconds.
@@ -79,6 +81,11 @@ pub struct SweepConfig {
     pub horizon_s: f64,
     /// Seed from which every trial's seed and the frames' noise derive.
     pub seed: u64,
+    /// Whether RM-GA acquires the marker coarse to fine (seadock's
+    /// improvement, see [`crate::estimator::COARSE_SCALES_PX`]) or on Eq. (1)
+    /// alone, as the paper.
+    #[serde(default)]
+    pub coarse_to_fine: bool,
 }
 
 impl SweepConfig {
@@ -92,6 +99,7 @@ impl SweepConfig {
             trials: 30,
             horizon_s: 3.0,
             seed: 0,
+            coarse_to_fine: false,
         }
     }
 
@@ -101,6 +109,15 @@ impl SweepConfig {
             trials: 2,
             horizon_s: 1.0,
             ..SweepConfig::paper(budget)
+        }
+    }
+
+    /// The dilation radii of the acquisition.
+    pub fn coarse_scales(&self) -> Vec<u32> {
+        if self.coarse_to_fine {
+            COARSE_SCALES_PX.to_vec()
+        } else {
+            Vec::new()
         }
     }
 
@@ -398,9 +415,10 @@ impl TimingRecord {
 /// `generations_per_frame` generations each.
 pub fn run_trial(
     scene: &TankScene,
-    frames: &[StereoFrame],
+    frames: &[ScaledFrame],
     spec: &TrialSpec,
     generations_per_frame: u64,
+    coarse_scales_px: &[u32],
 ) -> Result<(TrialRecord, TimingRecord)> {
     let config = EstimatorConfig {
         ga: GaParams {
@@ -411,6 +429,7 @@ pub fn run_trial(
         },
         seed: spec.seed,
         seeding: false,
+        coarse_scales_px: coarse_scales_px.to_vec(),
         ..EstimatorConfig::default()
     };
     let mut estimator = PoseEstimator::new(scene.rig.clone(), scene.marker.clone(), config)?;
@@ -572,7 +591,8 @@ pub fn run(
         write_atomic(&manifest_path, &text)?;
     }
     let scene = TankScene::default();
-    let frames = scene.frames(config.frames(), config.seed);
+    let scales = config.coarse_scales();
+    let frames = scene.frames(config.frames(), config.seed, &scales);
     let budget = budget_for(dir, config, options, &scene, &frames)?;
     write_budget(dir, &budget)?;
 
@@ -615,7 +635,7 @@ pub fn run(
     let total = specs.len();
     progress(done.len(), total);
     todo.par_iter().try_for_each(|spec| -> Result<()> {
-        let (record, timing) = run_trial(&scene, &frames, spec, budget[&spec.population])?;
+        let (record, timing) = run_trial(&scene, &frames, spec, budget[&spec.population], &scales)?;
         let mut guard = sinks.lock().expect("no writer panics");
         let (trials, timings, finished) = &mut *guard;
         writeln!(trials, "{}", record.to_csv())
@@ -648,7 +668,7 @@ fn budget_for(
     config: &SweepConfig,
     options: &RunOptions,
     scene: &TankScene,
-    frames: &[StereoFrame],
+    frames: &[ScaledFrame],
 ) -> Result<BudgetTable> {
     let table: BudgetTable = match config.budget {
         BudgetMode::Paper => config

@@ -7,8 +7,9 @@ use std::ops::Range;
 use super::{SamplePattern, Silhouette};
 use crate::vision::HueClassMap;
 
-/// How many points of `range` (whole 8-point blocks) land on pixels of ball
-/// `bit`: the same count as [`super::hits_scalar`]. Unless `CHECKED`, every
+/// How many points of `range` (whole 8-point blocks), relative radii scaled
+/// by `grow`, land on pixels of ball `bit`: the same count as
+/// [`super::hits_scalar`]. Unless `CHECKED`, every
 /// point must lie on the image; if `CHECKED`, points off it read the map's
 /// empty sentinel.
 ///
@@ -22,6 +23,7 @@ pub(super) unsafe fn hits<const CHECKED: bool>(
     pattern: &SamplePattern,
     s: &Silhouette,
     inv_rho: f32,
+    grow: f32,
     range: Range<usize>,
     bit: u32,
 ) -> u32 {
@@ -35,6 +37,7 @@ pub(super) unsafe fn hits<const CHECKED: bool>(
         _mm256_set1_ps(d),
     );
     let inv = _mm256_set1_ps(inv_rho);
+    let grow = _mm256_set1_ps(grow);
     let zero = _mm256_setzero_ps();
     let width = _mm256_set1_epi32(map.width() as i32);
     let (w, h) = (
@@ -51,7 +54,7 @@ pub(super) unsafe fn hits<const CHECKED: bool>(
         let sn = unsafe { _mm256_loadu_ps(pattern.sin.as_ptr().add(j)) };
         let rel = unsafe { _mm256_loadu_ps(pattern.relative.as_ptr().add(j)) };
         let px = unsafe { _mm256_loadu_ps(pattern.pixels.as_ptr().add(j)) };
-        let r = _mm256_max_ps(_mm256_fmadd_ps(px, inv, rel), zero);
+        let r = _mm256_max_ps(_mm256_fmadd_ps(px, inv, _mm256_mul_ps(rel, grow)), zero);
         let du = _mm256_fmadd_ps(m11, c, _mm256_mul_ps(m12, sn));
         let dv = _mm256_fmadd_ps(m21, c, _mm256_mul_ps(m22, sn));
         let uf = _mm256_fmadd_ps(r, du, cu);

@@ -296,23 +296,45 @@ impl FitnessModel {
 
     /// `[F_L, F_R]`, each in [−1, 1].
     pub fn evaluate_per_camera(&self, frame: &StereoFrame, phi: &PoseParams) -> [f64; 2] {
+        self.evaluate_per_camera_dilated(frame, phi, 0.0)
+    }
+
+    /// Eq. (1) at a coarser scale: on maps dilated by a square of half-width
+    /// `dilation_px` (see [`HueClassMap::dilated`]), with each ball's rings
+    /// grown to the dilated blob. At 0 it is [`FitnessModel::evaluate`].
+    pub fn evaluate_dilated(&self, frame: &StereoFrame, phi: &PoseParams, dilation_px: f32) -> f64 {
+        let [fl, fr] = self.evaluate_per_camera_dilated(frame, phi, dilation_px);
+        (fl + fr) / 2.0
+    }
+
+    fn evaluate_per_camera_dilated(
+        &self,
+        frame: &StereoFrame,
+        phi: &PoseParams,
+        dilation_px: f32,
+    ) -> [f64; 2] {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: `avx2` is set only where the CPU has AVX2, FMA and POPCNT.
-            return unsafe { self.evaluate_avx2(frame, phi) };
+            return unsafe { self.evaluate_avx2(frame, phi, dilation_px) };
         }
-        self.evaluate_scalar(frame, phi)
+        self.evaluate_scalar(frame, phi, dilation_px)
     }
 
     /// The same code compiled for AVX2, FMA and POPCNT.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma,popcnt")]
-    unsafe fn evaluate_avx2(&self, frame: &StereoFrame, phi: &PoseParams) -> [f64; 2] {
-        self.evaluate_scalar(frame, phi)
+    unsafe fn evaluate_avx2(
+        &self,
+        frame: &StereoFrame,
+        phi: &PoseParams,
+        dilation_px: f32,
+    ) -> [f64; 2] {
+        self.evaluate_scalar(frame, phi, dilation_px)
     }
 
     #[inline(always)]
-    fn evaluate_scalar(&self, frame: &StereoFrame, phi: &PoseParams) -> [f64; 2] {
+    fn evaluate_scalar(&self, frame: &StereoFrame, phi: &PoseParams, dilation_px: f32) -> [f64; 2] {
         let Some(r) = phi.rotation_rows() else {
             return [-1.0, -1.0];
         };
@@ -326,7 +348,7 @@ impl FitnessModel {
             let mut score = 0i32;
             for ball in &self.balls {
                 let p = add(&mat_vec(&rc, &ball.center), &tc);
-                score += self.score_ball(cam, map, ball, p);
+                score += self.score_ball(cam, map, ball, p, dilation_px);
             }
             *f = score as f64 / self.points_per_image;
         }
@@ -354,6 +376,7 @@ impl FitnessModel {
         map: &HueClassMap,
         ball: &BallModel,
         p: [f64; 3],
+        dilation_px: f32,
     ) -> i32 {
         let pattern = &self.pattern;
         let n = pattern.points_per_ball();
@@ -365,7 +388,14 @@ impl FitnessModel {
             return off_image;
         };
         let inv_rho = 1.0 / s.rho_px;
-        let reach = pattern.reach.0 + pattern.reach.1.max(0.0) * inv_rho;
+        // On a map dilated by a square of half-width d, a ball's blob holds the
+        // disc of radius ρ + d and lies within ρ + √2 d: inner rings scale
+        // with the first, outer rings with the second.
+        let grow = [
+            1.0 + dilation_px * inv_rho,
+            1.0 + std::f32::consts::SQRT_2 * dilation_px * inv_rho,
+        ];
+        let reach = pattern.reach.0 * grow[1] + pattern.reach.1.max(0.0) * inv_rho;
         // |m11 c + m12 s| ≤ |m11| + |m12|: a box around the ellipse, no square root.
         let half_u = reach * (s.axes[0].abs() + s.axes[1].abs()) + 0.01;
         let half_v = reach * (s.axes[2].abs() + s.axes[3].abs()) + 0.01;
@@ -382,9 +412,9 @@ impl FitnessModel {
             return off_image;
         }
         let (hits_in, hits_out) = if inside {
-            self.hits::<false>(map, &s, inv_rho, ball.bit)
+            self.hits::<false>(map, &s, inv_rho, grow, ball.bit)
         } else {
-            self.hits::<true>(map, &s, inv_rho, ball.bit)
+            self.hits::<true>(map, &s, inv_rho, grow, ball.bit)
         };
         (2 * hits_in as i32 - n_in) + (n_out - 2 * hits_out as i32)
     }
@@ -397,6 +427,7 @@ impl FitnessModel {
         map: &HueClassMap,
         s: &Silhouette,
         inv_rho: f32,
+        grow: [f32; 2],
         bit: u32,
     ) -> (u32, u32) {
         let pattern = &self.pattern;
@@ -408,26 +439,28 @@ impl FitnessModel {
             // caller checked that every point lies on the image.
             return unsafe {
                 (
-                    avx2::hits::<CHECKED>(map, pattern, s, inv_rho, inner, bit),
-                    avx2::hits::<CHECKED>(map, pattern, s, inv_rho, outer, bit),
+                    avx2::hits::<CHECKED>(map, pattern, s, inv_rho, grow[0], inner, bit),
+                    avx2::hits::<CHECKED>(map, pattern, s, inv_rho, grow[1], outer, bit),
                 )
             };
         }
         (
-            hits_scalar::<CHECKED>(map, pattern, s, inv_rho, inner, bit),
-            hits_scalar::<CHECKED>(map, pattern, s, inv_rho, outer, bit),
+            hits_scalar::<CHECKED>(map, pattern, s, inv_rho, grow[0], inner, bit),
+            hits_scalar::<CHECKED>(map, pattern, s, inv_rho, grow[1], outer, bit),
         )
     }
 }
 
-/// How many sample points `range` of the pattern land on pixels of ball
-/// `bit`. Unless `CHECKED`, every point must lie on the image.
+/// How many sample points `range` of the pattern, their relative radii
+/// scaled by `grow`, land on pixels of ball `bit`. Unless `CHECKED`, every
+/// point must lie on the image.
 #[inline(always)]
 fn hits_scalar<const CHECKED: bool>(
     map: &HueClassMap,
     pattern: &SamplePattern,
     s: &Silhouette,
     inv_rho: f32,
+    grow: f32,
     range: std::ops::Range<usize>,
     bit: u32,
 ) -> u32 {
@@ -440,7 +473,7 @@ fn hits_scalar<const CHECKED: bool>(
     let mask = 1u8 << bit;
     let mut hits = 0u32;
     for j in range {
-        let r = (pattern.relative[j] + pattern.pixels[j] * inv_rho).max(0.0);
+        let r = (pattern.relative[j] * grow + pattern.pixels[j] * inv_rho).max(0.0);
         let (c, sn) = (pattern.cos[j], pattern.sin[j]);
         let u = cu + r * (m11 * c + m12 * sn);
         let v = cv + r * (m21 * c + m22 * sn);
@@ -555,23 +588,40 @@ fn add(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
-/// The fitness of one frame, as an [`Objective`] for a solver.
+/// The fitness of one frame, as an [`Objective`] for a solver: Eq. (1), or
+/// Eq. (1) at a coarser scale on maps dilated by `dilation_px`.
 #[derive(Debug, Clone, Copy)]
 pub struct FrameFitness<'a> {
     model: &'a FitnessModel,
     frame: &'a StereoFrame,
+    dilation_px: f32,
 }
 
 impl<'a> FrameFitness<'a> {
     /// The objective "Eq. (1) on `frame`".
     pub fn new(model: &'a FitnessModel, frame: &'a StereoFrame) -> Self {
-        FrameFitness { model, frame }
+        FrameFitness {
+            model,
+            frame,
+            dilation_px: 0.0,
+        }
+    }
+
+    /// The objective "Eq. (1) at the scale of `frame`, which is a frame
+    /// dilated by `dilation_px`" (see [`FitnessModel::evaluate_dilated`]).
+    pub fn dilated(model: &'a FitnessModel, frame: &'a StereoFrame, dilation_px: u32) -> Self {
+        FrameFitness {
+            model,
+            frame,
+            dilation_px: dilation_px as f32,
+        }
     }
 }
 
 impl Objective for FrameFitness<'_> {
     fn fitness(&self, phi: &PoseParams) -> f64 {
-        self.model.evaluate(self.frame, phi)
+        self.model
+            .evaluate_dilated(self.frame, phi, self.dilation_px)
     }
 }
 

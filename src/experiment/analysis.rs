@@ -7,11 +7,11 @@ use std::path::Path;
 
 use plotters::style::RGBColor;
 
+use super::FPS;
 use super::sweep::{
     BudgetMode, Combination, PAPER_TABLE1, SweepConfig, TimingRecord, TrialRecord, best_of,
     combinations, paper_comparison, total_wall,
 };
-use super::{FPS, generations::paper_generations};
 use crate::error::{Error, Result};
 use crate::report::plot::{Panel, Series, panels_png};
 
@@ -31,6 +31,17 @@ fn seconds(s: f64) -> String {
     } else {
         "never".into()
     }
+}
+
+/// "median [q1, q3]" of a combination's seconds to converge.
+fn spread(c: &Combination) -> String {
+    let q = c.seconds;
+    format!(
+        "{} [{}, {}]",
+        seconds(q.median),
+        seconds(q.q1),
+        seconds(q.q3)
+    )
 }
 
 /// Writes `combinations.csv`, `table1.csv`, `table2.csv`, the figures and
@@ -130,7 +141,7 @@ pub fn write(
     let figures = figures(dir, config, &combos)?;
     save(
         "report.md",
-        markdown(config, &combos, optimum, timings, &figures),
+        markdown(config, trials, &combos, optimum, timings, &figures),
     )
 }
 
@@ -158,12 +169,12 @@ fn figures(dir: &Path, config: &SweepConfig, combos: &[Combination]) -> Result<V
         .iter()
         .map(|m| format!("mutation {m}"))
         .collect();
-    let titles: Vec<String> = config
-        .selection_rates
-        .iter()
-        .map(|s| format!("selection rate {s}"))
-        .collect();
     for (i, &p) in config.populations.iter().enumerate() {
+        let titles: Vec<String> = config
+            .selection_rates
+            .iter()
+            .map(|s| format!("population {p}, selection rate {s}"))
+            .collect();
         let panels: Vec<Panel> = config
             .selection_rates
             .iter()
@@ -241,6 +252,7 @@ fn figures(dir: &Path, config: &SweepConfig, combos: &[Combination]) -> Result<V
 
 fn markdown(
     config: &SweepConfig,
+    trials: &[TrialRecord],
     combos: &[Combination],
     optimum: Option<&Combination>,
     timings: &[TimingRecord],
@@ -254,16 +266,12 @@ fn markdown(
     let generations: Vec<String> = config
         .populations
         .iter()
-        .map(|&p| {
-            let g = combos
+        .filter_map(|&p| {
+            let g = trials
                 .iter()
-                .find(|c| c.population == p)
-                .map(|_| match config.budget {
-                    BudgetMode::Paper => paper_generations(p).to_string(),
-                    BudgetMode::Native => "see budget.csv".to_string(),
-                })
-                .unwrap_or_default();
-            format!("{p}: {g}")
+                .find(|r| r.population == p)?
+                .generations_per_frame;
+            Some(format!("{p}: {g}"))
         })
         .collect();
     let _ = writeln!(md, "# RM-GA parameter sweep (section 5.3)\n");
@@ -293,14 +301,11 @@ fn markdown(
         let Some(best) = best_of(combos, p) else {
             continue;
         };
-        let q = best.seconds;
         let ours = format!(
-            "| {p} | {}, {} | {} [{}, {}] | {}/{} |",
+            "| {p} | {}, {} | {} | {}/{} |",
             best.selection_rate,
             best.mutation_rate,
-            seconds(q.median),
-            seconds(q.q1),
-            seconds(q.q3),
+            spread(best),
             best.not_converged,
             best.trials
         );
@@ -320,10 +325,8 @@ fn markdown(
                     None => "no difference measurable".to_string(),
                 };
                 format!(
-                    " {s}, {m} | {t} | {} [{}, {}], {}/{} | {} | {verdict} |",
-                    seconds(c.seconds.median),
-                    seconds(c.seconds.q1),
-                    seconds(c.seconds.q3),
+                    " {s}, {m} | {t} | {}, {}/{} | {} | {verdict} |",
+                    spread(c),
                     c.not_converged,
                     c.trials,
                     pv.map_or("–".into(), |v| format!("{v:.3}"))
@@ -338,14 +341,12 @@ fn markdown(
         Some(o) => {
             let _ = writeln!(
                 md,
-                "seadock: population {}, selection rate {}, mutation rate {}: median {} s [{}, {}], {}/{} not converged. \
+                "seadock: population {}, selection rate {}, mutation rate {}: median [IQR] {} s, {}/{} not converged. \
                  The paper (Table 2): population 40, selection rate 0.6, mutation rate 0.1, 0.125 s.\n",
                 o.population,
                 o.selection_rate,
                 o.mutation_rate,
-                seconds(o.seconds.median),
-                seconds(o.seconds.q1),
-                seconds(o.seconds.q3),
+                spread(o),
                 o.not_converged,
                 o.trials
             );

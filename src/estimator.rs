@@ -201,11 +201,6 @@ impl<S: Solver> PoseEstimator<S> {
         &self.core.model
     }
 
-    /// The preprocessing, to prepare frames once for many runs.
-    pub fn vision(&self) -> &Vision {
-        &self.vision
-    }
-
     /// The last frame's hue-class maps.
     pub fn frame(&self) -> &StereoFrame {
         self.frame.fine()

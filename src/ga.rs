@@ -262,22 +262,6 @@ impl SearchSpace {
         ];
         Chromosome::from_genes(codes.map(|c| coding.to_bits(c)))
     }
-
-    /// Whether a pose lies inside the space.
-    pub fn contains(&self, phi: &PoseParams) -> bool {
-        let v = [
-            phi.position_mm[0],
-            phi.position_mm[1],
-            phi.position_mm[2],
-            phi.epsilon[0],
-            phi.epsilon[1],
-            phi.epsilon[2],
-        ];
-        self.intervals()
-            .iter()
-            .zip(v)
-            .all(|((_, iv), x)| x >= iv.lo && x <= iv.hi)
-    }
 }
 
 /// RM-GA's parameters; the defaults are the paper's optimum (Table 2).
@@ -399,16 +383,6 @@ impl RmGa {
             generations: 0,
             evaluations: 0,
         })
-    }
-
-    /// The parameters.
-    pub fn params(&self) -> &GaParams {
-        &self.params
-    }
-
-    /// The search space.
-    pub fn space(&self) -> &SearchSpace {
-        &self.space
     }
 
     /// The population, best first once evaluated.

@@ -193,14 +193,6 @@ impl StereoFrame {
             right: self.right.dilated(radius),
         }
     }
-
-    /// One camera's map.
-    pub fn map(&self, side: Side) -> &HueClassMap {
-        match side {
-            Side::Left => &self.left,
-            Side::Right => &self.right,
-        }
-    }
 }
 
 /// A stereo frame with the coarser scales a coarse-to-fine search may ask
@@ -432,11 +424,6 @@ impl Vision {
             sizes: [size(Side::Left), size(Side::Right)],
             undistort: [table(Side::Left), table(Side::Right)],
         }
-    }
-
-    /// The classifier.
-    pub fn classifier(&self) -> &HueClassifier {
-        &self.classifier
     }
 
     /// Fills `frame` from a raw stereo pair, forgetting its old dilations.

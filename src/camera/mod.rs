@@ -66,15 +66,6 @@ impl Intrinsics {
         Ok(intrinsics)
     }
 
-    /// The camera matrix, row by row.
-    pub fn matrix(&self) -> [[f64; 3]; 3] {
-        [
-            [self.fx, self.skew, self.cx],
-            [0.0, self.fy, self.cy],
-            [0.0, 0.0, 1.0],
-        ]
-    }
-
     /// Pixel of (distorted) normalised coordinates.
     pub fn to_pixel(&self, x: f64, y: f64) -> Pixel {
         Pixel {
@@ -152,15 +143,6 @@ impl Camera {
     /// The lens distortion.
     pub fn distortion(&self) -> &Distortion {
         &self.distortion
-    }
-
-    /// The same camera without its lens distortion: the ideal pinhole camera
-    /// whose images [`crate::vision`] resamples the raw images into.
-    pub fn undistorted(&self) -> Camera {
-        Camera {
-            distortion: Distortion::None,
-            ..self.clone()
-        }
     }
 
     /// The pixel where a point of the optical frame is imaged, distortion

@@ -67,7 +67,6 @@ pub struct Ring {
 /// pixel indices in one vectorisable pass.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SamplePattern {
-    rings: Vec<Ring>,
     cos: Vec<f32>,
     sin: Vec<f32>,
     relative: Vec<f32>,
@@ -82,7 +81,6 @@ impl SamplePattern {
     /// so that an image without the marker scores 0.
     pub fn new(rings: &[Ring]) -> Result<Self, String> {
         let mut pattern = SamplePattern {
-            rings: rings.to_vec(),
             cos: Vec::new(),
             sin: Vec::new(),
             relative: Vec::new(),
@@ -127,11 +125,6 @@ impl SamplePattern {
             ));
         }
         Ok(pattern)
-    }
-
-    /// The rings the pattern was made from.
-    pub fn rings(&self) -> &[Ring] {
-        &self.rings
     }
 
     /// Sample points per ball.
@@ -187,7 +180,7 @@ impl Default for SamplePattern {
 /// The image of a ball: the ellipse a sphere projects to, as its centre and the
 /// 2×2 matrix taking the unit circle onto it, in pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Silhouette {
+pub(crate) struct Silhouette {
     /// Centre, pixel column.
     pub u: f32,
     /// Centre, pixel row.
@@ -282,11 +275,6 @@ impl FitnessModel {
         }
     }
 
-    /// The sample pattern.
-    pub fn pattern(&self) -> &SamplePattern {
-        &self.pattern
-    }
-
     /// The fitness `F(φ)` of Eq. (1) on `frame`, in [−1, 1]; −1 (the lowest)
     /// for a gene whose ε is not the vector part of a unit quaternion.
     pub fn evaluate(&self, frame: &StereoFrame, phi: &PoseParams) -> f64 {
@@ -353,19 +341,6 @@ impl FitnessModel {
             *f = score as f64 / self.points_per_image;
         }
         out
-    }
-
-    /// The silhouette of ball `index` on one camera's ideal image at `pose`;
-    /// `None` when the ball is not wholly in front of the camera.
-    pub fn silhouette(&self, side: Side, pose: &MarkerPose, index: usize) -> Option<Silhouette> {
-        let cam = &self.cameras[side as usize];
-        let ball = self.balls.get(index)?;
-        let c = pose.apply(&Point::new(ball.center[0], ball.center[1], ball.center[2]));
-        let m = cam.rotation;
-        let p = [0, 1, 2].map(|i| {
-            m[i][0] * c.mm().x + m[i][1] * c.mm().y + m[i][2] * c.mm().z + cam.translation[i]
-        });
-        silhouette(cam, p, ball.radius)
     }
 
     /// Σ p over one ball's points in one image.

@@ -56,29 +56,36 @@ pub fn panels_png(
     cols: usize,
     panels: &[Panel],
 ) -> Result<()> {
+    png(path, size, |root| {
+        for (area, panel) in root.split_evenly((rows, cols)).iter().zip(panels) {
+            draw_panel(area, panel)?;
+        }
+        Ok(())
+    })
+}
+
+type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
+
+/// Draws on a white canvas of `size` pixels with `draw` and writes it as PNG.
+fn png(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend, Shift>) -> DrawResult,
+) -> Result<()> {
     register_font();
     let mut buffer = vec![0u8; size.0 as usize * size.1 as usize * 3];
     {
         let root = BitMapBackend::with_buffer(&mut buffer, size).into_drawing_area();
         root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
-        for (area, panel) in root.split_evenly((rows, cols)).iter().zip(panels) {
-            draw_panel(area, panel).map_err(|e| plot_error(path, e))?;
-        }
+        draw(&root).map_err(|e| plot_error(path, e))?;
         root.present().map_err(|e| plot_error(path, e))?;
     }
-    save_png(path, size, buffer)
-}
-
-fn save_png(path: &Path, size: (u32, u32), buffer: Vec<u8>) -> Result<()> {
     let image =
         image::RgbImage::from_raw(size.0, size.1, buffer).expect("buffer has the image's size");
     image.save(path).map_err(|e| plot_error(path, e))
 }
 
-fn draw_panel(
-    area: &DrawingArea<BitMapBackend, Shift>,
-    panel: &Panel,
-) -> std::result::Result<(), Box<dyn std::error::Error>> {
+fn draw_panel(area: &DrawingArea<BitMapBackend, Shift>, panel: &Panel) -> DrawResult {
     let all = panel.series.iter().flat_map(|s| s.points.iter());
     let (mut x0, mut x1, mut y0, mut y1) = (
         f64::INFINITY,
@@ -268,27 +275,21 @@ pub fn sample_pattern_png(
     rho_px: f64,
     profiles: &[Panel],
 ) -> Result<()> {
-    register_font();
-    let size = (1500u32, 500u32);
-    let mut buffer = vec![0u8; size.0 as usize * size.1 as usize * 3];
-    {
-        let root = BitMapBackend::with_buffer(&mut buffer, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
+    png(path, (1500, 500), |root| {
         let areas = root.split_evenly((1, 1 + profiles.len()));
-        draw_pattern(&areas[0], pattern, rho_px).map_err(|e| plot_error(path, e))?;
+        draw_pattern(&areas[0], pattern, rho_px)?;
         for (area, panel) in areas[1..].iter().zip(profiles) {
-            draw_panel(area, panel).map_err(|e| plot_error(path, e))?;
+            draw_panel(area, panel)?;
         }
-        root.present().map_err(|e| plot_error(path, e))?;
-    }
-    save_png(path, size, buffer)
+        Ok(())
+    })
 }
 
 fn draw_pattern(
     area: &DrawingArea<BitMapBackend, Shift>,
     pattern: &SamplePattern,
     rho: f64,
-) -> std::result::Result<(), Box<dyn std::error::Error>> {
+) -> DrawResult {
     let points = pattern.points(rho);
     let reach = points
         .iter()
@@ -344,22 +345,13 @@ pub fn generations_png(
     path: &Path,
     rows: &[crate::experiment::generations::GenerationsRow],
 ) -> Result<()> {
-    register_font();
-    let size = (1000u32, 600u32);
-    let mut buffer = vec![0u8; size.0 as usize * size.1 as usize * 3];
-    {
-        let root = BitMapBackend::with_buffer(&mut buffer, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
-        draw_generations(&root, rows).map_err(|e| plot_error(path, e))?;
-        root.present().map_err(|e| plot_error(path, e))?;
-    }
-    save_png(path, size, buffer)
+    png(path, (1000, 600), |root| draw_generations(root, rows))
 }
 
 fn draw_generations(
     area: &DrawingArea<BitMapBackend, Shift>,
     rows: &[crate::experiment::generations::GenerationsRow],
-) -> std::result::Result<(), Box<dyn std::error::Error>> {
+) -> DrawResult {
     let max_p = rows.iter().map(|r| r.population).max().unwrap_or(500) as f64 * 1.05;
     let max_g = rows.iter().map(|r| r.generations_p90).fold(40.0, f64::max) * 2.0;
     let mut chart = ChartBuilder::on(area)

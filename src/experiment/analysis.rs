@@ -33,6 +33,27 @@ fn seconds(s: f64) -> String {
     }
 }
 
+/// The quartiles of a combination's seconds to converge as CSV fields
+/// `median,q1,q3`.
+fn quartile_fields(c: &Combination) -> String {
+    let q = c.seconds;
+    format!("{:.6},{:.6},{:.6}", q.median, q.q1, q.q3)
+}
+
+/// The leading fields of `table1.csv` and `table2.csv`:
+/// `population,selection_rate,mutation_rate,median_s,q1_s,q3_s,not_converged,trials`.
+fn combination_fields(c: &Combination) -> String {
+    format!(
+        "{},{},{},{},{},{}",
+        c.population,
+        c.selection_rate,
+        c.mutation_rate,
+        quartile_fields(c),
+        c.not_converged,
+        c.trials
+    )
+}
+
 /// "median [q1, q3]" of a combination's seconds to converge.
 fn spread(c: &Combination) -> String {
     let q = c.seconds;
@@ -61,18 +82,15 @@ pub fn write(
         "population,selection_rate,mutation_rate,trials,not_converged,median_s,q1_s,q3_s\n",
     );
     for c in &combos {
-        let q = c.seconds;
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{:.6},{:.6},{:.6}",
+            "{},{},{},{},{},{}",
             c.population,
             c.selection_rate,
             c.mutation_rate,
             c.trials,
             c.not_converged,
-            q.median,
-            q.q1,
-            q.q3
+            quartile_fields(c)
         );
     }
     save("combinations.csv", csv)?;
@@ -84,18 +102,7 @@ pub fn write(
         let Some(best) = best_of(&combos, p) else {
             continue;
         };
-        let q = best.seconds;
-        let _ = write!(
-            table1,
-            "{p},{},{},{:.6},{:.6},{:.6},{},{}",
-            best.selection_rate,
-            best.mutation_rate,
-            q.median,
-            q.q1,
-            q.q3,
-            best.not_converged,
-            best.trials
-        );
+        let _ = write!(table1, "{}", combination_fields(best));
         match (
             PAPER_TABLE1.iter().find(|r| r.0 == p),
             paper_comparison(&combos, p),
@@ -122,19 +129,7 @@ pub fn write(
         "population,selection_rate,mutation_rate,median_s,q1_s,q3_s,not_converged,trials\n",
     );
     if let Some(o) = optimum {
-        let q = o.seconds;
-        let _ = writeln!(
-            table2,
-            "{},{},{},{:.6},{:.6},{:.6},{},{}",
-            o.population,
-            o.selection_rate,
-            o.mutation_rate,
-            q.median,
-            q.q1,
-            q.q3,
-            o.not_converged,
-            o.trials
-        );
+        let _ = writeln!(table2, "{}", combination_fields(o));
     }
     save("table2.csv", table2)?;
 

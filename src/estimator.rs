@@ -295,15 +295,20 @@ impl<S: Solver> Core<S> {
                 since_improvement += 1;
             }
         }
-        // The reported fitness is always Eq. (1) itself.
-        let fitness = if self.level == fine {
-            self.solver.best().fitness
+        // The reported fitness is always Eq. (1) itself: at a coarse scale it
+        // costs one more evaluation.
+        let (fitness, extra) = if self.level == fine {
+            (self.solver.best().fitness, 0)
         } else {
-            self.model
-                .evaluate(frame.fine(), &self.solver.best().params)
+            (
+                self.model
+                    .evaluate(frame.fine(), &self.solver.best().params),
+                1,
+            )
         };
-        let extra = u64::from(self.level != fine);
-        self.estimate(fitness, start, g0, e0 - extra)
+        let mut estimate = self.estimate(fitness, start, g0, e0);
+        estimate.evaluations += extra;
+        estimate
     }
 
     fn estimate(&self, fitness: f64, start: Instant, g0: u64, e0: u64) -> Estimate {

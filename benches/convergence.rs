@@ -5,11 +5,11 @@
 //! generations as this machine completes in 33 ms, with and without seeding.
 //! Prints a table; a measurement, not a timing, so it has its own harness.
 
-use seadock::estimator::{
+use seadock_core::estimator::{
     Budget, COARSE_SCALES_PX, CONTROL_PERIOD, EstimatorConfig, GOOD_FITNESS, PoseEstimator,
 };
-use seadock::experiment::TankScene;
-use seadock::vision::ScaledFrame;
+use seadock_core::vision::ScaledFrame;
+use seadock_lab::TankScene;
 
 const TRIALS: u64 = 30;
 const HORIZON: usize = 90;

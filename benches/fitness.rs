@@ -6,11 +6,11 @@ mod common;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
-use seadock::fitness::{FitnessModel, SamplePattern};
-use seadock::ga::{Chromosome, GeneCoding, SearchSpace};
-use seadock::geometry::PoseParams;
-use seadock::seeding::Seeder;
-use seadock::vision::{StereoFrame, Vision};
+use seadock_core::fitness::{FitnessModel, SamplePattern};
+use seadock_core::ga::{Chromosome, GeneCoding, SearchSpace};
+use seadock_core::geometry::PoseParams;
+use seadock_core::seeding::Seeder;
+use seadock_core::vision::{StereoFrame, Vision};
 
 /// The fitness model and the preprocessed frame of the oblique pose.
 fn setup() -> (FitnessModel, StereoFrame, PoseParams) {

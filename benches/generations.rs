@@ -5,11 +5,11 @@
 //! (`seadock generations` measures whole 33 ms periods, re-scoring included.)
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use seadock::estimator::{Budget, EstimatorConfig, PoseEstimator};
-use seadock::experiment::TankScene;
-use seadock::fitness::FrameFitness;
-use seadock::ga::GaParams;
-use seadock::optim::Solver;
+use seadock_core::estimator::{Budget, EstimatorConfig, PoseEstimator};
+use seadock_core::fitness::FrameFitness;
+use seadock_core::ga::GaParams;
+use seadock_core::optim::Solver;
+use seadock_lab::TankScene;
 
 fn bench(c: &mut Criterion) {
     let scene = TankScene::default();

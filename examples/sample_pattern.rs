@@ -5,16 +5,15 @@
 //!
 //! `cargo run --release --example sample_pattern [OUT.png]`
 
-use plotters::style::RGBColor;
-use seadock::camera::StereoRig;
-use seadock::fitness::{FitnessModel, SamplePattern};
-use seadock::geometry::{MarkerPose, PoseParams, rotation_from_rpy_deg};
-use seadock::marker::MarkerModel;
-use seadock::report::plot::{Panel, Series, sample_pattern_png};
-use seadock::sim::{ClearWater, RenderOptions, Renderer, Station};
-use seadock::vision::{StereoFrame, Vision};
+use seadock_core::camera::StereoRig;
+use seadock_core::fitness::{FitnessModel, SamplePattern};
+use seadock_core::geometry::{MarkerPose, PoseParams, rotation_from_rpy_deg};
+use seadock_core::marker::MarkerModel;
+use seadock_core::vision::{StereoFrame, Vision};
+use seadock_lab::plot::{Panel, Rgb, Series, sample_pattern_png};
+use seadock_sim::{ClearWater, RenderOptions, Renderer, Station};
 
-fn main() -> seadock::Result<()> {
+fn main() -> seadock_core::Result<()> {
     let out = std::env::args()
         .nth(1)
         .unwrap_or_else(|| "docs/sample-pattern.png".into());
@@ -41,7 +40,7 @@ fn main() -> seadock::Result<()> {
             .map(|d| (d, model.evaluate(&frame, &offset(d))))
             .collect()
     };
-    let blue = RGBColor(31, 119, 180);
+    let blue = Rgb(31, 119, 180);
     let shifted = |axis: usize| {
         move |d: f64| {
             let mut p = phi;

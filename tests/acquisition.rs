@@ -3,8 +3,10 @@
 //! paper's "good" fitness within two frames of 2,000 generations; on Eq. (1)
 //! alone far fewer do. (Deterministic: generation budgets and fixed seeds.)
 
-use seadock::estimator::{Budget, COARSE_SCALES_PX, EstimatorConfig, GOOD_FITNESS, PoseEstimator};
-use seadock::experiment::TankScene;
+use seadock_core::estimator::{
+    Budget, COARSE_SCALES_PX, EstimatorConfig, GOOD_FITNESS, PoseEstimator,
+};
+use seadock_lab::TankScene;
 
 fn converged(scales: &[u32], trials: u64) -> usize {
     let scene = TankScene::default();

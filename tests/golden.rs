@@ -119,7 +119,12 @@ fn render_estimate_and_track_outputs_are_unchanged() {
         "600,0,0,0,0,0",
         "--no-marker",
     ]);
-    for (name, sub) in [("pair", &pair), ("seq", &seq), ("rnd", &rnd), ("empty", &empty)] {
+    for (name, sub) in [
+        ("pair", &pair),
+        ("seq", &seq),
+        ("rnd", &rnd),
+        ("empty", &empty),
+    ] {
         check(&format!("render_{name}.txt"), &dataset(Path::new(sub)));
     }
 
@@ -133,7 +138,13 @@ fn render_estimate_and_track_outputs_are_unchanged() {
         ),
         (
             "estimate_no_coarse_binary.jsonl",
-            vec!["--generations", "300", "--no-coarse-to-fine", "--coding", "binary"],
+            vec![
+                "--generations",
+                "300",
+                "--no-coarse-to-fine",
+                "--coding",
+                "binary",
+            ],
         ),
         ("estimate_no_marker.jsonl", vec!["--generations", "200"]),
     ];

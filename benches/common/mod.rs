@@ -2,10 +2,10 @@
 
 #![allow(dead_code)]
 
-use seadock::camera::StereoRig;
-use seadock::geometry::{MarkerPose, rotation_from_rpy_deg};
-use seadock::marker::MarkerModel;
-use seadock::sim::{ClearWater, RenderOptions, Renderer, Station, StereoPair};
+use seadock_core::camera::StereoRig;
+use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
+use seadock_core::marker::MarkerModel;
+use seadock_sim::{ClearWater, RenderOptions, Renderer, Station, StereoPair};
 
 /// The paper's rig and the built-in marker.
 pub fn rig_and_marker() -> (StereoRig, MarkerModel) {

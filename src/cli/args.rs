@@ -5,12 +5,12 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use clap::{Args, ValueEnum};
-use seadock::Result;
-use seadock::camera::{StereoRig, load_calibration};
-use seadock::estimator::{Budget, COARSE_SCALES_PX, DETECTION_THRESHOLD, EstimatorConfig};
-use seadock::ga::{GaParams, GeneCoding, Interval, SearchSpace};
-use seadock::marker::MarkerModel;
-use seadock::sim::Keyframe;
+use seadock_core::Result;
+use seadock_core::camera::{StereoRig, load_calibration};
+use seadock_core::estimator::{Budget, COARSE_SCALES_PX, DETECTION_THRESHOLD, EstimatorConfig};
+use seadock_core::ga::{GaParams, GeneCoding, Interval, SearchSpace};
+use seadock_core::marker::MarkerModel;
+use seadock_sim::Keyframe;
 
 /// The rig and the marker.
 #[derive(Debug, Args)]

@@ -3,11 +3,11 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use seadock::Result;
-use seadock::camera::Side;
-use seadock::estimator::PoseEstimator;
-use seadock::report::EstimateRecord;
-use seadock::vision::load_image;
+use seadock_core::Result;
+use seadock_core::camera::Side;
+use seadock_core::estimator::PoseEstimator;
+use seadock_core::report::EstimateRecord;
+use seadock_core::vision::load_image;
 
 use super::args::{BudgetArgs, RigArgs, SearchArgs};
 

@@ -6,11 +6,11 @@ use std::time::Duration;
 
 use clap::{Args, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use seadock::experiment::generations::{FIG8_POPULATIONS, measure};
-use seadock::experiment::sweep::{self, BudgetMode, RunOptions, Shard, SweepConfig, read_budget};
-use seadock::experiment::{FPS, TankScene};
-use seadock::report::plot::generations_png;
-use seadock::{Error, Result};
+use seadock_core::{Error, Result};
+use seadock_lab::generations::{FIG8_POPULATIONS, measure};
+use seadock_lab::plot::generations_png;
+use seadock_lab::sweep::{self, BudgetMode, RunOptions, Shard, SweepConfig, read_budget};
+use seadock_lab::{FPS, TankScene};
 
 use super::args::positive;
 

@@ -7,14 +7,14 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
-use seadock::camera::rig_to_toml;
-use seadock::fitness::ball_centres_left;
-use seadock::geometry::MarkerPose;
-use seadock::report::TruthRecord;
-use seadock::sim::{
+use seadock_core::camera::rig_to_toml;
+use seadock_core::fitness::ball_centres_left;
+use seadock_core::geometry::MarkerPose;
+use seadock_core::report::TruthRecord;
+use seadock_core::{Error, Result};
+use seadock_sim::{
     ClearWater, Keyframe, PoseSampler, RenderOptions, Renderer, Station, Trajectory,
 };
-use seadock::{Error, Result};
 
 use super::args::{RigArgs, non_negative, pose, positive};
 
@@ -134,8 +134,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 /// The time and pose of every frame to render.
 fn poses(
     args: &RenderArgs,
-    rig: &seadock::camera::StereoRig,
-    marker: &seadock::marker::MarkerModel,
+    rig: &seadock_core::camera::StereoRig,
+    marker: &seadock_core::marker::MarkerModel,
 ) -> Result<Vec<(f64, MarkerPose)>> {
     if let Some(k) = args.pose {
         return Ok(vec![(0.0, k.pose())]);

@@ -5,14 +5,16 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use seadock::camera::Side;
-use seadock::estimator::{CONTROL_PERIOD, PoseEstimator};
-use seadock::fitness::ball_centres_left;
-use seadock::report::plot::track_png;
-use seadock::report::{EstimateRecord, FrameRecord, JsonLines, RecordSink, TruthRecord, file_sink};
-use seadock::sim::{ClearWater, RenderOptions, Renderer, Station, Trajectory};
-use seadock::vision::load_image;
-use seadock::{Error, Result};
+use seadock_core::camera::Side;
+use seadock_core::estimator::{CONTROL_PERIOD, PoseEstimator};
+use seadock_core::fitness::ball_centres_left;
+use seadock_core::report::{
+    EstimateRecord, FrameRecord, JsonLines, RecordSink, TruthRecord, file_sink,
+};
+use seadock_core::vision::load_image;
+use seadock_core::{Error, Result};
+use seadock_lab::plot::track_png;
+use seadock_sim::{ClearWater, RenderOptions, Renderer, Station, Trajectory};
 
 use super::args::{BudgetArgs, RigArgs, SearchArgs, positive};
 

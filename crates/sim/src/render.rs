@@ -15,9 +15,9 @@ use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
 use super::water::{Radiance, RadianceImage, Water};
-use crate::camera::{Pixel, Side, StereoRig};
-use crate::geometry::{Marker, MarkerPose, Point};
-use crate::marker::MarkerModel;
+use seadock_core::camera::{Pixel, Side, StereoRig};
+use seadock_core::geometry::{Marker, MarkerPose, Point};
+use seadock_core::marker::MarkerModel;
 
 /// The docking station's face: a panel behind the marker with the docking hole.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -205,7 +205,7 @@ impl<W: Water> Renderer<W> {
 
     fn camera_scene(&self, side: Side, pose: &MarkerPose, options: &RenderOptions) -> CameraScene {
         let to_cam = self.rig.camera_from_vehicle(side) * *pose;
-        let f32v = |p: Point<crate::geometry::Optical>| {
+        let f32v = |p: Point<seadock_core::geometry::Optical>| {
             [p.mm().x as f32, p.mm().y as f32, p.mm().z as f32]
         };
         let mut balls: Vec<([f32; 3], f32, Radiance)> = if options.show_marker {
@@ -380,9 +380,9 @@ fn sensor(image: &RadianceImage, options: &RenderOptions, seed: u64) -> RgbImage
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::rotation_from_rpy_deg;
-    use crate::sim::ClearWater;
-    use crate::vision::rgb_to_hsv;
+    use crate::ClearWater;
+    use seadock_core::geometry::rotation_from_rpy_deg;
+    use seadock_core::vision::rgb_to_hsv;
 
     fn renderer() -> Renderer<ClearWater> {
         Renderer::new(

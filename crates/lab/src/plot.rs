@@ -6,9 +6,9 @@ use std::sync::Once;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{FrameRecord, TruthRecord};
-use crate::error::{Error, Result};
-use crate::fitness::{Region, SamplePattern};
+use seadock_core::error::{Error, Result};
+use seadock_core::fitness::{Region, SamplePattern};
+use seadock_core::report::{FrameRecord, TruthRecord};
 
 /// A series of `(x, y)` points with its legend and colour.
 pub struct Series<'a> {
@@ -17,7 +17,18 @@ pub struct Series<'a> {
     /// The points.
     pub points: Vec<(f64, f64)>,
     /// Line colour.
-    pub color: RGBColor,
+    pub color: Rgb,
+}
+
+/// An 8-bit RGB colour (the plotting library's own type stays inside this
+/// module).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rgb(pub u8, pub u8, pub u8);
+
+impl From<Rgb> for RGBColor {
+    fn from(Rgb(r, g, b): Rgb) -> Self {
+        RGBColor(r, g, b)
+    }
 }
 
 /// One panel of a figure.
@@ -113,7 +124,7 @@ fn draw_panel(area: &DrawingArea<BitMapBackend, Shift>, panel: &Panel) -> DrawRe
         .label_style(("sans-serif", 13))
         .draw()?;
     for s in &panel.series {
-        let color = s.color;
+        let color = RGBColor::from(s.color);
         chart
             .draw_series(LineSeries::new(
                 s.points.iter().copied(),
@@ -149,8 +160,8 @@ pub fn track_png(
     records: &[FrameRecord],
     truth: Option<&[TruthRecord]>,
 ) -> Result<()> {
-    const EST: RGBColor = RGBColor(31, 119, 180);
-    const TRUE: RGBColor = RGBColor(214, 39, 40);
+    const EST: Rgb = Rgb(31, 119, 180);
+    const TRUE: Rgb = Rgb(214, 39, 40);
     let t = |r: &FrameRecord| r.t_s;
     let axis = |k: usize| -> Vec<(f64, f64)> {
         records
@@ -223,12 +234,12 @@ pub fn track_png(
             Series {
                 label: "0.6 good",
                 points: vec![(t0, 0.6), (t1, 0.6)],
-                color: RGBColor(44, 160, 44),
+                color: Rgb(44, 160, 44),
             },
             Series {
                 label: "0.2 detected",
                 points: vec![(t0, 0.2), (t1, 0.2)],
-                color: RGBColor(255, 127, 14),
+                color: Rgb(255, 127, 14),
             },
         ],
     });
@@ -341,16 +352,13 @@ fn draw_pattern(
 
 /// Fig. 8: generations per control period against population, this machine's
 /// median with its 10–90 % spread beside the paper's, on a logarithmic axis.
-pub fn generations_png(
-    path: &Path,
-    rows: &[crate::experiment::generations::GenerationsRow],
-) -> Result<()> {
+pub fn generations_png(path: &Path, rows: &[crate::generations::GenerationsRow]) -> Result<()> {
     png(path, (1000, 600), |root| draw_generations(root, rows))
 }
 
 fn draw_generations(
     area: &DrawingArea<BitMapBackend, Shift>,
-    rows: &[crate::experiment::generations::GenerationsRow],
+    rows: &[crate::generations::GenerationsRow],
 ) -> DrawResult {
     let max_p = rows.iter().map(|r| r.population).max().unwrap_or(500) as f64 * 1.05;
     let max_g = rows.iter().map(|r| r.generations_p90).fold(40.0, f64::max) * 2.0;
@@ -371,7 +379,7 @@ fn draw_generations(
         .draw()?;
     let ours = RGBColor(31, 119, 180);
     let paper = RGBColor(214, 39, 40);
-    let line = |f: fn(&crate::experiment::generations::GenerationsRow) -> f64| -> Vec<(f64, f64)> {
+    let line = |f: fn(&crate::generations::GenerationsRow) -> f64| -> Vec<(f64, f64)> {
         rows.iter()
             .map(|r| (r.population as f64, f(r).max(0.5)))
             .collect()
@@ -384,7 +392,7 @@ fn draw_generations(
         .label("seadock, median")
         .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], ours.stroke_width(3)));
     for f in [
-        (|r: &crate::experiment::generations::GenerationsRow| r.generations_p10) as fn(&_) -> f64,
+        (|r: &crate::generations::GenerationsRow| r.generations_p10) as fn(&_) -> f64,
         |r| r.generations_p90,
     ] {
         chart.draw_series(LineSeries::new(line(f), ours.mix(0.5).stroke_width(1)))?;

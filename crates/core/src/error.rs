@@ -125,13 +125,13 @@ impl Error {
 }
 
 /// Reads a whole text file, mapping failure to [`Error::Io`].
-pub(crate) fn read_text(path: &Path) -> Result<String> {
+pub fn read_text(path: &Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|e| Error::io(path, e))
 }
 
 /// One line describing a TOML parse error: its line number and message
 /// (the `toml` crate's own display spans several lines).
-pub(crate) fn toml_error(text: &str, err: &toml::de::Error) -> String {
+pub fn toml_error(text: &str, err: &toml::de::Error) -> String {
     let message = err.message().trim().replace('\n', "; ");
     match err.span() {
         Some(span) => {

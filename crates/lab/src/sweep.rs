@@ -33,12 +33,12 @@ use serde::{Deserialize, Serialize};
 use super::generations::{measure, paper_generations};
 use super::stats::{Quartiles, mann_whitney_p, quartiles};
 use super::{FPS, TankScene};
-use crate::error::{Error, Result, read_text, toml_error};
-use crate::estimator::{
+use seadock_core::error::{Error, Result, read_text, toml_error};
+use seadock_core::estimator::{
     Budget, COARSE_SCALES_PX, CONTROL_PERIOD, EstimatorConfig, GOOD_FITNESS, PoseEstimator,
 };
-use crate::ga::GaParams;
-use crate::vision::ScaledFrame;
+use seadock_core::ga::GaParams;
+use seadock_core::vision::ScaledFrame;
 
 /// The paper's Table 1: population, selection rate, mutation rate and the
 /// fastest convergence time to fitness 0.6, seconds.
@@ -82,7 +82,7 @@ pub struct SweepConfig {
     /// Seed from which every trial's seed and the frames' noise derive.
     pub seed: u64,
     /// Whether RM-GA acquires the marker coarse to fine (seadock's
-    /// improvement, see [`crate::estimator::COARSE_SCALES_PX`]) or on Eq. (1)
+    /// improvement, see [`seadock_core::estimator::COARSE_SCALES_PX`]) or on Eq. (1)
     /// alone, as the paper.
     #[serde(default)]
     pub coarse_to_fine: bool,

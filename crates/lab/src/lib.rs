@@ -5,17 +5,18 @@
 
 mod analysis;
 pub mod generations;
+pub mod plot;
 pub mod stats;
 pub mod sweep;
 
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-use crate::camera::StereoRig;
-use crate::geometry::{MarkerPose, rotation_from_rpy_deg};
-use crate::marker::MarkerModel;
-use crate::sim::{ClearWater, RenderOptions, Renderer, Station};
-use crate::vision::{ScaledFrame, StereoFrame, Vision};
+use seadock_core::camera::StereoRig;
+use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
+use seadock_core::marker::MarkerModel;
+use seadock_core::vision::{ScaledFrame, StereoFrame, Vision};
+use seadock_sim::{ClearWater, RenderOptions, Renderer, Station};
 
 /// Frames per second of the paper's cameras (NTSC): one frame per 33 ms period.
 pub const FPS: f64 = 30.0;

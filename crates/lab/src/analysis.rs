@@ -5,23 +5,21 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use plotters::style::RGBColor;
-
 use super::FPS;
 use super::sweep::{
     BudgetMode, Combination, PAPER_TABLE1, SweepConfig, TimingRecord, TrialRecord, best_of,
     combinations, paper_comparison, total_wall,
 };
-use crate::error::{Error, Result};
-use crate::report::plot::{Panel, Series, panels_png};
+use crate::plot::{Panel, Rgb, Series, panels_png};
+use seadock_core::error::{Error, Result};
 
-const PALETTE: [RGBColor; 6] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
+const PALETTE: [Rgb; 6] = [
+    Rgb(31, 119, 180),
+    Rgb(255, 127, 14),
+    Rgb(44, 160, 44),
+    Rgb(214, 39, 40),
+    Rgb(148, 103, 189),
+    Rgb(140, 86, 75),
 ];
 
 /// Seconds for a table: three decimals, or "never" past the horizon.
@@ -155,7 +153,7 @@ fn figures(dir: &Path, config: &SweepConfig, combos: &[Combination]) -> Result<V
     let good = |n: usize| Series {
         label: "0.6",
         points: vec![(time(0), 0.6), (time(n.max(1) - 1), 0.6)],
-        color: RGBColor(120, 120, 120),
+        color: Rgb(120, 120, 120),
     };
     let frames = config.frames();
     let mut names = Vec::new();

@@ -1,9 +1,11 @@
-//! # seadock
+//! # seadock-core
 //!
 //! Dual-eye pose estimation of a three-ball docking marker with the real-time
 //! multi-step genetic algorithm (RM-GA) of *"Sea Docking by Dual-eye Pose
-//! Estimation with Optimized Genetic Algorithm Parameters"*, as a library a
-//! vehicle's software can embed and the `seadock` command line.
+//! Estimation with Optimized Genetic Algorithm Parameters"*: the estimator a
+//! vehicle's software embeds, with no command-line, plotting or progress
+//! dependency. The renderer is `seadock-sim`, the paper's experiments and
+//! figures `seadock-lab`, the command line `seadock`.
 //!
 //! A frame flows through the modules in this order:
 //!
@@ -16,14 +18,12 @@
 //! 4. [`estimator`] runs that loop and reports the best gene as an [`estimator::Estimate`].
 //!
 //! [`camera`] and [`marker`] describe the rig and the marker, [`geometry`] the
-//! frames and poses they live in, [`sim`] renders synthetic stereo video with
-//! ground truth, [`experiment`] runs the paper's parameter experiments, and
-//! [`report`] writes the records and plots.
+//! frames and poses they live in, and [`report`] writes the records of
+//! `INTERFACE.md` (JSON lines, CSV).
 
 pub mod camera;
 pub mod error;
 pub mod estimator;
-pub mod experiment;
 pub mod fitness;
 pub mod ga;
 pub mod geometry;
@@ -31,7 +31,6 @@ pub mod marker;
 pub mod optim;
 pub mod report;
 pub mod seeding;
-pub mod sim;
 pub mod vision;
 
 pub use error::{Error, Result};

@@ -7,9 +7,9 @@ use serde::{Deserialize, Serialize};
 
 use super::TankScene;
 use super::stats::quantile;
-use crate::estimator::{Budget, EstimatorConfig, PoseEstimator};
-use crate::ga::GaParams;
-use crate::vision::ScaledFrame;
+use seadock_core::estimator::{Budget, EstimatorConfig, PoseEstimator};
+use seadock_core::ga::GaParams;
+use seadock_core::vision::ScaledFrame;
 
 /// The populations of Fig. 8.
 pub const FIG8_POPULATIONS: [usize; 11] = [10, 20, 40, 60, 80, 100, 160, 240, 320, 400, 500];
@@ -52,7 +52,7 @@ pub fn measure(
     period: Duration,
     seed: u64,
     mut progress: impl FnMut(),
-) -> crate::Result<Vec<GenerationsRow>> {
+) -> seadock_core::Result<Vec<GenerationsRow>> {
     let mut rows = Vec::with_capacity(populations.len());
     for &population in populations {
         let config = EstimatorConfig {

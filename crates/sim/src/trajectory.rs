@@ -7,10 +7,10 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rand::RngExt;
 use rand_pcg::Pcg64Mcg;
 
-use crate::camera::{Side, StereoRig};
-use crate::error::{Error, Result, read_text};
-use crate::geometry::{MarkerPose, rotation_from_rpy_deg};
-use crate::marker::MarkerModel;
+use seadock_core::camera::{Side, StereoRig};
+use seadock_core::error::{Error, Result, read_text};
+use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
+use seadock_core::marker::MarkerModel;
 
 /// A pose of Σ_M in Σ_H at a time: position in millimetres and roll, pitch,
 /// yaw in degrees (ZYX, see [`rotation_from_rpy_deg`]).

@@ -188,8 +188,6 @@ pub fn kabsch(model: &[Point3<f64>], measured: &[Point3<f64>]) -> Option<MarkerP
 mod tests {
     use super::*;
     use crate::geometry::rotation_from_rpy_deg;
-    use crate::sim::{ClearWater, RenderOptions, Renderer, Station};
-    use crate::vision::Vision;
 
     #[test]
     fn kabsch_recovers_a_rigid_motion() {
@@ -203,46 +201,5 @@ mod tests {
         let pose = kabsch(&pts, &moved).unwrap();
         assert!(pose.angle_to_deg(&truth) < 1e-6);
         assert!((pose.translation_mm() - truth.translation_mm()).norm() < 1e-6);
-    }
-
-    #[test]
-    fn rendered_blobs_give_a_pose_within_millimetres() {
-        let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
-        let renderer = Renderer::new(
-            rig.clone(),
-            marker.clone(),
-            Station::default(),
-            ClearWater::default(),
-        );
-        let truth = MarkerPose::from_parts(
-            Vector3::new(550.0, -40.0, 30.0),
-            rotation_from_rpy_deg(4.0, 6.0, -15.0),
-        );
-        let pair = renderer.render(&truth, &RenderOptions::default(), 3);
-        let mut frame = StereoFrame::for_rig(&rig);
-        Vision::new(&rig, &marker)
-            .prepare(&pair.left, &pair.right, &mut frame)
-            .unwrap();
-        let pose = Seeder::new(&rig, &marker)
-            .hypothesis(&frame)
-            .expect("all balls seen");
-        assert!(
-            (pose.translation_mm() - truth.translation_mm()).norm() < 10.0,
-            "{pose:?}"
-        );
-        assert!(pose.angle_to_deg(&truth) < 5.0);
-        // Without the marker there is nothing to propose.
-        let empty = renderer.render(
-            &truth,
-            &RenderOptions {
-                show_marker: false,
-                ..RenderOptions::default()
-            },
-            3,
-        );
-        Vision::new(&rig, &marker)
-            .prepare(&empty.left, &empty.right, &mut frame)
-            .unwrap();
-        assert!(Seeder::new(&rig, &marker).hypothesis(&frame).is_none());
     }
 }

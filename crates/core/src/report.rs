@@ -1,8 +1,6 @@
 //! What seadock writes: the JSON records of `INTERFACE.md`, JSON-lines and CSV
 //! sinks that flush record by record, and plots.
 
-pub mod plot;
-
 use std::io::Write;
 use std::path::Path;
 

@@ -124,6 +124,29 @@ impl Error {
     }
 }
 
+/// A library configuration value out of range, not a number, or inconsistent
+/// with another. It names the value as the library spells it, by its field
+/// path (`ga.population`, `space.e1`, `budget.wall_clock`, `threshold`); a
+/// front end maps the path to its own name for it (the command line: a flag).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}: {message}")]
+pub struct ConfigError {
+    /// The field path, as the configuration struct spells it.
+    pub field: &'static str,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl ConfigError {
+    /// A bad value of `field`.
+    pub fn new(field: &'static str, message: impl Into<String>) -> Self {
+        ConfigError {
+            field,
+            message: message.into(),
+        }
+    }
+}
+
 /// Reads a whole text file, mapping failure to [`Error::Io`].
 pub fn read_text(path: &Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|e| Error::io(path, e))

@@ -6,7 +6,7 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 
 use super::TankScene;
-use super::stats::quantile;
+use seadock_core::stats::quantile;
 use seadock_core::estimator::{Budget, EstimatorConfig, PoseEstimator};
 use seadock_core::ga::GaParams;
 use seadock_core::vision::ScaledFrame;

@@ -1,17 +1,7 @@
 //! Order statistics of convergence times, where a trial that never converged
 //! counts as infinitely slow, and the Mann–Whitney test between two sets.
 
-/// The `p`-quantile (0..=1) of `values` by the nearest-rank method; infinite
-/// values (trials that did not converge) sort last. `None` when empty.
-pub fn quantile(values: &[f64], p: f64) -> Option<f64> {
-    if values.is_empty() {
-        return None;
-    }
-    let mut v = values.to_vec();
-    v.sort_by(|a, b| a.total_cmp(b));
-    let rank = (p.clamp(0.0, 1.0) * v.len() as f64).ceil().max(1.0) as usize;
-    Some(v[rank - 1])
-}
+use seadock_core::stats::quantile;
 
 /// Median, first and third quartile.
 #[derive(Debug, Clone, Copy, PartialEq)]

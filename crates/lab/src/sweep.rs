@@ -889,7 +889,7 @@ pub fn combinations(
                 let frames = rows.iter().map(|r| r.curve.len()).min().unwrap_or(0);
                 let median_curve = (0..frames)
                     .map(|k| {
-                        super::stats::quantile(
+                        seadock_core::stats::quantile(
                             &rows.iter().map(|r| r.curve[k]).collect::<Vec<_>>(),
                             0.5,
                         )
@@ -907,7 +907,7 @@ pub fn combinations(
                         .count(),
                     seconds,
                     samples: rows.iter().map(|r| r.seconds_to_converge()).collect(),
-                    wall_ms_median: super::stats::quantile(&wall, 0.5),
+                    wall_ms_median: seadock_core::stats::quantile(&wall, 0.5),
                     median_curve,
                 });
             }

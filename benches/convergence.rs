@@ -5,10 +5,10 @@
 //! generations as this machine completes in 33 ms, with and without seeding.
 //! Prints a table; a measurement, not a timing, so it has its own harness.
 
-use seadock_core::estimator::{
-    Budget, COARSE_SCALES_PX, CONTROL_PERIOD, EstimatorConfig, GOOD_FITNESS, PoseEstimator,
-};
-use seadock_core::vision::ScaledFrame;
+use seadock_core::acquisition::{AcquisitionConfig, COARSE_SCALES_PX, PreparedFrame};
+use seadock_core::estimator::{CONTROL_PERIOD, EstimatorConfig, GOOD_FITNESS, PoseEstimator};
+use seadock_core::ga::{GaParams, RmGa};
+use seadock_core::optim::{Budget, SearchSpace};
 use seadock_lab::TankScene;
 
 const TRIALS: u64 = 30;
@@ -16,18 +16,21 @@ const HORIZON: usize = 90;
 
 fn frames_to_good(
     scene: &TankScene,
-    frames: &[ScaledFrame],
+    frames: &[PreparedFrame],
     budget: Budget,
     seeding: bool,
     seed: u64,
 ) -> Option<usize> {
     let config = EstimatorConfig {
-        seed,
-        seeding,
+        acquisition: AcquisitionConfig {
+            seeding,
+            ..AcquisitionConfig::default()
+        },
         ..EstimatorConfig::default()
     };
+    let solver = RmGa::new(GaParams::default(), SearchSpace::default(), seed).unwrap();
     let mut estimator =
-        PoseEstimator::new(scene.rig.clone(), scene.marker.clone(), config).unwrap();
+        PoseEstimator::new(scene.rig.clone(), scene.marker.clone(), config, solver).unwrap();
     frames.iter().enumerate().find_map(|(i, f)| {
         let e = estimator.track_prepared(f, budget);
         (e.fitness >= GOOD_FITNESS).then_some(i + 1)
@@ -57,7 +60,7 @@ fn main() {
         "budget", "seeding", "median", "p25", "p75", "not converged"
     );
     for (name, budget) in [
-        ("paper: 9 generations/frame", Budget::Generations(9)),
+        ("paper: 9 generations/frame", Budget::Iterations(9)),
         (
             "native: 33 ms wall clock",
             Budget::WallClock(CONTROL_PERIOD),

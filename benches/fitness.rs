@@ -6,10 +6,11 @@ mod common;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
+use seadock_core::acquisition::Seeder;
 use seadock_core::fitness::{FitnessModel, SamplePattern};
-use seadock_core::ga::{Chromosome, GeneCoding, SearchSpace};
+use seadock_core::ga::{self, Chromosome, GeneCoding};
 use seadock_core::geometry::PoseParams;
-use seadock_core::seeding::Seeder;
+use seadock_core::optim::SearchSpace;
 use seadock_core::vision::{StereoFrame, Vision};
 
 /// The fitness model and the preprocessed frame of the oblique pose.
@@ -42,7 +43,8 @@ fn genes(n: usize, near: Option<PoseParams>) -> Vec<PoseParams> {
                 }
                 p
             }
-            None => space.decode(
+            None => ga::decode(
+                &space,
                 Chromosome::from_genes(std::array::from_fn(|_| rng.random_range(0..4096u16))),
                 GeneCoding::Gray,
             ),

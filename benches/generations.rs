@@ -5,10 +5,11 @@
 //! (`seadock generations` measures whole 33 ms periods, re-scoring included.)
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use seadock_core::estimator::{Budget, EstimatorConfig, PoseEstimator};
+use seadock_core::acquisition::AcquisitionConfig;
+use seadock_core::estimator::{EstimatorConfig, PoseEstimator};
 use seadock_core::fitness::FrameFitness;
-use seadock_core::ga::GaParams;
-use seadock_core::optim::Solver;
+use seadock_core::ga::{GaParams, RmGa};
+use seadock_core::optim::{Budget, SearchSpace, Solver};
 use seadock_lab::TankScene;
 
 fn bench(c: &mut Criterion) {
@@ -17,17 +18,21 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("generation");
     group.throughput(Throughput::Elements(1));
     for population in [10, 20, 40, 60, 80, 160, 320, 500] {
+        let ga = GaParams {
+            population,
+            ..GaParams::default()
+        };
+        let solver = RmGa::new(ga, SearchSpace::default(), 0).unwrap();
         let config = EstimatorConfig {
-            ga: GaParams {
-                population,
-                ..GaParams::default()
+            acquisition: AcquisitionConfig {
+                coarse_scales_px: Vec::new(),
+                ..AcquisitionConfig::default()
             },
-            coarse_scales_px: Vec::new(),
             ..EstimatorConfig::default()
         };
         let mut estimator =
-            PoseEstimator::new(scene.rig.clone(), scene.marker.clone(), config).unwrap();
-        estimator.track_prepared(frame, Budget::Generations(200));
+            PoseEstimator::new(scene.rig.clone(), scene.marker.clone(), config, solver).unwrap();
+        estimator.track_prepared(frame, Budget::Iterations(200));
         let model = estimator.model().clone();
         let mut ga = estimator.solver().clone();
         let objective = FrameFitness::new(&model, frame.fine());

@@ -3,9 +3,10 @@
 //! paper's "good" fitness within two frames of 2,000 generations; on Eq. (1)
 //! alone far fewer do. (Deterministic: generation budgets and fixed seeds.)
 
-use seadock_core::estimator::{
-    Budget, COARSE_SCALES_PX, EstimatorConfig, GOOD_FITNESS, PoseEstimator,
-};
+use seadock_core::acquisition::{AcquisitionConfig, COARSE_SCALES_PX};
+use seadock_core::estimator::{EstimatorConfig, GOOD_FITNESS, PoseEstimator};
+use seadock_core::ga::{GaParams, RmGa};
+use seadock_core::optim::{Budget, SearchSpace};
 use seadock_lab::TankScene;
 
 fn converged(scales: &[u32], trials: u64) -> usize {
@@ -14,16 +15,20 @@ fn converged(scales: &[u32], trials: u64) -> usize {
     (0..trials)
         .filter(|&seed| {
             let config = EstimatorConfig {
-                seed,
-                seeding: false,
-                coarse_scales_px: scales.to_vec(),
+                acquisition: AcquisitionConfig {
+                    seeding: false,
+                    coarse_scales_px: scales.to_vec(),
+                    ..AcquisitionConfig::default()
+                },
                 ..EstimatorConfig::default()
             };
+            let solver = RmGa::new(GaParams::default(), SearchSpace::default(), seed).unwrap();
             let mut estimator =
-                PoseEstimator::new(scene.rig.clone(), scene.marker.clone(), config).unwrap();
+                PoseEstimator::new(scene.rig.clone(), scene.marker.clone(), config, solver)
+                    .unwrap();
             frames.iter().any(|f| {
                 estimator
-                    .track_prepared(f, Budget::Generations(2000))
+                    .track_prepared(f, Budget::Iterations(2000))
                     .fitness
                     >= GOOD_FITNESS
             })

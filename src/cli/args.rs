@@ -6,10 +6,12 @@ use std::time::Duration;
 
 use clap::{Args, ValueEnum};
 use seadock_core::Result;
+use seadock_core::acquisition::AcquisitionConfig;
 use seadock_core::camera::{StereoRig, load_calibration};
-use seadock_core::estimator::{Budget, COARSE_SCALES_PX, DETECTION_THRESHOLD, EstimatorConfig};
-use seadock_core::ga::{GaParams, GeneCoding, Interval, SearchSpace};
+use seadock_core::estimator::{DETECTION_THRESHOLD, EstimatorConfig, PoseEstimator};
+use seadock_core::ga::{GaParams, GeneCoding, RmGa};
 use seadock_core::marker::MarkerModel;
+use seadock_core::optim::{Budget, Interval, SearchSpace};
 use seadock_sim::Keyframe;
 
 /// The rig and the marker.
@@ -118,40 +120,40 @@ pub struct SearchArgs {
 }
 
 impl SearchArgs {
-    /// The estimator's configuration, validated.
-    pub fn config(&self) -> Result<EstimatorConfig> {
-        let config = EstimatorConfig {
-            ga: GaParams {
-                population: self.population,
-                selection_rate: self.selection_rate,
-                mutation_rate: self.mutation_rate,
-                mutation_bits: self.mutation_bits,
-                coding: match self.coding {
-                    Coding::Gray => GeneCoding::Gray,
-                    Coding::Binary => GeneCoding::Binary,
-                },
+    /// The RM-GA estimator these flags describe, for `rig` and `marker`.
+    pub fn estimator(&self, rig: StereoRig, marker: MarkerModel) -> Result<PoseEstimator> {
+        let ga = GaParams {
+            population: self.population,
+            selection_rate: self.selection_rate,
+            mutation_rate: self.mutation_rate,
+            mutation_bits: self.mutation_bits,
+            coding: match self.coding {
+                Coding::Gray => GeneCoding::Gray,
+                Coding::Binary => GeneCoding::Binary,
             },
-            space: SearchSpace {
-                x_mm: self.x_range,
-                y_mm: self.y_range,
-                z_mm: self.z_range,
-                e1: self.e1_range,
-                e2: self.e2_range,
-                e3: self.e3_range,
-            },
-            seed: self.seed,
-            threshold: self.threshold,
+        };
+        let space = SearchSpace {
+            x_mm: self.x_range,
+            y_mm: self.y_range,
+            z_mm: self.z_range,
+            e1: self.e1_range,
+            e2: self.e2_range,
+            e3: self.e3_range,
+        };
+        let mut acquisition = AcquisitionConfig {
             seeding: !self.no_seeding,
-            coarse_scales_px: if self.no_coarse_to_fine {
-                Vec::new()
-            } else {
-                COARSE_SCALES_PX.to_vec()
-            },
+            ..AcquisitionConfig::default()
+        };
+        if self.no_coarse_to_fine {
+            acquisition.coarse_scales_px.clear();
+        }
+        let config = EstimatorConfig {
+            threshold: self.threshold,
+            acquisition,
             ..EstimatorConfig::default()
         };
-        config.ga.validate()?;
-        config.space.validate()?;
-        Ok(config)
+        let solver = RmGa::new(ga, space, self.seed)?;
+        Ok(PoseEstimator::new(rig, marker, config, solver)?)
     }
 }
 
@@ -172,7 +174,7 @@ impl BudgetArgs {
     /// The budget, `default_ms` of wall clock when no flag is given.
     pub fn budget(&self, default_ms: f64) -> Result<Budget> {
         let budget = match (self.generations, self.budget_ms) {
-            (Some(n), _) => Budget::Generations(n),
+            (Some(n), _) => Budget::Iterations(n),
             (None, ms) => {
                 Budget::WallClock(Duration::from_secs_f64(ms.unwrap_or(default_ms) / 1000.0))
             }

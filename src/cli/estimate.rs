@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 use seadock_core::Result;
 use seadock_core::camera::Side;
-use seadock_core::estimator::PoseEstimator;
+use seadock_core::optim::Termination;
 use seadock_core::report::EstimateRecord;
 use seadock_core::vision::load_image;
 
@@ -45,14 +45,16 @@ const DEFAULT_BUDGET_MS: f64 = 1000.0;
 
 pub fn run(args: &EstimateArgs) -> Result<()> {
     let (rig, marker) = args.rig.load()?;
-    let config = args.search.config()?;
     let budget = args.budget.budget(DEFAULT_BUDGET_MS)?;
     let size = |s: Side| Some((rig.camera(s).width(), rig.camera(s).height()));
     let left = load_image(&args.left, size(Side::Left))?;
     let right = load_image(&args.right, size(Side::Right))?;
-    let mut estimator = PoseEstimator::new(rig, marker, config)?;
-    let patience = (args.patience > 0).then_some(args.patience);
-    let estimate = estimator.estimate_still(&left, &right, budget, patience)?;
+    let mut estimator = args.search.estimator(rig, marker)?;
+    let termination = Termination {
+        patience: (args.patience > 0).then_some(args.patience),
+        ..Termination::default()
+    };
+    let estimate = estimator.estimate_still(&left, &right, budget, termination)?;
     let json =
         serde_json::to_string(&EstimateRecord::from(&estimate)).expect("records always serialise");
     println!("{json}");

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use seadock_core::camera::Side;
-use seadock_core::estimator::{CONTROL_PERIOD, PoseEstimator};
+use seadock_core::estimator::CONTROL_PERIOD;
 use seadock_core::fitness::ball_centres_left;
 use seadock_core::report::{
     EstimateRecord, FrameRecord, JsonLines, RecordSink, TruthRecord, file_sink,
@@ -79,7 +79,6 @@ impl Source {
 
 pub fn run(args: &TrackArgs) -> Result<()> {
     let (rig, marker) = args.rig.load()?;
-    let config = args.search.config()?;
     let budget = args.budget.budget(CONTROL_PERIOD.as_secs_f64() * 1000.0)?;
     if let Some(path) = &args.plot {
         check_png_path("--plot", path)?;
@@ -110,7 +109,7 @@ pub fn run(args: &TrackArgs) -> Result<()> {
         None => Box::new(JsonLines::new(std::io::stdout().lock(), "<stdout>")),
     };
     let size = |s: Side| Some((rig.camera(s).width(), rig.camera(s).height()));
-    let mut estimator = PoseEstimator::new(rig.clone(), marker.clone(), config)?;
+    let mut estimator = args.search.estimator(rig.clone(), marker.clone())?;
     let progress = ProgressBar::new(source.len() as u64).with_style(
         ProgressStyle::with_template(
             "{spinner} tracking [{bar:30}] {pos}/{len} frames, {per_sec}, eta {eta}",

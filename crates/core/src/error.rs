@@ -80,6 +80,9 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// A configuration value is out of range.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
     /// An image sequence is unusable (empty, or left and right disagree).
     #[error("{name}: {message}")]
     Sequence {

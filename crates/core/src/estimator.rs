@@ -1,117 +1,121 @@
 //! The per-frame loop of dual-eye pose estimation (Fig. 6b): each stereo frame
 //! is preprocessed into hue-class maps, the kept population is re-evaluated on
-//! it, evolved for the frame's budget, and the best gene is the frame's pose.
+//! it, evolved for the frame's budget, and the best gene is the frame's pose,
+//! optionally refined afterwards.
+//!
+//! The estimator is generic over the [`Solver`] (RM-GA by default); how the
+//! search acquires the marker is [`crate::acquisition`]'s, how it is run for
+//! a budget [`crate::optim::Executor`]'s, and what happens after it
+//! [`crate::refine`]'s. This module only puts them in order.
 
 use std::time::{Duration, Instant};
 
 use image::RgbImage;
 
+use crate::acquisition::{AcquisitionConfig, CoarseToFine, PreparedFrame, Seeder};
 use crate::camera::StereoRig;
-use crate::error::{Error, Result};
+use crate::error::{ConfigError, Result};
 use crate::fitness::{FitnessModel, FrameFitness, SamplePattern, ball_centres_left};
-use crate::ga::{GaParams, RmGa, SearchSpace};
+use crate::ga::RmGa;
 use crate::geometry::{MarkerPose, Optical, Point, PoseParams};
 use crate::marker::MarkerModel;
-use crate::optim::Solver;
-use crate::seeding::Seeder;
-use crate::vision::{ScaledFrame, StereoFrame, Vision};
+use crate::optim::{Budget, Executor, Observer, Solver, Spend, Stop, Termination};
+use crate::refine::{FrameEvidence, Refinement, RefinementPolicy, Refiner};
+use crate::vision::{StereoFrame, Vision};
 
 /// The paper's detection threshold: below it the pose is not used (section 6.1.4).
 pub const DETECTION_THRESHOLD: f64 = 0.2;
 /// The paper's "good" fitness, the convergence criterion of section 5.3.
 pub const GOOD_FITNESS: f64 = 0.6;
-/// The fitness at a coarse scale from which the search moves to the next
-/// finer one.
-pub const PROMOTION_FITNESS: f64 = 0.8;
-
-/// The default scales of the coarse-to-fine acquisition: dilation radii in
-/// pixels, coarsest first.
-pub const COARSE_SCALES_PX: [u32; 3] = [64, 24, 8];
 
 /// The paper's control period, 33 ms (30 fps).
 pub const CONTROL_PERIOD: Duration = Duration::from_millis(33);
 
-/// How far to evolve on one frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Budget {
-    /// A fixed number of generations: deterministic for a given seed.
-    Generations(u64),
-    /// As many generations as fit in this wall-clock time (at least one).
-    WallClock(Duration),
-}
-
-impl Budget {
-    /// Checks that the budget allows at least one generation.
-    pub fn validate(&self) -> Result<()> {
-        match self {
-            Budget::Generations(0) => Err(Error::parameter("--generations", "must be at least 1")),
-            Budget::WallClock(d) if d.is_zero() => {
-                Err(Error::parameter("--budget-ms", "must be positive"))
-            }
-            _ => Ok(()),
-        }
-    }
-}
-
 /// The outcome of one frame.
 #[derive(Debug, Clone)]
 pub struct Estimate {
-    /// Whether the best fitness reached the detection threshold.
+    /// Whether the fitness reached the detection threshold.
     pub detected: bool,
-    /// The best gene's fitness, Eq. (1), on this frame.
+    /// The fitness, Eq. (1), of the reported pose on this frame.
     pub fitness: f64,
-    /// The best gene's pose of Σ_M in Σ_H.
+    /// The reported pose of Σ_M in Σ_H: the best gene, or its refinement.
     pub pose: MarkerPose,
     /// Each ball's centre at that pose in the left camera's optical frame.
     pub balls: Vec<(String, Point<Optical>)>,
-    /// Generations evolved on this frame.
+    /// The solver's iterations on this frame (RM-GA: generations).
     pub generations: u64,
     /// Fitness evaluations on this frame.
     pub evaluations: u64,
     /// Time spent on this frame from the decoded images to the pose.
     pub elapsed: Duration,
+    /// What ended the search on this frame.
+    pub stop: Stop,
+    /// What the refinement stage did.
+    pub refinement: Refinement,
 }
 
-/// Settings of the RM-GA estimator.
-#[derive(Debug, Clone)]
+/// Settings of the estimator, whatever its solver.
+#[derive(Debug, Clone, PartialEq)]
 pub struct EstimatorConfig {
-    /// GA parameters.
-    pub ga: GaParams,
-    /// Search space.
-    pub space: SearchSpace,
-    /// Seed of the GA's random stream.
-    pub seed: u64,
     /// Detection threshold on the fitness.
     pub threshold: f64,
     /// The fitness's sample pattern.
     pub pattern: SamplePattern,
-    /// Whether each frame adds a blob-triangulated pose to the population
-    /// (see [`crate::seeding`]); off, the search is the paper's RM-GA alone.
-    pub seeding: bool,
-    /// Dilation radii of the coarse-to-fine acquisition, coarsest first;
-    /// empty for Eq. (1) alone, as the paper.
-    pub coarse_scales_px: Vec<u32>,
+    /// How the marker is acquired and re-acquired.
+    pub acquisition: AcquisitionConfig,
+    /// When a refined pose is kept.
+    pub refinement: RefinementPolicy,
 }
 
 impl Default for EstimatorConfig {
     fn default() -> Self {
         EstimatorConfig {
-            ga: GaParams::default(),
-            space: SearchSpace::default(),
-            seed: 0,
             threshold: DETECTION_THRESHOLD,
             pattern: SamplePattern::default(),
-            seeding: true,
-            coarse_scales_px: COARSE_SCALES_PX.to_vec(),
+            acquisition: AcquisitionConfig::default(),
+            refinement: RefinementPolicy::default(),
         }
     }
 }
 
-/// A dual-eye pose estimator: vision, fitness and a solver (RM-GA by default)
-/// whose state is carried from frame to frame.
+impl EstimatorConfig {
+    /// Checks every setting, naming the field at fault.
+    pub fn validate(&self) -> std::result::Result<(), ConfigError> {
+        if !(self.threshold.is_finite() && (-1.0..=1.0).contains(&self.threshold)) {
+            return Err(ConfigError::new(
+                "threshold",
+                format!("must be in [-1, 1], got {}", self.threshold),
+            ));
+        }
+        self.acquisition.validate()?;
+        self.refinement.validate()
+    }
+}
+
+/// A dual-eye pose estimator: vision, fitness, acquisition and a solver
+/// (RM-GA by default) whose state is carried from frame to frame, and an
+/// optional refinement stage.
+///
+/// ```
+/// use seadock_core::camera::StereoRig;
+/// use seadock_core::estimator::{EstimatorConfig, PoseEstimator};
+/// use seadock_core::ga::{GaParams, RmGa};
+/// use seadock_core::marker::MarkerModel;
+/// use seadock_core::optim::{Budget, SearchSpace};
+///
+/// let solver = RmGa::new(GaParams::default(), SearchSpace::default(), 0)?;
+/// let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
+/// let mut estimator = PoseEstimator::new(rig, marker, EstimatorConfig::default(), solver)?;
+/// // Two blank images: nothing to find.
+/// let blank = image::RgbImage::new(640, 480);
+/// let estimate = estimator.track(&blank, &blank, Budget::Iterations(20))?;
+/// assert!(!estimate.detected);
+/// assert_eq!(estimate.generations, 20);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub struct PoseEstimator<S: Solver = RmGa> {
     vision: Vision,
-    frame: ScaledFrame,
+    frame: PreparedFrame,
     core: Core<S>,
 }
 
@@ -123,72 +127,49 @@ struct Core<S> {
     solver: S,
     threshold: f64,
     seeder: Option<Seeder>,
-    /// Dilation radii of the coarse-to-fine acquisition, coarsest first.
-    scales: Vec<u32>,
-    /// Index into `scales`; `scales.len()` is Eq. (1) itself.
-    level: usize,
-}
-
-impl PoseEstimator<RmGa> {
-    /// The RM-GA estimator for a rig and marker.
-    pub fn new(rig: StereoRig, marker: MarkerModel, config: EstimatorConfig) -> Result<Self> {
-        let solver = RmGa::new(config.ga, config.space, config.seed)?;
-        let mut estimator =
-            Self::with_solver(rig, marker, config.pattern, solver, config.threshold)?;
-        estimator.set_seeding(config.seeding);
-        estimator.set_coarse_scales(&config.coarse_scales_px);
-        Ok(estimator)
-    }
+    schedule: CoarseToFine,
+    refiner: Option<Box<dyn Refiner>>,
+    policy: RefinementPolicy,
+    observer: Option<Box<dyn Observer<S> + Send>>,
 }
 
 impl<S: Solver> PoseEstimator<S> {
-    /// An estimator around any solver.
-    pub fn with_solver(
+    /// An estimator for a rig and marker around `solver`.
+    pub fn new(
         rig: StereoRig,
         marker: MarkerModel,
-        pattern: SamplePattern,
+        config: EstimatorConfig,
         solver: S,
-        threshold: f64,
-    ) -> Result<Self> {
-        if !(threshold.is_finite() && (-1.0..=1.0).contains(&threshold)) {
-            return Err(Error::parameter(
-                "--threshold",
-                format!("must be in [-1, 1], got {threshold}"),
-            ));
-        }
+    ) -> std::result::Result<Self, ConfigError> {
+        config.validate()?;
+        let acquisition = &config.acquisition;
+        let scales = &acquisition.coarse_scales_px;
         Ok(PoseEstimator {
             vision: Vision::new(&rig, &marker),
-            frame: ScaledFrame::new(StereoFrame::for_rig(&rig), &[]),
+            frame: PreparedFrame::new(StereoFrame::for_rig(&rig), scales),
             core: Core {
-                model: FitnessModel::new(&rig, &marker, pattern),
+                model: FitnessModel::new(&rig, &marker, config.pattern),
+                seeder: acquisition.seeding.then(|| Seeder::new(&rig, &marker)),
+                schedule: CoarseToFine::from_config(acquisition),
                 rig,
                 marker,
                 solver,
-                threshold,
-                seeder: None,
-                scales: Vec::new(),
-                level: 0,
+                threshold: config.threshold,
+                refiner: None,
+                policy: config.refinement,
+                observer: None,
             },
         })
     }
 
-    /// Turns seeding from colour blobs on or off.
-    pub fn set_seeding(&mut self, on: bool) {
-        let core = &mut self.core;
-        core.seeder = on.then(|| Seeder::new(&core.rig, &core.marker));
+    /// Adds a refinement stage after the search.
+    pub fn set_refiner(&mut self, refiner: Box<dyn Refiner>) {
+        self.core.refiner = Some(refiner);
     }
 
-    /// Sets the dilation radii of the coarse-to-fine acquisition, coarsest
-    /// first (empty: search with Eq. (1) alone, as the paper); the search
-    /// starts again at the coarsest scale.
-    pub fn set_coarse_scales(&mut self, radii_px: &[u32]) {
-        self.core.scales = radii_px.iter().copied().filter(|&r| r > 0).collect();
-        self.core.level = 0;
-        let fine = std::mem::replace(
-            &mut self.frame,
-            ScaledFrame::new(StereoFrame::for_rig(&self.core.rig), &[]),
-        );
-        self.frame = ScaledFrame::new(fine.fine().clone(), &self.core.scales);
+    /// Shows every iteration of the solver to `observer`.
+    pub fn set_observer(&mut self, observer: Box<dyn Observer<S> + Send>) {
+        self.core.observer = Some(observer);
     }
 
     /// The solver, for inspecting its state (RM-GA's population).
@@ -206,114 +187,128 @@ impl<S: Solver> PoseEstimator<S> {
         self.frame.fine()
     }
 
+    /// A raw stereo pair prepared for this estimator's rig, marker and scales,
+    /// to be searched any number of times ([`PoseEstimator::track_prepared`]).
+    pub fn prepare(&self, left: &RgbImage, right: &RgbImage) -> Result<PreparedFrame> {
+        let mut frame = PreparedFrame::new(
+            StereoFrame::for_rig(&self.core.rig),
+            self.core.schedule.scales_px(),
+        );
+        self.vision.prepare_scaled(left, right, frame.refill())?;
+        Ok(frame)
+    }
+
     /// One video frame: preprocess the pair, re-evaluate the kept population on
     /// it and evolve it for `budget`.
     pub fn track(&mut self, left: &RgbImage, right: &RgbImage, budget: Budget) -> Result<Estimate> {
-        self.estimate_still(left, right, budget, None)
+        self.estimate_still(left, right, budget, Termination::default())
     }
 
     /// A still pair, treated as a static video: evolve for `budget` in all,
-    /// stopping early once the best fitness has not improved for `patience`
-    /// generations (when given). [`PoseEstimator::track`] is this without
-    /// patience: a frame of video is a still pair with its own budget.
+    /// or until `termination` ends the search on Eq. (1) (its patience also
+    /// applies at the coarse scales). [`PoseEstimator::track`] is this
+    /// without a termination: a frame of video is a still pair with its own
+    /// budget.
     pub fn estimate_still(
         &mut self,
         left: &RgbImage,
         right: &RgbImage,
         budget: Budget,
-        patience: Option<u64>,
+        termination: Termination,
     ) -> Result<Estimate> {
         let start = Instant::now();
-        self.vision.prepare_scaled(left, right, &mut self.frame)?;
-        Ok(self.core.run(&self.frame, budget, patience, start))
+        self.vision
+            .prepare_scaled(left, right, self.frame.refill())?;
+        Ok(self
+            .core
+            .run(&self.frame, Some([left, right]), budget, termination, start))
     }
 
-    /// One frame already prepared by [`Vision::prepare`] (an experiment
-    /// replaying the same frames many times prepares them, and their
-    /// dilations, once); `elapsed` then leaves the preprocessing out.
-    pub fn track_prepared(&mut self, frame: &ScaledFrame, budget: Budget) -> Estimate {
-        self.core.run(frame, budget, None, Instant::now())
+    /// One frame already prepared (by [`PoseEstimator::prepare`], or by an
+    /// experiment replaying the same frames many times); `elapsed` then
+    /// leaves the preprocessing out.
+    pub fn track_prepared(&mut self, frame: &PreparedFrame, budget: Budget) -> Estimate {
+        self.estimate_prepared(frame, budget, Termination::default())
+    }
+
+    /// [`PoseEstimator::estimate_still`] on a prepared frame.
+    pub fn estimate_prepared(
+        &mut self,
+        frame: &PreparedFrame,
+        budget: Budget,
+        termination: Termination,
+    ) -> Estimate {
+        self.core
+            .run(frame, None, budget, termination, Instant::now())
     }
 }
 
 impl<S: Solver> Core<S> {
-    /// The scale the search is at: a dilation radius, 0 for Eq. (1) itself.
-    fn dilation(&self) -> u32 {
-        self.scales.get(self.level).copied().unwrap_or(0)
+    /// Re-scores the solver on the frame at the schedule's current scale.
+    fn rescore(&mut self, frame: &PreparedFrame) {
+        let d = self.schedule.dilation_px();
+        let maps = frame.scales().at(d);
+        self.solver
+            .rescore(&FrameFitness::dilated(&self.model, &maps, d));
     }
 
     fn run(
         &mut self,
-        frame: &ScaledFrame,
+        frame: &PreparedFrame,
+        images: Option<[&RgbImage; 2]>,
         budget: Budget,
-        patience: Option<u64>,
+        termination: Termination,
         start: Instant,
     ) -> Estimate {
-        let (g0, e0) = (self.solver.iterations(), self.solver.evaluations());
-        let fine = self.scales.len();
-        let maps = frame.at(self.dilation());
-        self.solver
-            .rescore(&FrameFitness::dilated(&self.model, &maps, self.dilation()));
-        if self.level == fine && fine > 0 && self.solver.best().fitness < self.threshold {
+        let spend = Spend::start(budget, &self.solver, start);
+        self.rescore(frame);
+        if self.schedule.is_fine() && self.solver.best().fitness < self.threshold {
             // The marker is lost: search again from the coarsest scale.
-            self.level = 0;
-            let maps = frame.at(self.dilation());
-            self.solver
-                .rescore(&FrameFitness::dilated(&self.model, &maps, self.dilation()));
+            if self.schedule.lost() {
+                self.rescore(frame);
+            }
         }
-        if let Some(pose) = self
-            .seeder
-            .as_mut()
-            .and_then(|s| s.hypothesis(frame.fine()))
+        if let Some(seeder) = self.seeder.as_mut()
+            && let Some(pose) = frame.hypothesis(seeder)
         {
             self.solver.seed(&PoseParams::from_pose(&pose));
         }
-        let (mut best, mut since_improvement, mut done) = (self.solver.best().fitness, 0u64, 0u64);
-        let mut maps = frame.at(self.dilation());
-        loop {
-            let more = match budget {
-                Budget::Generations(n) => done < n,
-                Budget::WallClock(d) => done == 0 || start.elapsed() < d,
+        let mut no_observer = ();
+        let stop = loop {
+            let d = self.schedule.dilation_px();
+            let maps = frame.scales().at(d);
+            let target = match self.schedule.promotion_target() {
+                Some(promotion) => Some(promotion),
+                None => termination.target_fitness,
             };
-            if !more || patience.is_some_and(|p| since_improvement >= p) {
-                break;
-            }
-            self.solver
-                .step(&FrameFitness::dilated(&self.model, &maps, self.dilation()));
-            done += 1;
-            let f = self.solver.best().fitness;
-            if self.level < fine && f >= PROMOTION_FITNESS {
+            let stop = Executor::new(&mut self.solver, &spend)
+                .termination(Termination {
+                    target_fitness: target,
+                    patience: termination.patience,
+                })
+                .run(
+                    &FrameFitness::dilated(&self.model, &maps, d),
+                    match self.observer.as_deref_mut() {
+                        Some(observer) => observer,
+                        None => &mut no_observer,
+                    },
+                );
+            if stop == Stop::Target && self.schedule.promote() {
                 // Good enough at this scale: continue at the next finer one.
-                self.level += 1;
-                maps = frame.at(self.dilation());
-                self.solver
-                    .rescore(&FrameFitness::dilated(&self.model, &maps, self.dilation()));
-                (best, since_improvement) = (self.solver.best().fitness, 0);
-            } else if f > best {
-                (best, since_improvement) = (f, 0);
-            } else {
-                since_improvement += 1;
+                self.rescore(frame);
+                continue;
             }
-        }
+            break stop;
+        };
         // The reported fitness is always Eq. (1) itself: at a coarse scale it
         // costs one more evaluation.
-        let (fitness, extra) = if self.level == fine {
-            (self.solver.best().fitness, 0)
-        } else {
-            (
-                self.model
-                    .evaluate(frame.fine(), &self.solver.best().params),
-                1,
-            )
-        };
-        let mut estimate = self.estimate(fitness, start, g0, e0);
-        estimate.evaluations += extra;
-        estimate
-    }
-
-    fn estimate(&self, fitness: f64, start: Instant, g0: u64, e0: u64) -> Estimate {
         let best = self.solver.best();
-        let pose = best.params.to_pose().unwrap_or_else(|| {
+        let (mut fitness, mut extra) = if self.schedule.is_fine() {
+            (best.fitness, 0)
+        } else {
+            (self.model.evaluate(frame.fine(), &best.params), 1)
+        };
+        let mut pose = best.params.to_pose().unwrap_or_else(|| {
             PoseParams {
                 epsilon: [0.0; 3],
                 ..best.params
@@ -321,6 +316,31 @@ impl<S: Solver> Core<S> {
             .to_pose()
             .expect("ε = 0 is valid")
         });
+        let mut refinement = Refinement::NotRun;
+        if let Some(refiner) = self.refiner.as_mut()
+            && fitness >= self.threshold
+        {
+            let evidence = FrameEvidence {
+                images,
+                classes: frame.fine(),
+            };
+            refinement = match refiner.refine(&evidence, &pose) {
+                None => Refinement::Declined,
+                Some(refined) => {
+                    let phi = PoseParams::from_pose(&refined);
+                    let f = self.model.evaluate(frame.fine(), &phi);
+                    extra += 1;
+                    if self.policy.keeps(fitness, f) {
+                        (pose, fitness) = (refined, f);
+                        // The refined pose joins the population for the next frame.
+                        self.solver.seed(&phi);
+                        Refinement::Accepted
+                    } else {
+                        Refinement::Rejected
+                    }
+                }
+            };
+        }
         let balls = self
             .marker
             .balls()
@@ -333,9 +353,11 @@ impl<S: Solver> Core<S> {
             fitness,
             pose,
             balls,
-            generations: self.solver.iterations() - g0,
-            evaluations: self.solver.evaluations() - e0,
+            generations: spend.iterations(&self.solver),
+            evaluations: spend.evaluations(&self.solver) + extra,
             elapsed: start.elapsed(),
+            stop,
+            refinement,
         }
     }
 }

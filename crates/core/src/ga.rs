@@ -2,6 +2,7 @@
 //!
 //! A *chromosome* is a 72-bit string (Fig. 5): six 12-bit *genes* for x, y, z,
 //! ε1, ε2, ε3, each decoded linearly over its interval of the [`SearchSpace`]
+//! ([`decode`], [`encode`]: the space is the optimiser's, its quantisation RM-GA's)
 //! (Gray-coded by default, see [`GeneCoding`]). With population `P`, selection
 //! rate `s` and mutation rate `m`, one *generation* on a frame's fitness does:
 //!
@@ -30,9 +31,9 @@
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
-use crate::error::{Error, Result};
+use crate::error::ConfigError;
 use crate::geometry::PoseParams;
-use crate::optim::{Candidate, Objective, Solver};
+use crate::optim::{Candidate, Interval, Objective, SearchSpace, Solver};
 
 /// Bits per gene.
 pub const GENE_BITS: u32 = 12;
@@ -135,133 +136,52 @@ impl GeneCoding {
     }
 }
 
-/// A closed interval `[lo, hi]` that a gene is decoded over.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Interval {
-    /// Lower end.
-    pub lo: f64,
-    /// Upper end.
-    pub hi: f64,
+/// The 12-bit quantisation of the search space: gene code `0..=4095` decoded
+/// linearly over each interval of φ.
+fn decode_gene(iv: &Interval, code: u16) -> f64 {
+    iv.lo + (iv.hi - iv.lo) * code as f64 / GENE_MAX as f64
 }
 
-impl Interval {
-    /// `[lo, hi]`.
-    pub const fn new(lo: f64, hi: f64) -> Self {
-        Interval { lo, hi }
-    }
-
-    fn decode(&self, code: u16) -> f64 {
-        self.lo + (self.hi - self.lo) * code as f64 / GENE_MAX as f64
-    }
-
-    fn encode(&self, value: f64) -> u16 {
-        let t = ((value - self.lo) / (self.hi - self.lo)).clamp(0.0, 1.0);
-        (t * GENE_MAX as f64).round() as u16
-    }
-
-    /// The step between neighbouring codes.
-    pub fn resolution(&self) -> f64 {
-        (self.hi - self.lo) / GENE_MAX as f64
-    }
+fn encode_gene(iv: &Interval, value: f64) -> u16 {
+    let t = ((value - iv.lo) / (iv.hi - iv.lo)).clamp(0.0, 1.0);
+    (t * GENE_MAX as f64).round() as u16
 }
 
-/// The GA search space (Fig. 3): one interval per gene, positions of Σ_M in
-/// Σ_H in millimetres and the quaternion's vector part.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SearchSpace {
-    /// x_H interval, mm.
-    pub x_mm: Interval,
-    /// y_H interval, mm.
-    pub y_mm: Interval,
-    /// z_H interval, mm.
-    pub z_mm: Interval,
-    /// ε1 interval.
-    pub e1: Interval,
-    /// ε2 interval.
-    pub e2: Interval,
-    /// ε3 interval.
-    pub e3: Interval,
+/// The step between neighbouring gene codes on an interval: RM-GA's
+/// resolution of that pose parameter (Table 2's x range: 0.195 mm).
+pub fn resolution(iv: &Interval) -> f64 {
+    (iv.hi - iv.lo) / GENE_MAX as f64
 }
 
-impl Default for SearchSpace {
-    /// Table 2's search area: x ∈ [200, 1000] mm, y ∈ [−200, 200] mm,
-    /// z ∈ [−400, 400] mm; ε1, ε2 ∈ [−0.2, 0.2] (±23° of roll and pitch),
-    /// ε3 ∈ [−0.5, 0.5] (±60° of yaw).
-    fn default() -> Self {
-        SearchSpace {
-            x_mm: Interval::new(200.0, 1000.0),
-            y_mm: Interval::new(-200.0, 200.0),
-            z_mm: Interval::new(-400.0, 400.0),
-            e1: Interval::new(-0.2, 0.2),
-            e2: Interval::new(-0.2, 0.2),
-            e3: Interval::new(-0.5, 0.5),
-        }
+/// The pose a chromosome stands for in `space`.
+#[inline]
+pub fn decode(space: &SearchSpace, c: Chromosome, coding: GeneCoding) -> PoseParams {
+    let g = c.genes().map(|bits| coding.to_code(bits));
+    PoseParams {
+        position_mm: [
+            decode_gene(&space.x_mm, g[0]),
+            decode_gene(&space.y_mm, g[1]),
+            decode_gene(&space.z_mm, g[2]),
+        ],
+        epsilon: [
+            decode_gene(&space.e1, g[3]),
+            decode_gene(&space.e2, g[4]),
+            decode_gene(&space.e3, g[5]),
+        ],
     }
 }
 
-impl SearchSpace {
-    /// The six intervals with their command-line names.
-    pub fn intervals(&self) -> [(&'static str, Interval); GENES] {
-        [
-            ("--x-range", self.x_mm),
-            ("--y-range", self.y_mm),
-            ("--z-range", self.z_mm),
-            ("--e1-range", self.e1),
-            ("--e2-range", self.e2),
-            ("--e3-range", self.e3),
-        ]
-    }
-
-    /// Checks that every interval is finite and non-empty and that ε stays in
-    /// [−1, 1].
-    pub fn validate(&self) -> Result<()> {
-        for (i, (name, iv)) in self.intervals().into_iter().enumerate() {
-            if !(iv.lo.is_finite() && iv.hi.is_finite() && iv.lo < iv.hi) {
-                return Err(Error::parameter(
-                    name,
-                    format!("needs finite lo < hi, got [{}, {}]", iv.lo, iv.hi),
-                ));
-            }
-            if i >= 3 && (iv.lo < -1.0 || iv.hi > 1.0) {
-                return Err(Error::parameter(
-                    name,
-                    "quaternion components lie in [-1, 1]",
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    /// The pose a chromosome stands for.
-    #[inline]
-    pub fn decode(&self, c: Chromosome, coding: GeneCoding) -> PoseParams {
-        let g = c.genes().map(|bits| coding.to_code(bits));
-        PoseParams {
-            position_mm: [
-                self.x_mm.decode(g[0]),
-                self.y_mm.decode(g[1]),
-                self.z_mm.decode(g[2]),
-            ],
-            epsilon: [
-                self.e1.decode(g[3]),
-                self.e2.decode(g[4]),
-                self.e3.decode(g[5]),
-            ],
-        }
-    }
-
-    /// The chromosome nearest to a pose (clamped into the space).
-    pub fn encode(&self, phi: &PoseParams, coding: GeneCoding) -> Chromosome {
-        let codes = [
-            self.x_mm.encode(phi.position_mm[0]),
-            self.y_mm.encode(phi.position_mm[1]),
-            self.z_mm.encode(phi.position_mm[2]),
-            self.e1.encode(phi.epsilon[0]),
-            self.e2.encode(phi.epsilon[1]),
-            self.e3.encode(phi.epsilon[2]),
-        ];
-        Chromosome::from_genes(codes.map(|c| coding.to_bits(c)))
-    }
+/// The chromosome nearest to a pose (clamped into `space`).
+pub fn encode(space: &SearchSpace, phi: &PoseParams, coding: GeneCoding) -> Chromosome {
+    let codes = [
+        encode_gene(&space.x_mm, phi.position_mm[0]),
+        encode_gene(&space.y_mm, phi.position_mm[1]),
+        encode_gene(&space.z_mm, phi.position_mm[2]),
+        encode_gene(&space.e1, phi.epsilon[0]),
+        encode_gene(&space.e2, phi.epsilon[1]),
+        encode_gene(&space.e3, phi.epsilon[2]),
+    ];
+    Chromosome::from_genes(codes.map(|c| coding.to_bits(c)))
 }
 
 /// RM-GA's parameters; the defaults are the paper's optimum (Table 2).
@@ -295,11 +215,11 @@ impl Default for GaParams {
 }
 
 impl GaParams {
-    /// Checks the ranges, naming the offending flag.
-    pub fn validate(&self) -> Result<()> {
+    /// Checks the ranges, naming the offending field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
         if !(2..=100_000).contains(&self.population) {
-            return Err(Error::parameter(
-                "--population",
+            return Err(ConfigError::new(
+                "ga.population",
                 format!("must be 2..=100000, got {}", self.population),
             ));
         }
@@ -307,20 +227,20 @@ impl GaParams {
             && self.selection_rate > 0.0
             && self.selection_rate <= 1.0)
         {
-            return Err(Error::parameter(
-                "--selection-rate",
+            return Err(ConfigError::new(
+                "ga.selection_rate",
                 format!("must be in (0, 1], got {}", self.selection_rate),
             ));
         }
         if !(self.mutation_rate.is_finite() && (0.0..=1.0).contains(&self.mutation_rate)) {
-            return Err(Error::parameter(
-                "--mutation-rate",
+            return Err(ConfigError::new(
+                "ga.mutation_rate",
                 format!("must be in [0, 1], got {}", self.mutation_rate),
             ));
         }
         if !(1..=Chromosome::BITS).contains(&self.mutation_bits) {
-            return Err(Error::parameter(
-                "--mutation-bits",
+            return Err(ConfigError::new(
+                "ga.mutation_bits",
                 format!("must be 1..=72, got {}", self.mutation_bits),
             ));
         }
@@ -367,7 +287,7 @@ pub struct RmGa {
 
 impl RmGa {
     /// A random initial population (Fig. 6b, first step), drawn from `seed`.
-    pub fn new(params: GaParams, space: SearchSpace, seed: u64) -> Result<Self> {
+    pub fn new(params: GaParams, space: SearchSpace, seed: u64) -> Result<Self, ConfigError> {
         params.validate()?;
         space.validate()?;
         let mut rng = Pcg64Mcg::seed_from_u64(seed);
@@ -392,12 +312,18 @@ impl RmGa {
 
     /// The pose of a chromosome under this solver's space and coding.
     pub fn decode(&self, c: Chromosome) -> PoseParams {
-        self.space.decode(c, self.params.coding)
+        decode(&self.space, c, self.params.coding)
+    }
+
+    /// The search space.
+    pub fn space(&self) -> &SearchSpace {
+        &self.space
     }
 
     fn evaluate_pending<O: Objective + ?Sized>(&mut self, objective: &O) {
         for ind in self.population.iter_mut().filter(|i| !i.evaluated) {
-            ind.fitness = objective.fitness(&self.space.decode(ind.chromosome, self.params.coding));
+            ind.fitness =
+                objective.fitness(&decode(&self.space, ind.chromosome, self.params.coding));
             ind.evaluated = true;
             self.evaluations += 1;
         }
@@ -484,7 +410,7 @@ impl Solver for RmGa {
     }
 
     fn seed(&mut self, phi: &PoseParams) {
-        let chromosome = self.space.encode(phi, self.params.coding);
+        let chromosome = encode(&self.space, phi, self.params.coding);
         // The worst place is taken; the elite and its selected kin are kept.
         if let Some(last) = self.population.last_mut() {
             *last = Individual::new(chromosome);
@@ -538,8 +464,8 @@ mod tests {
     fn decoding_is_linear_over_the_search_space() {
         let s = SearchSpace::default();
         let b = GeneCoding::Binary;
-        let lo = s.decode(Chromosome::from_genes([0; 6]), b);
-        let hi = s.decode(Chromosome::from_genes([4095; 6]), b);
+        let lo = decode(&s, Chromosome::from_genes([0; 6]), b);
+        let hi = decode(&s, Chromosome::from_genes([4095; 6]), b);
         assert_eq!(lo.position_mm, [200.0, -200.0, -400.0]);
         assert_eq!(hi.epsilon, [0.2, 0.2, 0.5]);
         let phi = PoseParams {
@@ -547,9 +473,9 @@ mod tests {
             epsilon: [0.01, -0.02, 0.1],
         };
         for coding in [GeneCoding::Binary, GeneCoding::Gray] {
-            let back = s.decode(s.encode(&phi, coding), coding);
-            assert!((back.position_mm[0] - 600.0).abs() <= s.x_mm.resolution() / 2.0 + 1e-9);
-            assert!((back.epsilon[2] - 0.1).abs() <= s.e3.resolution() / 2.0 + 1e-12);
+            let back = decode(&s, encode(&s, &phi, coding), coding);
+            assert!((back.position_mm[0] - 600.0).abs() <= resolution(&s.x_mm) / 2.0 + 1e-9);
+            assert!((back.epsilon[2] - 0.1).abs() <= resolution(&s.e3) / 2.0 + 1e-12);
         }
     }
 
@@ -648,26 +574,18 @@ mod tests {
     }
 
     #[test]
-    fn bad_parameters_name_their_flag() {
+    fn bad_parameters_name_their_field() {
         let bad = GaParams {
             selection_rate: f64::NAN,
             ..GaParams::default()
         };
         assert!(
-            RmGa::new(bad, SearchSpace::default(), 0)
-                .unwrap_err()
-                .to_string()
-                .starts_with("--selection-rate")
+            RmGa::new(bad, SearchSpace::default(), 0).unwrap_err().field == "ga.selection_rate"
         );
         let space = SearchSpace {
             e3: Interval::new(-1.5, 0.5),
             ..SearchSpace::default()
         };
-        assert!(
-            RmGa::new(GaParams::default(), space, 0)
-                .unwrap_err()
-                .to_string()
-                .starts_with("--e3-range")
-        );
+        assert!(RmGa::new(GaParams::default(), space, 0).unwrap_err().field == "space.e3");
     }
 }

@@ -14,13 +14,17 @@
 //! 2. [`fitness`] scores a candidate pose φ by Eq. (1) on both maps;
 //! 3. [`ga`]'s RM-GA, an [`optim::Solver`], keeps its population from frame to
 //!    frame, re-evaluates it on the new maps and evolves it for the frame's
-//!    budget, optionally seeded by [`seeding`]'s blob triangulation;
-//! 4. [`estimator`] runs that loop and reports the best gene as an [`estimator::Estimate`].
+//!    budget ([`optim::Executor`]), seeded and scheduled coarse to fine by
+//!    [`acquisition`];
+//! 4. an optional [`refine`]ment stage improves the best gene on sub-pixel
+//!    evidence;
+//! 5. [`estimator`] runs that loop and reports the pose as an [`estimator::Estimate`].
 //!
 //! [`camera`] and [`marker`] describe the rig and the marker, [`geometry`] the
-//! frames and poses they live in, and [`report`] writes the records of
-//! `INTERFACE.md` (JSON lines, CSV).
+//! frames and poses they live in, [`stats`] the one quantile, and [`report`]
+//! writes the records of `INTERFACE.md` (JSON lines, CSV).
 
+pub mod acquisition;
 pub mod camera;
 pub mod error;
 pub mod estimator;
@@ -29,8 +33,8 @@ pub mod ga;
 pub mod geometry;
 pub mod marker;
 pub mod optim;
+pub mod refine;
 pub mod report;
-pub mod seeding;
 pub mod stats;
 pub mod vision;
 

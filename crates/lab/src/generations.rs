@@ -6,10 +6,11 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 
 use super::TankScene;
+use seadock_core::acquisition::{AcquisitionConfig, PreparedFrame};
+use seadock_core::estimator::{EstimatorConfig, PoseEstimator};
+use seadock_core::ga::{GaParams, RmGa};
+use seadock_core::optim::{Budget, SearchSpace};
 use seadock_core::stats::quantile;
-use seadock_core::estimator::{Budget, EstimatorConfig, PoseEstimator};
-use seadock_core::ga::GaParams;
-use seadock_core::vision::ScaledFrame;
 
 /// The populations of Fig. 8.
 pub const FIG8_POPULATIONS: [usize; 11] = [10, 20, 40, 60, 80, 100, 160, 240, 320, 400, 500];
@@ -46,7 +47,7 @@ pub struct GenerationsRow {
 /// acquisition are off: this is RM-GA on Eq. (1).
 pub fn measure(
     scene: &TankScene,
-    frames: &[ScaledFrame],
+    frames: &[PreparedFrame],
     populations: &[usize],
     periods: usize,
     period: Duration,
@@ -55,17 +56,17 @@ pub fn measure(
 ) -> seadock_core::Result<Vec<GenerationsRow>> {
     let mut rows = Vec::with_capacity(populations.len());
     for &population in populations {
+        let ga = GaParams {
+            population,
+            ..GaParams::default()
+        };
+        let solver = RmGa::new(ga, SearchSpace::default(), seed)?;
         let config = EstimatorConfig {
-            ga: GaParams {
-                population,
-                ..GaParams::default()
-            },
-            seed,
-            seeding: false,
-            coarse_scales_px: Vec::new(),
+            acquisition: AcquisitionConfig::paper(),
             ..EstimatorConfig::default()
         };
-        let mut estimator = PoseEstimator::new(scene.rig.clone(), scene.marker.clone(), config)?;
+        let mut estimator =
+            PoseEstimator::new(scene.rig.clone(), scene.marker.clone(), config, solver)?;
         // One unmeasured period warms caches and the population.
         estimator.track_prepared(&frames[0], Budget::WallClock(period));
         let counts: Vec<f64> = (0..periods)

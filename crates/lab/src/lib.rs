@@ -12,10 +12,11 @@ pub mod sweep;
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
+use seadock_core::acquisition::PreparedFrame;
 use seadock_core::camera::StereoRig;
 use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
 use seadock_core::marker::MarkerModel;
-use seadock_core::vision::{ScaledFrame, StereoFrame, Vision};
+use seadock_core::vision::{StereoFrame, Vision};
 use seadock_sim::{ClearWater, RenderOptions, Renderer, Station};
 
 /// Frames per second of the paper's cameras (NTSC): one frame per 33 ms period.
@@ -52,7 +53,7 @@ impl TankScene {
     /// `n` frames rendered with noise seeds `seed, seed + 1, …` and prepared
     /// into hue-class maps with their dilations by `coarse_scales_px`, ready to
     /// be replayed by many trials.
-    pub fn frames(&self, n: usize, seed: u64, coarse_scales_px: &[u32]) -> Vec<ScaledFrame> {
+    pub fn frames(&self, n: usize, seed: u64, coarse_scales_px: &[u32]) -> Vec<PreparedFrame> {
         let renderer = Renderer::new(
             self.rig.clone(),
             self.marker.clone(),
@@ -72,9 +73,9 @@ impl TankScene {
                 vision
                     .prepare(&pair.left, &pair.right, &mut frame)
                     .expect("rendered images have the rig's size");
-                let scaled = ScaledFrame::new(frame, coarse_scales_px);
-                scaled.precompute();
-                scaled
+                let prepared = PreparedFrame::new(frame, coarse_scales_px);
+                prepared.precompute(None);
+                prepared
             })
             .collect()
     }

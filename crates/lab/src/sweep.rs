@@ -33,12 +33,11 @@ use serde::{Deserialize, Serialize};
 use super::generations::{measure, paper_generations};
 use super::stats::{Quartiles, mann_whitney_p, quartiles};
 use super::{FPS, TankScene};
+use seadock_core::acquisition::{AcquisitionConfig, COARSE_SCALES_PX, PreparedFrame};
 use seadock_core::error::{Error, Result, read_text, toml_error};
-use seadock_core::estimator::{
-    Budget, COARSE_SCALES_PX, CONTROL_PERIOD, EstimatorConfig, GOOD_FITNESS, PoseEstimator,
-};
-use seadock_core::ga::GaParams;
-use seadock_core::vision::ScaledFrame;
+use seadock_core::estimator::{CONTROL_PERIOD, EstimatorConfig, GOOD_FITNESS, PoseEstimator};
+use seadock_core::ga::{GaParams, RmGa};
+use seadock_core::optim::{Budget, SearchSpace};
 
 /// The paper's Table 1: population, selection rate, mutation rate and the
 /// fastest convergence time to fitness 0.6, seconds.
@@ -82,7 +81,7 @@ pub struct SweepConfig {
     /// Seed from which every trial's seed and the frames' noise derive.
     pub seed: u64,
     /// Whether RM-GA acquires the marker coarse to fine (seadock's
-    /// improvement, see [`seadock_core::estimator::COARSE_SCALES_PX`]) or on Eq. (1)
+    /// improvement, see [`seadock_core::acquisition::COARSE_SCALES_PX`]) or on Eq. (1)
     /// alone, as the paper.
     #[serde(default)]
     pub coarse_to_fine: bool,
@@ -415,29 +414,33 @@ impl TimingRecord {
 /// `generations_per_frame` generations each.
 pub fn run_trial(
     scene: &TankScene,
-    frames: &[ScaledFrame],
+    frames: &[PreparedFrame],
     spec: &TrialSpec,
     generations_per_frame: u64,
     coarse_scales_px: &[u32],
 ) -> Result<(TrialRecord, TimingRecord)> {
+    let ga = GaParams {
+        population: spec.population,
+        selection_rate: spec.selection_rate,
+        mutation_rate: spec.mutation_rate,
+        ..GaParams::default()
+    };
+    let solver = RmGa::new(ga, SearchSpace::default(), spec.seed)?;
     let config = EstimatorConfig {
-        ga: GaParams {
-            population: spec.population,
-            selection_rate: spec.selection_rate,
-            mutation_rate: spec.mutation_rate,
-            ..GaParams::default()
+        acquisition: AcquisitionConfig {
+            seeding: false,
+            coarse_scales_px: coarse_scales_px.to_vec(),
+            ..AcquisitionConfig::default()
         },
-        seed: spec.seed,
-        seeding: false,
-        coarse_scales_px: coarse_scales_px.to_vec(),
         ..EstimatorConfig::default()
     };
-    let mut estimator = PoseEstimator::new(scene.rig.clone(), scene.marker.clone(), config)?;
+    let mut estimator =
+        PoseEstimator::new(scene.rig.clone(), scene.marker.clone(), config, solver)?;
     let start = Instant::now();
     let (mut curve, mut converged, mut wall_to) = (Vec::with_capacity(frames.len()), None, None);
     let mut evaluations = 0;
     for (i, frame) in frames.iter().enumerate() {
-        let e = estimator.track_prepared(frame, Budget::Generations(generations_per_frame));
+        let e = estimator.track_prepared(frame, Budget::Iterations(generations_per_frame));
         evaluations += e.evaluations;
         curve.push(e.fitness);
         if converged.is_none() && e.fitness >= GOOD_FITNESS {
@@ -668,7 +671,7 @@ fn budget_for(
     config: &SweepConfig,
     options: &RunOptions,
     scene: &TankScene,
-    frames: &[ScaledFrame],
+    frames: &[PreparedFrame],
 ) -> Result<BudgetTable> {
     let table: BudgetTable = match config.budget {
         BudgetMode::Paper => config

@@ -730,7 +730,7 @@ mod tests {
         let mut scalar = model.clone();
         scalar.avx2 = false;
         scalar.avx2_pattern = false;
-        let space = crate::ga::SearchSpace::default();
+        let space = crate::optim::SearchSpace::default();
         let mut seed = 12345u64;
         let mut next = || {
             seed = seed
@@ -747,7 +747,8 @@ mod tests {
                 p.position_mm[2] += next() as f64 / 4095.0 * 300.0 - 150.0;
                 p
             } else {
-                space.decode(
+                crate::ga::decode(
+                    &space,
                     crate::ga::Chromosome::from_genes(std::array::from_fn(|_| next())),
                     crate::ga::GeneCoding::Gray,
                 )

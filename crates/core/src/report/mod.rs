@@ -268,6 +268,8 @@ mod tests {
             generations: 10,
             evaluations: 400,
             elapsed: Duration::from_micros(1234),
+            stop: crate::optim::Stop::Budget,
+            refinement: crate::refine::Refinement::NotRun,
         };
         FrameRecord {
             frame: 3,

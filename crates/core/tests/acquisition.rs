@@ -2,10 +2,10 @@
 //! millimetres, and a pair without the marker gives none.
 
 use nalgebra::Vector3;
+use seadock_core::acquisition::Seeder;
 use seadock_core::camera::StereoRig;
 use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
 use seadock_core::marker::MarkerModel;
-use seadock_core::seeding::Seeder;
 use seadock_core::vision::{StereoFrame, Vision};
 use seadock_sim::{ClearWater, RenderOptions, Renderer, Station};
 

@@ -1,7 +1,16 @@
 //! The seam between the pose search and what it optimises: an [`Objective`]
 //! scores a pose, a [`Solver`] keeps state and improves it one iteration at a
 //! time, so that RM-GA (or another optimiser) can be stepped as far as each
-//! control period allows and carried over to the next frame.
+//! control period allows and carried over to the next frame. The
+//! [`SearchSpace`] bounds the pose; the [`Executor`] runs a solver for a
+//! [`Budget`] until a [`Termination`] condition, showing every iteration to
+//! an [`Observer`].
+
+mod executor;
+mod space;
+
+pub use executor::{Budget, Executor, Observer, Progress, Spend, Stop, Termination};
+pub use space::{Interval, SearchSpace};
 
 use crate::geometry::PoseParams;
 

@@ -13,7 +13,7 @@
 use nalgebra::{Matrix3, Point3, UnitQuaternion, Vector3};
 
 use crate::camera::{Pixel, Side, StereoRig};
-use crate::geometry::{MarkerPose, Transform};
+use crate::geometry::{Marker, MarkerPose, Point, Transform, Vehicle};
 use crate::marker::MarkerModel;
 use crate::vision::{HueClassMap, StereoFrame};
 
@@ -40,7 +40,7 @@ pub struct Blob {
 #[derive(Debug, Clone)]
 pub struct Seeder {
     rig: StereoRig,
-    model_points: Vec<Point3<f64>>,
+    model_points: Vec<Point<Marker>>,
     visited: Vec<u8>,
     stack: Vec<u32>,
 }
@@ -50,7 +50,7 @@ impl Seeder {
     pub fn new(rig: &StereoRig, marker: &MarkerModel) -> Self {
         Seeder {
             rig: rig.clone(),
-            model_points: marker.balls().iter().map(|b| *b.center.mm()).collect(),
+            model_points: marker.balls().iter().map(|b| b.center).collect(),
             visited: Vec::new(),
             stack: Vec::new(),
         }
@@ -122,13 +122,13 @@ impl Seeder {
             .model_points
             .iter()
             .zip(&measured)
-            .map(|(m, p)| (pose.isometry() * m - p).norm())
+            .map(|(m, p)| pose.apply(m).distance(p))
             .fold(0.0, f64::max);
         (worst <= MAX_FIT_RESIDUAL_MM).then_some(pose)
     }
 
     /// The point of Σ_H nearest to both cameras' rays through the blob centroids.
-    fn triangulate(&self, left: Blob, right: Blob) -> Option<Point3<f64>> {
+    fn triangulate(&self, left: Blob, right: Blob) -> Option<Point<Vehicle>> {
         let ray = |side: Side, blob: Blob| {
             let cam = self.rig.camera(side);
             let (x, y) = cam.intrinsics().to_normalized(Pixel {
@@ -160,21 +160,29 @@ impl Seeder {
             return None;
         }
         let (p1, p2) = (o1 + d1 * s, o2 + d2 * t);
-        ((p1 - p2).norm() <= MAX_RAY_GAP_MM).then(|| Point3::from((p1.coords + p2.coords) / 2.0))
+        ((p1 - p2).norm() <= MAX_RAY_GAP_MM)
+            .then(|| Point::from_mm(Point3::from((p1.coords + p2.coords) / 2.0)))
     }
 }
 
-/// The rigid transform taking `model` points onto `measured` ones in the
-/// least-squares sense (Kabsch's method, reflection excluded).
-pub fn kabsch(model: &[Point3<f64>], measured: &[Point3<f64>]) -> Option<MarkerPose> {
+/// The pose of Σ_M in Σ_H that takes the `model` points (Σ_M) onto the
+/// `measured` ones (Σ_H) in the least-squares sense (Kabsch's method,
+/// reflection excluded).
+pub fn kabsch(model: &[Point<Marker>], measured: &[Point<Vehicle>]) -> Option<MarkerPose> {
     let n = model.len() as f64;
-    let mc = model.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / n;
-    let pc = measured.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / n;
+    let mc = model
+        .iter()
+        .fold(Vector3::zeros(), |a, p| a + p.mm().coords)
+        / n;
+    let pc = measured
+        .iter()
+        .fold(Vector3::zeros(), |a, p| a + p.mm().coords)
+        / n;
     let h = model
         .iter()
         .zip(measured)
         .fold(Matrix3::zeros(), |acc, (m, p)| {
-            acc + (m.coords - mc) * (p.coords - pc).transpose()
+            acc + (m.mm().coords - mc) * (p.mm().coords - pc).transpose()
         });
     let svd = h.svd(true, true);
     let (u, v_t) = (svd.u?, svd.v_t?);
@@ -192,12 +200,12 @@ mod tests {
     #[test]
     fn kabsch_recovers_a_rigid_motion() {
         let model = MarkerModel::default();
-        let pts: Vec<_> = model.balls().iter().map(|b| *b.center.mm()).collect();
+        let pts: Vec<_> = model.balls().iter().map(|b| b.center).collect();
         let truth = MarkerPose::from_parts(
             Vector3::new(500.0, 30.0, -20.0),
             rotation_from_rpy_deg(5.0, -7.0, 20.0),
         );
-        let moved: Vec<_> = pts.iter().map(|p| truth.isometry() * p).collect();
+        let moved: Vec<_> = pts.iter().map(|p| truth.apply(p)).collect();
         let pose = kabsch(&pts, &moved).unwrap();
         assert!(pose.angle_to_deg(&truth) < 1e-6);
         assert!((pose.translation_mm() - truth.translation_mm()).norm() < 1e-6);

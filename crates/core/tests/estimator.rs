@@ -1,0 +1,232 @@
+//! The estimator on rendered pairs: re-acquisition after the marker is lost,
+//! the refinement seam's acceptance rule, observers, budgets, and prepared
+//! frames searched like fresh ones. (Generation budgets and fixed seeds: the
+//! outcomes are deterministic.)
+
+use std::sync::{Arc, Mutex};
+
+use nalgebra::Vector3;
+use seadock_core::acquisition::AcquisitionConfig;
+use seadock_core::camera::StereoRig;
+use seadock_core::estimator::{Estimate, EstimatorConfig, PoseEstimator};
+use seadock_core::ga::{GaParams, RmGa};
+use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
+use seadock_core::marker::MarkerModel;
+use seadock_core::optim::{Budget, Progress, SearchSpace, Stop, Termination};
+use seadock_core::refine::{FrameEvidence, Refinement, Refiner};
+use seadock_sim::{ClearWater, RenderOptions, Renderer, Station, StereoPair};
+
+fn pose(x: f64, y: f64, z: f64, yaw: f64) -> MarkerPose {
+    MarkerPose::from_parts(Vector3::new(x, y, z), rotation_from_rpy_deg(3.0, -4.0, yaw))
+}
+
+fn render(truth: &MarkerPose, seed: u64) -> StereoPair {
+    Renderer::new(
+        StereoRig::paper(),
+        MarkerModel::default(),
+        Station::default(),
+        ClearWater::default(),
+    )
+    .render(truth, &RenderOptions::default(), seed)
+}
+
+fn estimator(acquisition: AcquisitionConfig, seed: u64) -> PoseEstimator {
+    let solver = RmGa::new(GaParams::default(), SearchSpace::default(), seed).unwrap();
+    let config = EstimatorConfig {
+        acquisition,
+        ..EstimatorConfig::default()
+    };
+    PoseEstimator::new(StereoRig::paper(), MarkerModel::default(), config, solver).unwrap()
+}
+
+fn position_error_mm(e: &Estimate, truth: &MarkerPose) -> f64 {
+    (e.pose.translation_mm() - truth.translation_mm()).norm()
+}
+
+/// Tracks the marker at `a` for three frames, then shows it at `b`, far
+/// from `a`, for `frames` frames; the frames (1-based) at `b` on which it was
+/// detected within 20 mm.
+fn found_after_a_jump(acquisition: AcquisitionConfig, frames: u64) -> Vec<u64> {
+    let (a, b) = (
+        pose(450.0, -80.0, 40.0, 10.0),
+        pose(700.0, 110.0, -60.0, -15.0),
+    );
+    let mut est = estimator(acquisition, 4);
+    let budget = Budget::Iterations(400);
+    for k in 0..3 {
+        let pair = render(&a, k);
+        let e = est.track(&pair.left, &pair.right, budget).unwrap();
+        if k == 2 {
+            assert!(
+                e.detected && position_error_mm(&e, &a) < 10.0,
+                "tracked at A: {e:?}"
+            );
+        }
+    }
+    (1..=frames)
+        .filter(|&k| {
+            let pair = render(&b, 10 + k);
+            let e = est.track(&pair.left, &pair.right, budget).unwrap();
+            e.detected && position_error_mm(&e, &b) < 20.0
+        })
+        .collect()
+}
+
+#[test]
+fn a_lost_marker_is_acquired_again_and_not_without_reacquisition() {
+    // RM-GA alone (no seeding), so that finding the marker again is the
+    // coarse-to-fine schedule's work.
+    let on = AcquisitionConfig {
+        seeding: false,
+        ..AcquisitionConfig::default()
+    };
+    let found = found_after_a_jump(on.clone(), 4);
+    eprintln!("with re-acquisition, found at B on frames {found:?}");
+    assert!(
+        found.first().is_some_and(|&k| k <= 2) && found.len() >= 3,
+        "with re-acquisition: found at B on frames {found:?}"
+    );
+    let off = AcquisitionConfig {
+        reacquire: false,
+        ..on
+    };
+    let found = found_after_a_jump(off, 4);
+    eprintln!("without, found at B on frames {found:?}");
+    assert!(
+        found.is_empty(),
+        "without re-acquisition the search stays on Eq. (1), whose basin the jump left: {found:?}"
+    );
+}
+
+/// A refiner that proposes a fixed pose and counts its calls.
+struct Propose(MarkerPose, Arc<Mutex<u32>>);
+
+impl Refiner for Propose {
+    fn refine(&mut self, evidence: &FrameEvidence<'_>, _start: &MarkerPose) -> Option<MarkerPose> {
+        assert!(
+            evidence.images.is_some(),
+            "a tracked frame comes with its images"
+        );
+        *self.1.lock().unwrap() += 1;
+        Some(self.0)
+    }
+}
+
+#[test]
+fn a_refined_pose_is_kept_only_when_eq1_agrees_and_then_seeds_the_next_frame() {
+    let truth = pose(520.0, 30.0, -20.0, 12.0);
+    let pair = render(&truth, 1);
+    let budget = Budget::Iterations(300);
+
+    let calls = Arc::new(Mutex::new(0));
+    let mut est = estimator(AcquisitionConfig::default(), 2);
+    est.set_refiner(Box::new(Propose(truth, calls.clone())));
+    let e = est.track(&pair.left, &pair.right, budget).unwrap();
+    assert_eq!(e.refinement, Refinement::Accepted);
+    assert!(
+        position_error_mm(&e, &truth) < 1e-9,
+        "the refined pose is reported"
+    );
+    // The refined pose joined the population: on the next frame the search
+    // starts from it, and keeps at least its fitness.
+    let next = est
+        .track(&pair.left, &pair.right, Budget::Iterations(1))
+        .unwrap();
+    assert!(
+        next.fitness >= e.fitness - 1e-12,
+        "{} < {}",
+        next.fitness,
+        e.fitness
+    );
+    assert_eq!(*calls.lock().unwrap(), 2);
+
+    let far = pose(520.0, 60.0, -20.0, 12.0);
+    let mut est = estimator(AcquisitionConfig::default(), 2);
+    est.set_refiner(Box::new(Propose(far, Arc::new(Mutex::new(0)))));
+    let e = est.track(&pair.left, &pair.right, budget).unwrap();
+    assert_eq!(e.refinement, Refinement::Rejected);
+    assert!(
+        position_error_mm(&e, &truth) < 10.0,
+        "the search's pose stays: {e:?}"
+    );
+
+    // Nothing to refine without a detection.
+    let empty = Renderer::new(
+        StereoRig::paper(),
+        MarkerModel::default(),
+        Station::default(),
+        ClearWater::default(),
+    )
+    .render(
+        &truth,
+        &RenderOptions {
+            show_marker: false,
+            ..RenderOptions::default()
+        },
+        1,
+    );
+    let calls = Arc::new(Mutex::new(0));
+    let mut est = estimator(AcquisitionConfig::default(), 2);
+    est.set_refiner(Box::new(Propose(truth, calls.clone())));
+    let e = est.track(&empty.left, &empty.right, budget).unwrap();
+    assert!(!e.detected);
+    assert_eq!(e.refinement, Refinement::NotRun);
+    assert_eq!(*calls.lock().unwrap(), 0);
+}
+
+#[test]
+fn observers_see_every_generation_and_budgets_bound_the_work() {
+    let truth = pose(600.0, -20.0, 10.0, -8.0);
+    let pair = render(&truth, 3);
+    let mut est = estimator(AcquisitionConfig::default(), 5);
+    let seen = Arc::new(Mutex::new(Vec::new()));
+    let log = seen.clone();
+    est.set_observer(Box::new(move |ga: &RmGa, p: &Progress| {
+        assert_eq!(ga.population().len(), 40);
+        log.lock().unwrap().push(p.iterations);
+    }));
+    let e = est
+        .track(&pair.left, &pair.right, Budget::Iterations(50))
+        .unwrap();
+    assert_eq!(e.generations, 50);
+    assert_eq!(*seen.lock().unwrap(), (1..=50).collect::<Vec<u64>>());
+
+    let e = est
+        .track(&pair.left, &pair.right, Budget::Evaluations(1000))
+        .unwrap();
+    assert_eq!(e.stop, Stop::Budget);
+    // 40 re-scored on the new frame, then 39 per generation until 1,000.
+    assert_eq!(e.generations, (1000 - 40u64).div_ceil(39));
+}
+
+#[test]
+fn a_prepared_still_pair_is_searched_as_a_fresh_one_and_patience_stops_it() {
+    let truth = pose(480.0, 50.0, 30.0, 20.0);
+    let pair = render(&truth, 9);
+    let termination = Termination {
+        patience: Some(200),
+        ..Termination::default()
+    };
+    let budget = Budget::Iterations(5000);
+    let fresh = estimator(AcquisitionConfig::default(), 8)
+        .estimate_still(&pair.left, &pair.right, budget, termination)
+        .unwrap();
+    let mut est = estimator(AcquisitionConfig::default(), 8);
+    let frame = est.prepare(&pair.left, &pair.right).unwrap();
+    let prepared = est.estimate_prepared(&frame, budget, termination);
+    assert_eq!(fresh.stop, Stop::Patience);
+    assert!(fresh.generations < 5000);
+    assert_eq!(
+        (
+            fresh.pose.translation_mm(),
+            fresh.fitness,
+            fresh.generations
+        ),
+        (
+            prepared.pose.translation_mm(),
+            prepared.fitness,
+            prepared.generations
+        )
+    );
+    assert!(position_error_mm(&fresh, &truth) < 5.0, "{fresh:?}");
+}

@@ -93,23 +93,8 @@ impl HueClassMap {
     pub fn dilated(&self, radius: u32) -> HueClassMap {
         let (w, h) = (self.width as usize, self.height as usize);
         let mut out = self.clone();
-        if radius == 0 {
-            return out;
-        }
-        let mut window = OrWindow::new(w.max(h), radius as usize);
-        let pixels = &mut out.data[..w * h];
-        for row in pixels.chunks_exact_mut(w) {
-            window.apply(row);
-        }
-        let mut column = vec![0u8; h];
-        for x in 0..w {
-            for (y, c) in column.iter_mut().enumerate() {
-                *c = pixels[y * w + x];
-            }
-            window.apply(&mut column);
-            for (y, c) in column.iter().enumerate() {
-                pixels[y * w + x] = *c;
-            }
+        if radius > 0 && w > 0 && h > 0 {
+            square_dilation(&mut out.data[..w * h], w, radius as usize);
         }
         out
     }
@@ -120,51 +105,65 @@ impl HueClassMap {
     }
 }
 
-/// A sliding-window OR of width `2r + 1` along a line, in constant time per
-/// element (van Herk and Gil–Werman: prefix and suffix ORs within blocks of
-/// the window's width).
-struct OrWindow {
-    r: usize,
-    padded: Vec<u8>,
-    prefix: Vec<u8>,
-    suffix: Vec<u8>,
+/// Dilates `pixels` (rows of `width` bytes) in place by a square of
+/// half-width `r`: the OR over the window `[−r, r]` along each row, then
+/// along each column, with nothing beyond the edges.
+///
+/// A window of `2r + 1` is the OR of two windows of the largest power of two
+/// `p` that fits, and a window of `2m` the OR of two of `m`: so `log2 p`
+/// doubling passes and one combining pass, each an OR of two shifted copies
+/// of a line, and the column pass ORs whole rows at a time. Every pass is a
+/// straight loop over contiguous bytes that the compiler vectorises.
+fn square_dilation(pixels: &mut [u8], width: usize, r: usize) {
+    let height = pixels.len() / width;
+    let window = 2 * r + 1;
+    let p = 1usize << window.ilog2();
+    // Each line is padded with r zeros on either side.
+    let mut a = vec![0u8; (width.max(height) + 2 * r) * width.max(1)];
+    let mut b = a.clone();
+    for row in pixels.chunks_exact_mut(width) {
+        let n = width + 2 * r;
+        let (line, other) = (&mut a[..n], &mut b[..n]);
+        line.fill(0);
+        line[r..r + width].copy_from_slice(row);
+        let spread = doubling(line, other, p, 1);
+        for (j, out) in row.iter_mut().enumerate() {
+            *out = spread[j] | spread[j + window - p];
+        }
+    }
+    // Columns: the same on rows as elements, `width` bytes each.
+    let n = (height + 2 * r) * width;
+    let (plane, other) = (&mut a[..n], &mut b[..n]);
+    plane.fill(0);
+    plane[r * width..(r + height) * width].copy_from_slice(pixels);
+    let spread = doubling(plane, other, p, width);
+    let shift = (window - p) * width;
+    for (j, out) in pixels.iter_mut().enumerate() {
+        *out = spread[j] | spread[j + shift];
+    }
 }
 
-impl OrWindow {
-    fn new(max_len: usize, r: usize) -> Self {
-        let n = max_len + 4 * r + 1;
-        OrWindow {
-            r,
-            padded: vec![0; n],
-            prefix: vec![0; n],
-            suffix: vec![0; n],
+/// Turns `line` (elements of `stride` bytes) into the ORs over windows of `p`
+/// elements starting at each element (zeros past the end), doubling the
+/// window between `line` and `scratch`; returns the buffer holding the result.
+fn doubling<'a>(line: &'a mut [u8], scratch: &'a mut [u8], p: usize, stride: usize) -> &'a [u8] {
+    let (mut src, mut dst) = (line, scratch);
+    let mut m = 1;
+    while m < p {
+        let shift = m * stride;
+        let n = src.len();
+        for ((d, &x), &y) in dst[..n - shift]
+            .iter_mut()
+            .zip(&src[..n - shift])
+            .zip(&src[shift..])
+        {
+            *d = x | y;
         }
+        dst[n - shift..].copy_from_slice(&src[n - shift..]);
+        std::mem::swap(&mut src, &mut dst);
+        m *= 2;
     }
-
-    fn apply(&mut self, line: &mut [u8]) {
-        let (r, k) = (self.r, 2 * self.r + 1);
-        // Pad by r zeros each side and round up to whole blocks of k.
-        let m = (line.len() + 2 * r).div_ceil(k) * k;
-        let p = &mut self.padded[..m];
-        p.fill(0);
-        p[r..r + line.len()].copy_from_slice(line);
-        let (g, h) = (&mut self.prefix[..m], &mut self.suffix[..m]);
-        for b in (0..m).step_by(k) {
-            g[b] = p[b];
-            for i in b + 1..b + k {
-                g[i] = g[i - 1] | p[i];
-            }
-            h[b + k - 1] = p[b + k - 1];
-            for i in (b..b + k - 1).rev() {
-                h[i] = h[i + 1] | p[i];
-            }
-        }
-        // The window [j, j + 2r] of the padded line straddles at most two
-        // blocks: the suffix of one and the prefix of the next.
-        for (j, out) in line.iter_mut().enumerate() {
-            *out = h[j] | g[j + k - 1];
-        }
-    }
+    src
 }
 
 /// Both cameras' hue-class maps of one stereo frame, in ideal pinhole geometry.

@@ -5,7 +5,9 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result, read_text, toml_error};
+#[cfg(doc)]
+use crate::error::Error;
+use crate::error::{MarkerError, MarkerProblem, Result, read_text, toml_error};
 use crate::geometry::{Marker, Point};
 
 /// The most balls a marker may have: the hue-class map keeps one bit per ball
@@ -129,48 +131,82 @@ impl Default for MarkerModel {
 }
 
 impl MarkerModel {
-    /// A marker from its balls, validated.
-    pub fn new(name: impl Into<String>, balls: Vec<Ball>) -> Result<Self, String> {
+    /// A marker from its balls, validated: 2 to [`MAX_BALLS`] balls with
+    /// unique, non-empty names, finite centres, positive diameters, hue
+    /// windows in range, and no two balls intersecting.
+    ///
+    /// ```
+    /// use seadock_core::error::MarkerProblem;
+    /// use seadock_core::geometry::Point;
+    /// use seadock_core::marker::{Ball, HueWindow, MarkerModel};
+    ///
+    /// let ball = |name: &str, y: f64| Ball {
+    ///     name: name.into(),
+    ///     center: Point::new(0.0, y, 0.0),
+    ///     diameter_mm: 40.0,
+    ///     hue: HueWindow::new(0.0),
+    /// };
+    /// let marker = MarkerModel::new("pair", vec![ball("a", 0.0), ball("b", 100.0)])?;
+    /// assert_eq!(marker.balls().len(), 2);
+    ///
+    /// // Balls 30 mm apart with 40 mm diameters intersect: the error names both.
+    /// let err = MarkerModel::new("pair", vec![ball("a", 0.0), ball("b", 30.0)]).unwrap_err();
+    /// assert_eq!(err.ball.as_deref(), Some("a"));
+    /// assert_eq!(err.problem, MarkerProblem::Overlap { other: "b".into() });
+    /// # Ok::<(), seadock_core::error::MarkerError>(())
+    /// ```
+    pub fn new(name: impl Into<String>, balls: Vec<Ball>) -> Result<Self, MarkerError> {
         if balls.len() < 2 || balls.len() > MAX_BALLS {
-            return Err(format!(
-                "a marker has 2 to {MAX_BALLS} balls, this one has {}",
-                balls.len()
-            ));
+            return Err(MarkerError::new(MarkerProblem::BallCount {
+                found: balls.len(),
+            }));
         }
         for (i, b) in balls.iter().enumerate() {
-            let at = format!("ball {:?}", b.name);
+            let at = |field, problem| Err(MarkerError::ball(&b.name, field, problem));
             if b.name.is_empty() {
-                return Err(format!("ball {} has an empty name", i + 1));
+                return Err(MarkerError::new(MarkerProblem::EmptyName { index: i + 1 }));
             }
             if balls[..i].iter().any(|o| o.name == b.name) {
-                return Err(format!("{at}: name used twice"));
+                return at(None, MarkerProblem::DuplicateName);
             }
             if !b.center.to_array().iter().all(|v| v.is_finite()) {
-                return Err(format!("{at}: center_mm must be finite"));
+                return at(Some("center_mm"), MarkerProblem::NotFinite);
             }
             if !(b.diameter_mm.is_finite() && b.diameter_mm > 0.0) {
-                return Err(format!("{at}: diameter_mm must be a positive number"));
+                return at(
+                    Some("diameter_mm"),
+                    MarkerProblem::OutOfRange("a positive number"),
+                );
             }
             let h = &b.hue;
             if !(h.hue_deg.is_finite() && (0.0..360.0).contains(&h.hue_deg)) {
-                return Err(format!("{at}: hue_deg must be in [0, 360)"));
+                return at(Some("hue_deg"), MarkerProblem::OutOfRange("in [0, 360)"));
             }
             if !(h.tolerance_deg.is_finite() && h.tolerance_deg > 0.0 && h.tolerance_deg <= 180.0) {
-                return Err(format!("{at}: hue_tolerance_deg must be in (0, 180]"));
+                return at(
+                    Some("hue_tolerance_deg"),
+                    MarkerProblem::OutOfRange("in (0, 180]"),
+                );
             }
-            for (v, what) in [
+            for (v, field) in [
                 (h.min_saturation, "min_saturation"),
                 (h.min_value, "min_value"),
             ] {
                 if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
-                    return Err(format!("{at}: {what} must be in [0, 1]"));
+                    return at(Some(field), MarkerProblem::OutOfRange("in [0, 1]"));
                 }
             }
         }
         for (i, a) in balls.iter().enumerate() {
             for b in &balls[i + 1..] {
                 if a.center.distance(&b.center) < (a.radius_mm() + b.radius_mm()) * 0.999 {
-                    return Err(format!("balls {:?} and {:?} overlap", a.name, b.name));
+                    return Err(MarkerError::ball(
+                        &a.name,
+                        None,
+                        MarkerProblem::Overlap {
+                            other: b.name.clone(),
+                        },
+                    ));
                 }
             }
         }
@@ -180,15 +216,42 @@ impl MarkerModel {
         })
     }
 
-    /// Reads a marker TOML file (see `INTERFACE.md`).
+    /// Reads a marker TOML file (see `INTERFACE.md`): [`Error::Io`] if it
+    /// cannot be read, [`Error::Marker`] naming the file if it is no marker.
     pub fn load(path: &Path) -> Result<Self> {
-        Self::from_toml(path, &read_text(path)?)
+        Ok(Self::from_toml(path, &read_text(path)?)?)
     }
 
     /// Parses marker TOML; `path` only names the file in errors.
-    pub fn from_toml(path: &Path, text: &str) -> Result<Self> {
-        let file: MarkerFile =
-            toml::from_str(text).map_err(|e| Error::marker(path, toml_error(text, &e)))?;
+    ///
+    /// ```
+    /// use std::path::Path;
+    /// use seadock_core::marker::MarkerModel;
+    ///
+    /// let text = r#"
+    /// name = "two-ball"
+    /// [[ball]]
+    /// name = "red"
+    /// center_mm = [0.0, 0.0, -55.0]
+    /// diameter_mm = 40.0
+    /// hue_deg = 0.0
+    /// [[ball]]
+    /// name = "green"
+    /// center_mm = [0.0, -60.0, 30.0]
+    /// diameter_mm = 40.0
+    /// hue_deg = 420.0
+    /// "#;
+    /// let err = MarkerModel::from_toml(Path::new("m.toml"), text).unwrap_err();
+    /// assert_eq!(err.to_string(), r#"marker m.toml: ball "green": hue_deg must be in [0, 360)"#);
+    /// let fixed = text.replace("420.0", "120.0");
+    /// let marker = MarkerModel::from_toml(Path::new("m.toml"), &fixed)?;
+    /// assert_eq!(marker.balls()[1].name, "green");
+    /// # Ok::<(), seadock_core::error::MarkerError>(())
+    /// ```
+    pub fn from_toml(path: &Path, text: &str) -> Result<Self, MarkerError> {
+        let file: MarkerFile = toml::from_str(text).map_err(|e| {
+            MarkerError::new(MarkerProblem::Syntax(toml_error(text, &e))).in_file(path)
+        })?;
         let balls = file
             .ball
             .into_iter()
@@ -204,7 +267,7 @@ impl MarkerModel {
                 },
             })
             .collect();
-        MarkerModel::new(file.name, balls).map_err(|m| Error::marker(path, m))
+        MarkerModel::new(file.name, balls).map_err(|e| e.in_file(path))
     }
 
     /// The marker as TOML, every per-ball setting written out.

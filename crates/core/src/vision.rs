@@ -15,7 +15,7 @@ use std::sync::OnceLock;
 use image::{DynamicImage, ImageReader, RgbImage};
 
 use crate::camera::{Camera, Pixel, Side, StereoRig};
-use crate::error::{Error, Result};
+use crate::error::{Error, ImageError, ImageProblem, ImageSource, Result};
 #[cfg(doc)]
 use crate::marker::HueWindow;
 use crate::marker::MarkerModel;
@@ -432,7 +432,7 @@ impl Vision {
         left: &RgbImage,
         right: &RgbImage,
         frame: &mut ScaledFrame,
-    ) -> Result<()> {
+    ) -> Result<(), ImageError> {
         frame.reset();
         self.prepare(left, right, &mut frame.fine)
     }
@@ -444,16 +444,17 @@ impl Vision {
         left: &RgbImage,
         right: &RgbImage,
         frame: &mut StereoFrame,
-    ) -> Result<()> {
-        for (i, (img, name)) in [(left, "left"), (right, "right")].into_iter().enumerate() {
-            let (w, h) = self.sizes[i];
-            if (img.width(), img.height()) != (w, h) {
-                return Err(Error::ImageSize {
-                    path: format!("<{name} image>").into(),
-                    expected_w: w,
-                    expected_h: h,
-                    found_w: img.width(),
-                    found_h: img.height(),
+    ) -> Result<(), ImageError> {
+        for (i, (img, side)) in [(left, Side::Left), (right, Side::Right)]
+            .into_iter()
+            .enumerate()
+        {
+            let expected = self.sizes[i];
+            let found = (img.width(), img.height());
+            if found != expected {
+                return Err(ImageError {
+                    image: ImageSource::Camera(side),
+                    problem: ImageProblem::Size { expected, found },
                 });
             }
         }
@@ -480,9 +481,9 @@ impl Vision {
 /// Decodes a PNG or JPEG file into 8-bit RGB, checking it against the camera's
 /// size when one is given. Greyscale images are refused: they carry no hue.
 pub fn load_image(path: &Path, expected: Option<(u32, u32)>) -> Result<RgbImage> {
-    let decode_err = |message: String| Error::ImageDecode {
-        path: path.to_path_buf(),
-        message,
+    let refuse = |problem| ImageError {
+        image: ImageSource::File(path.to_path_buf()),
+        problem,
     };
     let reader = ImageReader::open(path)
         .map_err(|e| Error::io(path, e))?
@@ -490,22 +491,15 @@ pub fn load_image(path: &Path, expected: Option<(u32, u32)>) -> Result<RgbImage>
         .map_err(|e| Error::io(path, e))?;
     let image = reader
         .decode()
-        .map_err(|e| decode_err(e.to_string().replace('\n', " ")))?;
+        .map_err(|e| refuse(ImageProblem::Decode(e.to_string().replace('\n', " "))))?;
     if !image.color().has_color() {
-        return Err(Error::Greyscale {
-            path: path.to_path_buf(),
-        });
+        return Err(refuse(ImageProblem::Greyscale).into());
     }
-    if let Some((w, h)) = expected
-        && (image.width(), image.height()) != (w, h)
+    let found = (image.width(), image.height());
+    if let Some(expected) = expected
+        && found != expected
     {
-        return Err(Error::ImageSize {
-            path: path.to_path_buf(),
-            expected_w: w,
-            expected_h: h,
-            found_w: image.width(),
-            found_h: image.height(),
-        });
+        return Err(refuse(ImageProblem::Size { expected, found }).into());
     }
     Ok(match image {
         DynamicImage::ImageRgb8(rgb) => rgb,
@@ -648,6 +642,7 @@ mod tests {
         let mut frame = StereoFrame::for_rig(&rig);
         let small = RgbImage::new(320, 240);
         let err = vision.prepare(&small, &small, &mut frame).unwrap_err();
-        assert!(err.to_string().contains("320x240"));
+        assert_eq!(err.image, ImageSource::Camera(Side::Left));
+        assert!(err.to_string().contains("320x240"), "{err}");
     }
 }

@@ -6,6 +6,8 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+use crate::error::CameraError;
+
 /// A lens distortion model.
 #[derive(Debug, Clone, PartialEq)]
 // Cameras are few and the model is read per pixel: no box.
@@ -31,15 +33,16 @@ pub struct RadialTangential {
 
 impl RadialTangential {
     /// The model with OpenCV's 4, 5, 8, 12 or 14 coefficients.
-    pub fn new(coefficients: &[f64]) -> Result<Self, String> {
+    pub fn new(coefficients: &[f64]) -> Result<Self, CameraError> {
         if ![4, 5, 8, 12, 14].contains(&coefficients.len()) {
-            return Err(format!(
-                "OpenCV distortion takes 4, 5, 8, 12 or 14 coefficients, got {}",
-                coefficients.len()
-            ));
+            return Err(CameraError::CoefficientCount {
+                model: "OpenCV",
+                accepted: "4, 5, 8, 12 or 14",
+                got: coefficients.len(),
+            });
         }
         if coefficients.iter().any(|c| !c.is_finite()) {
-            return Err("distortion coefficients must be finite numbers".into());
+            return Err(CameraError::NonFiniteCoefficient);
         }
         let mut all = [0.0; 14];
         all[..coefficients.len()].copy_from_slice(coefficients);
@@ -163,7 +166,7 @@ fn newton_2d(f: impl Fn(f64, f64) -> (f64, f64), tx: f64, ty: f64) -> Option<(f6
 impl Distortion {
     /// The model for OpenCV's coefficient vector (`distCoeffs`); an empty or
     /// all-zero vector is [`Distortion::None`].
-    pub fn from_opencv(coefficients: &[f64]) -> Result<Self, String> {
+    pub fn from_opencv(coefficients: &[f64]) -> Result<Self, CameraError> {
         if coefficients.is_empty() {
             return Ok(Distortion::None);
         }
@@ -176,15 +179,14 @@ impl Distortion {
     }
 
     /// The fisheye model with coefficients `k1..k4`.
-    pub fn equidistant(k: &[f64]) -> Result<Self, String> {
-        let k: [f64; 4] = k.try_into().map_err(|_| {
-            format!(
-                "equidistant distortion takes 4 coefficients, got {}",
-                k.len()
-            )
+    pub fn equidistant(k: &[f64]) -> Result<Self, CameraError> {
+        let k: [f64; 4] = k.try_into().map_err(|_| CameraError::CoefficientCount {
+            model: "equidistant",
+            accepted: "4",
+            got: k.len(),
         })?;
         if k.iter().any(|c| !c.is_finite()) {
-            return Err("distortion coefficients must be finite numbers".into());
+            return Err(CameraError::NonFiniteCoefficient);
         }
         Ok(Distortion::Equidistant(k))
     }

@@ -13,6 +13,7 @@ pub use distortion::{Distortion, RadialTangential};
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
+use crate::error::CameraError;
 use crate::geometry::{Optical, Point, Transform, Vehicle};
 
 /// A position in an image, in pixels.
@@ -41,14 +42,12 @@ pub struct Intrinsics {
 
 impl Intrinsics {
     /// Intrinsics from a camera matrix given row by row.
-    pub fn from_matrix(k: [[f64; 3]; 3]) -> Result<Self, String> {
+    pub fn from_matrix(k: [[f64; 3]; 3]) -> Result<Self, CameraError> {
         if k.iter().flatten().any(|v| !v.is_finite()) {
-            return Err("camera matrix has a non-finite entry".into());
+            return Err(CameraError::NonFiniteMatrix);
         }
         if k[1][0] != 0.0 || k[2][0] != 0.0 || k[2][1] != 0.0 || (k[2][2] - 1.0).abs() > 1e-9 {
-            return Err(
-                "camera matrix must have the form [[fx, s, cx], [0, fy, cy], [0, 0, 1]]".into(),
-            );
+            return Err(CameraError::NotACameraMatrix);
         }
         let intrinsics = Intrinsics {
             fx: k[0][0],
@@ -58,10 +57,10 @@ impl Intrinsics {
             skew: k[0][1],
         };
         if intrinsics.fx <= 0.0 || intrinsics.fy <= 0.0 {
-            return Err(format!(
-                "focal lengths must be positive, got fx = {}, fy = {}",
-                intrinsics.fx, intrinsics.fy
-            ));
+            return Err(CameraError::NonPositiveFocal {
+                fx: intrinsics.fx,
+                fy: intrinsics.fy,
+            });
         }
         Ok(intrinsics)
     }
@@ -98,11 +97,9 @@ impl Camera {
         height: u32,
         intrinsics: Intrinsics,
         distortion: Distortion,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, CameraError> {
         if width == 0 || height == 0 || width > 16384 || height > 16384 {
-            return Err(format!(
-                "image size {width}x{height} is not a camera's (1..=16384 pixels each way)"
-            ));
+            return Err(CameraError::ImageSize { width, height });
         }
         Ok(Camera {
             width,
@@ -122,7 +119,12 @@ impl Camera {
             cy: 239.5,
             skew: 0.0,
         };
-        Camera::new(640, 480, intrinsics, Distortion::None).expect("the paper's camera is valid")
+        Camera {
+            width: 640,
+            height: 480,
+            intrinsics,
+            distortion: Distortion::None,
+        }
     }
 
     /// Image width, pixels.

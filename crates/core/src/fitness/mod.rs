@@ -30,6 +30,7 @@
 mod avx2;
 
 use crate::camera::{Side, StereoRig};
+use crate::error::ConfigError;
 use crate::geometry::{MarkerPose, Optical, Point, PoseParams};
 use crate::marker::MarkerModel;
 use crate::optim::Objective;
@@ -78,8 +79,9 @@ pub struct SamplePattern {
 
 impl SamplePattern {
     /// A pattern from its rings. Inner and outer points must be equally many,
-    /// so that an image without the marker scores 0.
-    pub fn new(rings: &[Ring]) -> Result<Self, String> {
+    /// so that an image without the marker scores 0; a bad pattern is a
+    /// [`ConfigError`] of the estimator's `pattern`.
+    pub fn new(rings: &[Ring]) -> Result<Self, ConfigError> {
         let mut pattern = SamplePattern {
             cos: Vec::new(),
             sin: Vec::new(),
@@ -92,10 +94,16 @@ impl SamplePattern {
             if ring.points == 0
                 || !(ring.relative.is_finite() && ring.pixels.is_finite() && ring.phase.is_finite())
             {
-                return Err(format!("invalid ring {ring:?}"));
+                return Err(ConfigError::new(
+                    "pattern",
+                    format!("ring {ring:?} needs points and finite radii"),
+                ));
             }
             if ring.relative < 0.0 || (ring.region == Region::Inner && ring.relative > 1.0) {
-                return Err(format!("ring {ring:?}: inner rings lie within 0..1 ρ"));
+                return Err(ConfigError::new(
+                    "pattern",
+                    format!("ring {ring:?}: relative radii lie in 0.. ρ, inner ones in 0..1 ρ"),
+                ));
             }
             pattern.reach = (
                 pattern.reach.0.max(ring.relative),
@@ -119,9 +127,12 @@ impl SamplePattern {
         }
         let outer = pattern.cos.len() - pattern.inner;
         if pattern.inner == 0 || pattern.inner != outer {
-            return Err(format!(
-                "a pattern needs as many inner as outer points (has {} and {outer})",
-                pattern.inner
+            return Err(ConfigError::new(
+                "pattern",
+                format!(
+                    "a pattern needs as many inner as outer points (has {} and {outer})",
+                    pattern.inner
+                ),
             ));
         }
         Ok(pattern)

@@ -4,14 +4,14 @@
 //! size. The keys may be spread over two files (OpenCV's sample writes
 //! `intrinsics.yml` and `extrinsics.yml`).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use yaml_rust2::Yaml;
 
 use super::yaml;
 use crate::camera::{Camera, Distortion, Intrinsics, Mount, StereoRig};
-use crate::error::{Error, Result};
+use crate::error::{CalibrationError, CalibrationProblem};
 use crate::geometry::{Transform, rotation_from_rows};
 
 /// Keys under which OpenCV writes the left camera matrix.
@@ -19,6 +19,8 @@ pub(super) const LEFT_MATRIX_KEYS: &[&str] = &["M1", "K1", "cameraMatrix1"];
 const RIGHT_MATRIX_KEYS: &[&str] = &["M2", "K2", "cameraMatrix2"];
 const LEFT_DIST_KEYS: &[&str] = &["D1", "distCoeffs1"];
 const RIGHT_DIST_KEYS: &[&str] = &["D2", "distCoeffs2"];
+
+type Result<T> = std::result::Result<T, CalibrationError>;
 
 /// The documents of one calibration, searched in order for each key.
 struct Documents<'a> {
@@ -32,22 +34,13 @@ impl<'a> Documents<'a> {
             .find_map(|(path, doc)| yaml::first(doc, keys).map(|(k, v)| (*path, k, v)))
     }
 
+    /// The first of `keys` found; `keys` is never empty.
     fn require(&self, keys: &[&'static str]) -> Result<(&'a Path, &'static str, &Yaml)> {
-        self.find(keys).ok_or_else(|| {
-            Error::calibration(
-                self.joined_paths(),
-                format!("no {} (looked for {})", keys[0], keys.join(", ")),
-            )
+        self.find(keys).ok_or_else(|| CalibrationError {
+            files: self.docs.iter().map(|(p, _)| p.to_path_buf()).collect(),
+            key: Some(keys[0].to_string()),
+            problem: CalibrationProblem::Missing(keys[1..].to_vec()),
         })
-    }
-
-    fn joined_paths(&self) -> PathBuf {
-        let names: Vec<String> = self
-            .docs
-            .iter()
-            .map(|(p, _)| p.display().to_string())
-            .collect();
-        names.join(" + ").into()
     }
 }
 
@@ -66,16 +59,18 @@ pub(super) fn parse(files: &[(&Path, &str)]) -> Result<StereoRig> {
     let (path, key, t) = docs.require(&["T"])?;
     let t = yaml::vector(path, key, t)?;
     if t.len() != 3 {
-        return Err(Error::calibration(
+        return Err(yaml::invalid(
             path,
-            format!("T: expected 3 numbers, got {}", t.len()),
+            key,
+            format!("expected 3 numbers, got {}", t.len()),
         ));
     }
     let extrinsics = Transform::from_parts(Vector3::new(t[0], t[1], t[2]), rotation);
     if extrinsics.translation_mm().norm() < 1e-9 {
-        return Err(Error::calibration(
+        return Err(yaml::invalid(
             path,
-            "T: the two cameras coincide (zero baseline)",
+            key,
+            "the two cameras coincide (zero baseline)",
         ));
     }
     Ok(StereoRig::new(left, right, extrinsics, Mount::Default))
@@ -87,9 +82,10 @@ fn image_size(docs: &Documents) -> Result<(u32, u32)> {
         let ok = |x: f64| x >= 1.0 && x.fract() == 0.0 && x <= u32::MAX as f64;
         return match v.as_slice() {
             [w, h] if ok(*w) && ok(*h) => Ok((*w as u32, *h as u32)),
-            _ => Err(Error::calibration(
+            _ => Err(yaml::invalid(
                 path,
-                format!("{key}: expected [width, height] in pixels"),
+                key,
+                "expected [width, height] in pixels",
             )),
         };
     }
@@ -107,13 +103,15 @@ fn camera(
 ) -> Result<Camera> {
     let (path, key, k) = docs.require(matrix_keys)?;
     let intrinsics = Intrinsics::from_matrix(yaml::matrix3(path, key, k)?)
-        .map_err(|e| Error::calibration(path, format!("{key}: {e}")))?;
+        .map_err(|e| CalibrationError::key(path, key, CalibrationProblem::Camera(e)))?;
     let distortion = match docs.find(dist_keys) {
         None => Distortion::None,
         Some((path, key, d)) => Distortion::from_opencv(&yaml::vector(path, key, d)?)
-            .map_err(|e| Error::calibration(path, format!("{key}: {e}")))?,
+            .map_err(|e| CalibrationError::key(path, key, CalibrationProblem::Camera(e)))?,
     };
-    Camera::new(w, h, intrinsics, distortion).map_err(|e| Error::calibration(path, e))
+    // The size was checked as a positive integer; only an absurd one is left.
+    Camera::new(w, h, intrinsics, distortion)
+        .map_err(|e| CalibrationError::file(path, CalibrationProblem::Camera(e)))
 }
 
 /// `R` as a 3×3 matrix or a 3-vector in Rodrigues form (radians).
@@ -124,8 +122,7 @@ fn rotation(path: &Path, key: &str, node: &Yaml) -> Result<UnitQuaternion<f64>> 
         return Ok(UnitQuaternion::from_rotation_matrix(&Rotation3::new(v)));
     }
     let m = yaml::matrix3(path, key, node)?;
-    rotation_from_rows(m)
-        .ok_or_else(|| Error::calibration(path, format!("{key}: not a rotation matrix")))
+    rotation_from_rows(m).ok_or_else(|| yaml::invalid(path, key, "not a rotation matrix"))
 }
 
 #[cfg(test)]
@@ -133,6 +130,7 @@ mod tests {
     use super::*;
     use crate::camera::Side;
     use crate::camera::calib::parse_calibration;
+    use crate::error::CameraError;
 
     /// Laid out exactly as `cv::FileStorage` writes a `stereoCalibrate` result.
     pub(crate) const STEREO_YML: &str = r#"%YAML:1.0
@@ -249,7 +247,14 @@ R1: !!opencv-matrix
         let msg = parse_calibration(&[(Path::new("s.yml"), no_t)])
             .unwrap_err()
             .to_string();
-        assert!(msg.contains("no T"), "{msg}");
+        assert!(msg.contains("T: missing"), "{msg}");
+        let no_m1 = STEREO_YML.replace("M1:", "X1:");
+        let err = parse_calibration(&[(Path::new("s.yml"), &no_m1)]).unwrap_err();
+        assert_eq!(err.key.as_deref(), Some("M1"));
+        assert_eq!(
+            err.problem,
+            CalibrationProblem::Missing(vec!["K1", "cameraMatrix1"])
+        );
         let short = STEREO_YML.replace("rows: 3\n   cols: 1", "rows: 2\n   cols: 1");
         let msg = parse_calibration(&[(Path::new("s.yml"), &short)])
             .unwrap_err()
@@ -260,5 +265,15 @@ R1: !!opencv-matrix
             .unwrap_err()
             .to_string();
         assert!(msg.contains("M1"), "{msg}");
+        let flat = STEREO_YML.replace("6.0512345678901234e+02", "-6.05e+02");
+        let err = parse_calibration(&[(Path::new("s.yml"), &flat)]).unwrap_err();
+        assert_eq!(err.key.as_deref(), Some("M1"));
+        assert!(
+            matches!(
+                err.problem,
+                CalibrationProblem::Camera(CameraError::NonPositiveFocal { .. })
+            ),
+            "{err}"
+        );
     }
 }

@@ -38,7 +38,7 @@ use serde::{Deserialize, Serialize};
 use crate::camera::{
     Camera, Distortion, Intrinsics, Mount, Side, StereoRig, default_mount_rotation,
 };
-use crate::error::{Error, Result, toml_error};
+use crate::error::{CalibrationError, CalibrationProblem, toml_error};
 use crate::geometry::{Transform, quaternion_from_wxyz, rotation_from_rows, rotation_from_rpy_deg};
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -102,21 +102,25 @@ struct MountSpec {
     rpy_deg: Option<[f64; 3]>,
 }
 
-pub(super) fn parse(path: &Path, text: &str) -> Result<StereoRig> {
-    let file: RigFile =
-        toml::from_str(text).map_err(|e| Error::calibration(path, toml_error(text, &e)))?;
-    let err = |m: String| Error::calibration(path, m);
-    let left = camera(&file.left).map_err(|e| err(format!("[left]: {e}")))?;
-    let right = camera(&file.right).map_err(|e| err(format!("[right]: {e}")))?;
+pub(super) fn parse(path: &Path, text: &str) -> Result<StereoRig, CalibrationError> {
+    let file: RigFile = toml::from_str(text).map_err(|e| {
+        CalibrationError::file(path, CalibrationProblem::Syntax(toml_error(text, &e)))
+    })?;
+    let invalid = |key: &str, what: &str| {
+        CalibrationError::key(path, key, CalibrationProblem::Invalid(what.into()))
+    };
+    let left = camera(path, "[left]", &file.left)?;
+    let right = camera(path, "[right]", &file.right)?;
     let rotation = match file.extrinsics.rotation {
         None => UnitQuaternion::identity(),
         Some(rows) => rotation_from_rows(rows)
-            .ok_or_else(|| err("[extrinsics] rotation: not a rotation matrix".into()))?,
+            .ok_or_else(|| invalid("[extrinsics] rotation", "not a rotation matrix"))?,
     };
     let t = Vector3::from(file.extrinsics.translation_mm);
     if !t.iter().all(|v| v.is_finite()) || t.norm() < 1e-9 {
-        return Err(err(
-            "[extrinsics] translation_mm: must be finite and non-zero".into(),
+        return Err(invalid(
+            "[extrinsics] translation_mm",
+            "must be finite and non-zero",
         ));
     }
     let mount = match file.mount {
@@ -124,21 +128,22 @@ pub(super) fn parse(path: &Path, text: &str) -> Result<StereoRig> {
         Some(m) => {
             let position = Vector3::from(m.position_mm);
             if !position.iter().all(|v| v.is_finite()) {
-                return Err(err("[mount] position_mm: not finite".into()));
+                return Err(invalid("[mount] position_mm", "not finite"));
             }
             let orientation = match (m.quaternion_wxyz, m.rpy_deg) {
                 (Some(_), Some(_)) => {
-                    return Err(err(
-                        "[mount]: give quaternion_wxyz or rpy_deg, not both".into()
+                    return Err(invalid(
+                        "[mount]",
+                        "give quaternion_wxyz or rpy_deg, not both",
                     ));
                 }
                 (Some(q), None) => quaternion_from_wxyz(q).ok_or_else(|| {
-                    err("[mount] quaternion_wxyz: not a finite unit quaternion".into())
+                    invalid("[mount] quaternion_wxyz", "not a finite unit quaternion")
                 })?,
                 (None, rpy) => {
                     let [r, p, y] = rpy.unwrap_or([0.0; 3]);
                     if ![r, p, y].iter().all(|v| v.is_finite()) {
-                        return Err(err("[mount] rpy_deg: not finite".into()));
+                        return Err(invalid("[mount] rpy_deg", "not finite"));
                     }
                     rotation_from_rpy_deg(r, p, y) * default_mount_rotation()
                 }
@@ -154,27 +159,37 @@ pub(super) fn parse(path: &Path, text: &str) -> Result<StereoRig> {
     ))
 }
 
-fn camera(spec: &CameraSpec) -> Result<Camera, String> {
+/// The camera of table `table` (`[left]`, `[right]`) of the file at `path`.
+fn camera(path: &Path, table: &str, spec: &CameraSpec) -> Result<Camera, CalibrationError> {
+    let camera_error = |e| CalibrationError::key(path, table, CalibrationProblem::Camera(e));
     let k = [
         [spec.fx, spec.skew, spec.cx],
         [0.0, spec.fy, spec.cy],
         [0.0, 0.0, 1.0],
     ];
-    let intrinsics = Intrinsics::from_matrix(k)?;
+    let intrinsics = Intrinsics::from_matrix(k).map_err(camera_error)?;
     let distortion = match spec.distortion_model {
         DistortionModel::None if spec.distortion.iter().any(|c| *c != 0.0) => {
-            return Err("distortion coefficients given with distortion_model = \"none\"".into());
+            return Err(CalibrationError::key(
+                path,
+                format!("{table} distortion"),
+                CalibrationProblem::Invalid(
+                    "coefficients given with distortion_model = \"none\"".into(),
+                ),
+            ));
         }
-        DistortionModel::None => Distortion::None,
-        DistortionModel::Opencv => Distortion::from_opencv(&spec.distortion)?,
-        DistortionModel::Equidistant => Distortion::equidistant(&spec.distortion)?,
-    };
+        DistortionModel::None => Ok(Distortion::None),
+        DistortionModel::Opencv => Distortion::from_opencv(&spec.distortion),
+        DistortionModel::Equidistant => Distortion::equidistant(&spec.distortion),
+    }
+    .map_err(camera_error)?;
     Camera::new(
         spec.image_size[0],
         spec.image_size[1],
         intrinsics,
         distortion,
     )
+    .map_err(camera_error)
 }
 
 fn camera_spec(camera: &Camera) -> CameraSpec {
@@ -275,7 +290,7 @@ rpy_deg = [0.0, -10.0, 0.0]
         let msg = parse_calibration(&[(Path::new("rig.toml"), &bad)])
             .unwrap_err()
             .to_string();
-        assert!(msg.contains("[left]") && msg.contains("focal"), "{msg}");
+        assert!(msg.contains("[left]: focal"), "{msg}");
         let bad = MODULE_DOC_EXAMPLE.replace(
             "cy = 239.5\n[extrinsics]",
             "cy = 239.5\nzoom = 2\n[extrinsics]",

@@ -13,8 +13,10 @@ use yaml_rust2::Yaml;
 
 use super::yaml;
 use crate::camera::{Camera, Distortion, Intrinsics, Mount, StereoRig};
-use crate::error::{Error, Result};
+use crate::error::{CalibrationError, CalibrationProblem, CameraError};
 use crate::geometry::{Transform, rotation_from_rows};
+
+type Result<T> = std::result::Result<T, CalibrationError>;
 
 /// One parsed camera_info: the raw camera, its rectification rotation and the
 /// translation of its rectified frame relative to the left one, millimetres.
@@ -29,15 +31,17 @@ pub(super) fn parse(left: (&Path, &str), right: (&Path, &str)) -> Result<StereoR
     let r = camera_info(right.0, right.1)?;
     let t_rect = r.rectified_offset_mm - l.rectified_offset_mm;
     if t_rect.norm() < 1e-9 {
-        return Err(Error::calibration(
+        return Err(yaml::invalid(
             right.0,
-            "projection_matrix has Tx = Ty = 0 like the left camera's: this is not the right camera of a stereo pair",
+            "projection_matrix",
+            "Tx = Ty = 0 like the left camera's: this is not the right camera of a stereo pair",
         ));
     }
     if t_rect.x > 0.0 {
-        return Err(Error::calibration(
+        return Err(yaml::invalid(
             left.0,
-            "projection_matrix Tx says this camera is to the right of the other: give the left camera's file first",
+            "projection_matrix",
+            "Tx says this camera is to the right of the other: give the left camera's file first",
         ));
     }
     // X_right = R2ᵀ (R1 X_left + t_rect).
@@ -57,7 +61,11 @@ fn camera_info(path: &Path, text: &str) -> Result<CameraInfo> {
     let field = |key: &'static str| -> Result<&Yaml> {
         let node = &doc[key];
         if node.is_badvalue() {
-            Err(Error::calibration(path, format!("no {key}")))
+            Err(CalibrationError::key(
+                path,
+                key,
+                CalibrationProblem::Missing(Vec::new()),
+            ))
         } else {
             Ok(node)
         }
@@ -65,8 +73,9 @@ fn camera_info(path: &Path, text: &str) -> Result<CameraInfo> {
     let width = yaml::dimension(path, "image_width", field("image_width")?)?;
     let height = yaml::dimension(path, "image_height", field("image_height")?)?;
     let k = yaml::matrix3(path, "camera_matrix", field("camera_matrix")?)?;
-    let intrinsics = Intrinsics::from_matrix(k)
-        .map_err(|e| Error::calibration(path, format!("camera_matrix: {e}")))?;
+    let camera_error =
+        |key: &str, e: CameraError| CalibrationError::key(path, key, CalibrationProblem::Camera(e));
+    let intrinsics = Intrinsics::from_matrix(k).map_err(|e| camera_error("camera_matrix", e))?;
     let coefficients = match &doc["distortion_coefficients"] {
         Yaml::BadValue => Vec::new(),
         node => yaml::vector(path, "distortion_coefficients", node)?,
@@ -75,34 +84,39 @@ fn camera_info(path: &Path, text: &str) -> Result<CameraInfo> {
     let distortion = match model {
         "plumb_bob" | "rational_polynomial" => Distortion::from_opencv(&coefficients),
         "equidistant" | "fisheye" => Distortion::equidistant(&coefficients),
-        other => Err(format!(
-            "unknown model {other:?} (plumb_bob, rational_polynomial or equidistant)"
-        )),
+        other => {
+            return Err(yaml::invalid(
+                path,
+                "distortion_model",
+                format!("unknown model {other:?} (plumb_bob, rational_polynomial or equidistant)"),
+            ));
+        }
     }
-    .map_err(|e| Error::calibration(path, format!("distortion: {e}")))?;
+    .map_err(|e| camera_error("distortion_coefficients", e))?;
     let rectification = match &doc["rectification_matrix"] {
         Yaml::BadValue => UnitQuaternion::identity(),
-        node => rotation_from_rows(yaml::matrix3(path, "rectification_matrix", node)?).ok_or_else(
-            || Error::calibration(path, "rectification_matrix: not a rotation matrix"),
-        )?,
+        node => rotation_from_rows(yaml::matrix3(path, "rectification_matrix", node)?)
+            .ok_or_else(|| yaml::invalid(path, "rectification_matrix", "not a rotation matrix"))?,
     };
     let (rows, cols, p) = yaml::matrix(path, "projection_matrix", field("projection_matrix")?)?;
     if rows * cols != 12 {
-        return Err(Error::calibration(
+        return Err(yaml::invalid(
             path,
-            format!("projection_matrix: expected 3x4, got {rows}x{cols}"),
+            "projection_matrix",
+            format!("expected 3x4, got {rows}x{cols}"),
         ));
     }
     // Row-major 3×4: P[0][0] = fx', P[0][3] = -fx' Bx, P[1][1] = fy', P[1][3] = -fy' By.
     let (fx_p, tx, fy_p, ty) = (p[0], p[3], p[5], p[7]);
     if fx_p <= 0.0 || fy_p <= 0.0 {
-        return Err(Error::calibration(
+        return Err(yaml::invalid(
             path,
-            "projection_matrix: focal lengths must be positive",
+            "projection_matrix",
+            "focal lengths must be positive",
         ));
     }
     let camera = Camera::new(width, height, intrinsics, distortion)
-        .map_err(|e| Error::calibration(path, e))?;
+        .map_err(|e| CalibrationError::file(path, CalibrationProblem::Camera(e)))?;
     Ok(CameraInfo {
         camera,
         rectification,
@@ -204,7 +218,7 @@ projection_matrix:
         let msg = parse_calibration(&[(Path::new("left.yaml"), LEFT_YAML)])
             .unwrap_err()
             .to_string();
-        assert!(msg.contains("--calib twice"), "{msg}");
+        assert!(msg.contains("describes one camera"), "{msg}");
         let bad = LEFT_YAML.replace("plumb_bob", "kannala");
         let msg = parse_calibration(&[
             (Path::new("l.yaml"), &bad),
@@ -213,5 +227,16 @@ projection_matrix:
         .unwrap_err()
         .to_string();
         assert!(msg.contains("l.yaml") && msg.contains("kannala"), "{msg}");
+        let err = parse_calibration(&[
+            (Path::new("l.yaml"), LEFT_YAML),
+            (
+                Path::new("r.yaml"),
+                &RIGHT_YAML.replace("image_height", "height"),
+            ),
+        ])
+        .unwrap_err();
+        assert_eq!(err.files, [std::path::PathBuf::from("r.yaml")]);
+        assert_eq!(err.key.as_deref(), Some("image_height"));
+        assert_eq!(err.problem, CalibrationProblem::Missing(Vec::new()));
     }
 }

@@ -9,7 +9,14 @@ use std::path::Path;
 
 use yaml_rust2::{Yaml, YamlLoader};
 
-use crate::error::{Error, Result};
+use crate::error::{CalibrationError, CalibrationProblem};
+
+type Result<T> = std::result::Result<T, CalibrationError>;
+
+/// `key` of the file at `path` is malformed: `what` says how.
+pub(super) fn invalid(path: &Path, key: &str, what: impl Into<String>) -> CalibrationError {
+    CalibrationError::key(path, key, CalibrationProblem::Invalid(what.into()))
+}
 
 /// Parses the first document of a YAML file into its top-level mapping.
 pub(super) fn load(path: &Path, text: &str) -> Result<Yaml> {
@@ -21,16 +28,23 @@ pub(super) fn load(path: &Path, text: &str) -> Result<Yaml> {
         cleaned.push_str(line);
         cleaned.push('\n');
     }
-    let mut docs = YamlLoader::load_from_str(&cleaned)
-        .map_err(|e| Error::calibration(path, format!("malformed YAML: {e}")))?;
+    let mut docs = YamlLoader::load_from_str(&cleaned).map_err(|e| {
+        CalibrationError::file(
+            path,
+            CalibrationProblem::Syntax(format!("malformed YAML: {e}")),
+        )
+    })?;
     if docs.is_empty() {
-        return Err(Error::calibration(path, "empty file"));
+        return Err(CalibrationError::file(
+            path,
+            CalibrationProblem::Syntax("empty file".into()),
+        ));
     }
     let doc = docs.swap_remove(0);
     if doc.as_hash().is_none() {
-        return Err(Error::calibration(
+        return Err(CalibrationError::file(
             path,
-            "expected a mapping of keys at the top level",
+            CalibrationProblem::Syntax("expected a mapping of keys at the top level".into()),
         ));
     }
     Ok(doc)
@@ -58,14 +72,8 @@ pub(super) fn number(path: &Path, key: &str, node: &Yaml) -> Result<f64> {
     };
     match value {
         Some(v) if v.is_finite() => Ok(v),
-        Some(_) => Err(Error::calibration(
-            path,
-            format!("{key}: not a finite number"),
-        )),
-        None => Err(Error::calibration(
-            path,
-            format!("{key}: expected a number"),
-        )),
+        Some(_) => Err(invalid(path, key, "not a finite number")),
+        None => Err(invalid(path, key, "expected a number")),
     }
 }
 
@@ -73,10 +81,7 @@ pub(super) fn number(path: &Path, key: &str, node: &Yaml) -> Result<f64> {
 pub(super) fn dimension(path: &Path, key: &str, node: &Yaml) -> Result<u32> {
     match node.as_i64() {
         Some(v) if v > 0 && v <= u32::MAX as i64 => Ok(v as u32),
-        _ => Err(Error::calibration(
-            path,
-            format!("{key}: expected a positive integer"),
-        )),
+        _ => Err(invalid(path, key, "expected a positive integer")),
     }
 }
 
@@ -90,23 +95,25 @@ pub(super) fn matrix(path: &Path, key: &str, node: &Yaml) -> Result<(usize, usiz
         let rows = dimension(path, &format!("{key}.rows"), &node["rows"])? as usize;
         let cols = dimension(path, &format!("{key}.cols"), &node["cols"])? as usize;
         let data = node["data"].as_vec().ok_or_else(|| {
-            Error::calibration(path, format!("{key}.data: expected a sequence of numbers"))
+            invalid(
+                path,
+                &format!("{key}.data"),
+                "expected a sequence of numbers",
+            )
         })?;
         let data = numbers(data)?;
         if data.len() != rows * cols {
-            return Err(Error::calibration(
+            return Err(invalid(
                 path,
-                format!(
-                    "{key}: {rows}x{cols} matrix has {} numbers in data",
-                    data.len()
-                ),
+                key,
+                format!("{rows}x{cols} matrix has {} numbers in data", data.len()),
             ));
         }
         return Ok((rows, cols, data));
     }
     let seq = node
         .as_vec()
-        .ok_or_else(|| Error::calibration(path, format!("{key}: expected a matrix")))?;
+        .ok_or_else(|| invalid(path, key, "expected a matrix"))?;
     if seq.iter().all(|row| row.as_vec().is_some()) && !seq.is_empty() {
         let rows: Vec<Vec<f64>> = seq
             .iter()
@@ -114,10 +121,7 @@ pub(super) fn matrix(path: &Path, key: &str, node: &Yaml) -> Result<(usize, usiz
             .collect::<Result<_>>()?;
         let cols = rows[0].len();
         if rows.iter().any(|r| r.len() != cols) {
-            return Err(Error::calibration(
-                path,
-                format!("{key}: rows of different lengths"),
-            ));
+            return Err(invalid(path, key, "rows of different lengths"));
         }
         return Ok((rows.len(), cols, rows.concat()));
     }
@@ -129,9 +133,10 @@ pub(super) fn matrix(path: &Path, key: &str, node: &Yaml) -> Result<(usize, usiz
 pub(super) fn matrix3(path: &Path, key: &str, node: &Yaml) -> Result<[[f64; 3]; 3]> {
     let (rows, cols, d) = matrix(path, key, node)?;
     if rows * cols != 9 || (rows != 3 && rows != 1) {
-        return Err(Error::calibration(
+        return Err(invalid(
             path,
-            format!("{key}: expected a 3x3 matrix, got {rows}x{cols}"),
+            key,
+            format!("expected a 3x3 matrix, got {rows}x{cols}"),
         ));
     }
     Ok([[d[0], d[1], d[2]], [d[3], d[4], d[5]], [d[6], d[7], d[8]]])
@@ -141,9 +146,10 @@ pub(super) fn matrix3(path: &Path, key: &str, node: &Yaml) -> Result<[[f64; 3]; 
 pub(super) fn vector(path: &Path, key: &str, node: &Yaml) -> Result<Vec<f64>> {
     let (rows, cols, d) = matrix(path, key, node)?;
     if rows != 1 && cols != 1 {
-        return Err(Error::calibration(
+        return Err(invalid(
             path,
-            format!("{key}: expected a vector, got a {rows}x{cols} matrix"),
+            key,
+            format!("expected a vector, got a {rows}x{cols} matrix"),
         ));
     }
     Ok(d)

@@ -3,6 +3,7 @@
 //! stderr with exit status 2.
 
 mod args;
+mod errors;
 mod estimate;
 mod experiment;
 mod render;
@@ -59,7 +60,7 @@ pub fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("seadock: {e}");
+            eprintln!("seadock: {}", errors::message(&e));
             ExitCode::from(2)
         }
     }

@@ -8,7 +8,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use seadock_core::camera::rig_to_toml;
-use seadock_core::fitness::ball_centres_left;
 use seadock_core::geometry::MarkerPose;
 use seadock_core::report::TruthRecord;
 use seadock_core::{Error, Result};
@@ -109,7 +108,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             .balls()
             .iter()
             .map(|b| b.name.clone())
-            .zip(ball_centres_left(&rig, &marker, pose))
+            .zip(marker.centres_in(&(rig.left_from_vehicle() * *pose)))
             .collect();
         let record = TruthRecord::new(frame, *t_s, !args.no_marker, pose, &balls);
         writeln!(

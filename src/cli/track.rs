@@ -7,7 +7,6 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use seadock_core::camera::Side;
 use seadock_core::estimator::{CONTROL_PERIOD, PoseEstimator};
-use seadock_core::fitness::ball_centres_left;
 use seadock_core::report::{
     EstimateRecord, FrameRecord, JsonLines, RecordSink, TruthRecord, file_sink,
 };
@@ -142,7 +141,7 @@ pub fn run(args: &TrackArgs) -> Result<()> {
                     .balls()
                     .iter()
                     .map(|b| b.name.clone())
-                    .zip(ball_centres_left(&rig, &marker, &pose))
+                    .zip(marker.centres_in(&(rig.left_from_vehicle() * pose)))
                     .collect();
                 truths.push(TruthRecord::new(frame, t_s, true, &pose, &balls));
                 (pair.left, pair.right)

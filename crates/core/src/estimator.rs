@@ -8,9 +8,9 @@ use image::RgbImage;
 
 use crate::camera::StereoRig;
 use crate::error::{Error, Result};
-use crate::fitness::{FitnessModel, FrameFitness, SamplePattern, ball_centres_left};
+use crate::fitness::{FitnessModel, FrameFitness, SamplePattern};
 use crate::ga::{GaParams, RmGa, SearchSpace};
-use crate::geometry::{MarkerPose, Optical, Point, PoseParams};
+use crate::geometry::{LeftOptical, MarkerPose, Point, PoseParams};
 use crate::marker::MarkerModel;
 use crate::optim::Solver;
 use crate::seeding::Seeder;
@@ -63,7 +63,7 @@ pub struct Estimate {
     /// The best gene's pose of Σ_M in Σ_H.
     pub pose: MarkerPose,
     /// Each ball's centre at that pose in the left camera's optical frame.
-    pub balls: Vec<(String, Point<Optical>)>,
+    pub balls: Vec<(String, Point<LeftOptical>)>,
     /// Generations evolved on this frame.
     pub generations: u64,
     /// Fitness evaluations on this frame.
@@ -325,7 +325,10 @@ impl<S: Solver> Core<S> {
             .marker
             .balls()
             .iter()
-            .zip(ball_centres_left(&self.rig, &self.marker, &pose))
+            .zip(
+                self.marker
+                    .centres_in(&(self.rig.left_from_vehicle() * pose)),
+            )
             .map(|(b, c)| (b.name.clone(), c))
             .collect();
         Estimate {

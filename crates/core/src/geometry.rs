@@ -5,7 +5,27 @@
 //! a [`Transform<To, From>`] maps coordinates expressed in `From` to coordinates
 //! expressed in `To`, which is the same thing as *the pose of `From` in `To`*.
 //! Composition only type-checks when the frames chain:
-//! `Transform<A, B> * Transform<B, C> = Transform<A, C>`.
+//! `Transform<A, B> * Transform<B, C> = Transform<A, C>`; each camera has its
+//! own optical frame ([`LeftOptical`], [`RightOptical`]), so a point of one
+//! camera cannot be mapped by a transform of the other.
+//!
+//! ```
+//! use nalgebra::Vector3;
+//! use seadock_core::geometry::{
+//!     Marker, MarkerPose, Point, PoseParams, Transform, Vehicle, rotation_from_rpy_deg,
+//! };
+//!
+//! // The marker 600 mm ahead, turned 90° about the vehicle's z axis (down).
+//! let pose: MarkerPose =
+//!     Transform::from_parts(Vector3::new(600.0, 0.0, 0.0), rotation_from_rpy_deg(0.0, 0.0, 90.0));
+//! let p: Point<Vehicle> = pose * Point::<Marker>::new(10.0, 0.0, 0.0);
+//! assert!((p.mm().y - 10.0).abs() < 1e-12); // x_M lies along y_H
+//! assert!(pose.inverse().apply(&p).distance(&Point::new(10.0, 0.0, 0.0)) < 1e-12);
+//!
+//! // The paper's parameters φ: the position and the quaternion's vector part.
+//! let phi = PoseParams::from_pose(&pose);
+//! assert!((phi.epsilon[2] - (45f64).to_radians().sin()).abs() < 1e-12);
+//! ```
 
 use std::fmt;
 use std::marker::PhantomData;
@@ -35,12 +55,37 @@ impl Frame for Marker {
     const NAME: &'static str = "Σ_M";
 }
 
-/// A camera's optical frame (OpenCV: x right, y down, z along the optical axis).
+/// A camera's optical frame (OpenCV: x right, y down, z along the optical
+/// axis): what a camera projects from.
+pub trait CameraFrame: Frame {}
+
+/// The left camera's optical frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LeftOptical;
+impl Frame for LeftOptical {
+    const NAME: &'static str = "left optical";
+}
+impl CameraFrame for LeftOptical {}
+
+/// The right camera's optical frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RightOptical;
+impl Frame for RightOptical {
+    const NAME: &'static str = "right optical";
+}
+impl CameraFrame for RightOptical {}
+
+/// The optical frame of a camera picked at run time (by a
+/// [`Side`](crate::camera::Side)), for code that treats both cameras alike.
+/// Its points mix with neither [`LeftOptical`] nor [`RightOptical`] ones;
+/// where the camera is known when writing the code, use those, and the
+/// compiler checks that a point meets only transforms of its own camera.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Optical;
 impl Frame for Optical {
     const NAME: &'static str = "optical";
 }
+impl CameraFrame for Optical {}
 
 /// A point in frame `F`, in millimetres.
 pub struct Point<F> {

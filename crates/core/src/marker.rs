@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 #[cfg(doc)]
 use crate::error::Error;
 use crate::error::{MarkerError, MarkerProblem, Result, read_text, toml_error};
-use crate::geometry::{Marker, Point};
+use crate::geometry::{Marker, Point, Transform};
 
 /// The most balls a marker may have: the hue-class map keeps one bit per ball
 /// in a byte.
@@ -299,6 +299,32 @@ impl MarkerModel {
     /// The balls, in file order; a ball's index is its bit in the hue-class map.
     pub fn balls(&self) -> &[Ball] {
         &self.balls
+    }
+
+    /// The balls' centres, in ball order, in the frame `F` that `marker_in_f`
+    /// (the pose of Σ_M in `F`) maps the marker into. The contract's
+    /// `balls[].center_mm`, in the left camera's optical frame, are
+    /// `centres_in(&(rig.left_from_vehicle() * pose))` for the pose of Σ_M
+    /// in Σ_H.
+    ///
+    /// ```
+    /// use seadock_core::camera::StereoRig;
+    /// use seadock_core::geometry::{LeftOptical, MarkerPose, Point};
+    /// use seadock_core::marker::MarkerModel;
+    ///
+    /// let rig = StereoRig::paper();
+    /// let marker = MarkerModel::default();
+    /// // The marker 600 mm straight ahead of the rig, unrotated.
+    /// let pose = MarkerPose::from_parts([600.0, 0.0, 0.0].into(), Default::default());
+    /// let centres: Vec<Point<LeftOptical>> = marker.centres_in(&(rig.left_from_vehicle() * pose));
+    /// // The red ball at z_M = -55 mm (up in Σ_H) is 89 mm to the left camera's right.
+    /// assert!(centres[0].distance(&Point::new(89.0, -55.0, 600.0)) < 1e-9);
+    /// ```
+    pub fn centres_in<F>(&self, marker_in_f: &Transform<F, Marker>) -> Vec<Point<F>> {
+        self.balls
+            .iter()
+            .map(|b| marker_in_f.apply(&b.center))
+            .collect()
     }
 }
 

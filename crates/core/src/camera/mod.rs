@@ -14,7 +14,7 @@ pub use distortion::{Distortion, RadialTangential};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 use crate::error::CameraError;
-use crate::geometry::{Optical, Point, Transform, Vehicle};
+use crate::geometry::{CameraFrame, LeftOptical, Optical, Point, RightOptical, Transform, Vehicle};
 
 /// A position in an image, in pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -149,7 +149,7 @@ impl Camera {
 
     /// The pixel where a point of the optical frame is imaged, distortion
     /// included; `None` behind the camera. The pixel may lie outside the image.
-    pub fn project(&self, p: &Point<Optical>) -> Option<Pixel> {
+    pub fn project<F: CameraFrame>(&self, p: &Point<F>) -> Option<Pixel> {
         let p = p.mm();
         if p.z <= 0.0 {
             return None;
@@ -197,7 +197,7 @@ pub enum Mount {
     /// `z_c = x_H`.
     Default,
     /// The pose of the left camera's optical frame in Σ_H.
-    LeftCamera(Transform<Vehicle, Optical>),
+    LeftCamera(Transform<Vehicle, LeftOptical>),
 }
 
 /// A calibrated stereo pair and its mount in Σ_H.
@@ -205,9 +205,9 @@ pub enum Mount {
 pub struct StereoRig {
     left: Camera,
     right: Camera,
-    left_from_vehicle: Transform<Optical, Vehicle>,
-    right_from_vehicle: Transform<Optical, Vehicle>,
-    right_from_left: Transform<Optical, Optical>,
+    left_from_vehicle: Transform<LeftOptical, Vehicle>,
+    right_from_vehicle: Transform<RightOptical, Vehicle>,
+    right_from_left: Transform<RightOptical, LeftOptical>,
 }
 
 /// The rotation of the default mount: the left optical frame's axes in Σ_H.
@@ -223,10 +223,10 @@ impl StereoRig {
     pub fn new(
         left: Camera,
         right: Camera,
-        right_from_left: Transform<Optical, Optical>,
+        right_from_left: Transform<RightOptical, LeftOptical>,
         mount: Mount,
     ) -> Self {
-        let vehicle_from_left: Transform<Vehicle, Optical> = match mount {
+        let vehicle_from_left: Transform<Vehicle, LeftOptical> = match mount {
             Mount::LeftCamera(pose) => pose,
             Mount::Default => {
                 // The right optical centre in the left frame is -Rᵀ T.
@@ -261,16 +261,57 @@ impl StereoRig {
         }
     }
 
-    /// Maps Σ_H into a camera's optical frame (the pose of Σ_H in that frame).
+    /// Maps Σ_H into the optical frame of the camera on `side`, picked at
+    /// run time (for code that treats both cameras alike); see
+    /// [`StereoRig::left_from_vehicle`] and [`StereoRig::right_from_vehicle`]
+    /// for the typed transforms.
     pub fn camera_from_vehicle(&self, side: Side) -> Transform<Optical, Vehicle> {
-        match side {
-            Side::Left => self.left_from_vehicle,
-            Side::Right => self.right_from_vehicle,
-        }
+        let iso = match side {
+            Side::Left => self.left_from_vehicle.isometry(),
+            Side::Right => self.right_from_vehicle.isometry(),
+        };
+        Transform::from_isometry(*iso)
     }
 
-    /// The stereo extrinsics `X_right = R X_left + T`.
-    pub fn right_from_left(&self) -> Transform<Optical, Optical> {
+    /// Maps Σ_H into the left camera's optical frame.
+    pub fn left_from_vehicle(&self) -> Transform<LeftOptical, Vehicle> {
+        self.left_from_vehicle
+    }
+
+    /// Maps Σ_H into the right camera's optical frame.
+    pub fn right_from_vehicle(&self) -> Transform<RightOptical, Vehicle> {
+        self.right_from_vehicle
+    }
+
+    /// The stereo extrinsics `X_right = R X_left + T`: the left camera's
+    /// optical frame into the right one's.
+    ///
+    /// ```
+    /// use seadock_core::camera::StereoRig;
+    /// use seadock_core::geometry::{LeftOptical, Point};
+    ///
+    /// let rig = StereoRig::paper();
+    /// let ahead = Point::<LeftOptical>::new(0.0, 0.0, 600.0);
+    /// // The right camera sits 178 mm to the right: the point is on its left.
+    /// let seen_right = rig.right_from_left().apply(&ahead);
+    /// assert!((seen_right.mm().x + 178.0).abs() < 1e-9);
+    /// ```
+    ///
+    /// The same code with a point of the right camera does not compile (it
+    /// differs from the example above in the frame alone, so that it cannot
+    /// fail to compile for another reason):
+    ///
+    /// ```compile_fail,E0308
+    /// use seadock_core::camera::StereoRig;
+    /// use seadock_core::geometry::{RightOptical, Point};
+    ///
+    /// let rig = StereoRig::paper();
+    /// let ahead = Point::<RightOptical>::new(0.0, 0.0, 600.0);
+    /// // The right camera sits 178 mm to the right: the point is on its left.
+    /// let seen_right = rig.right_from_left().apply(&ahead);
+    /// assert!((seen_right.mm().x + 178.0).abs() < 1e-9);
+    /// ```
+    pub fn right_from_left(&self) -> Transform<RightOptical, LeftOptical> {
         self.right_from_left
     }
 
@@ -280,7 +321,7 @@ impl StereoRig {
     }
 
     /// The pose of the left optical frame in Σ_H.
-    pub fn left_camera_in_vehicle(&self) -> Transform<Vehicle, Optical> {
+    pub fn left_camera_in_vehicle(&self) -> Transform<Vehicle, LeftOptical> {
         self.left_from_vehicle.inverse()
     }
 }
@@ -299,14 +340,21 @@ mod tests {
             "{left}"
         );
         // A point 600 mm ahead on the centre line sits at x_c = +89 in the left camera.
-        let p = rig
-            .camera_from_vehicle(Side::Left)
-            .apply(&Point::new(600.0, 0.0, 0.0));
+        let ahead = Point::new(600.0, 0.0, 0.0);
+        let p = rig.left_from_vehicle().apply(&ahead);
         assert!((p.mm().coords - Vector3::new(89.0, 0.0, 600.0)).norm() < 1e-9);
-        let q = rig
-            .camera_from_vehicle(Side::Right)
-            .apply(&Point::new(600.0, 0.0, 0.0));
+        let q = rig.right_from_vehicle().apply(&ahead);
         assert!((q.mm().coords - Vector3::new(-89.0, 0.0, 600.0)).norm() < 1e-9);
+        // The run-time-sided transforms are the same ones.
+        assert_eq!(
+            rig.camera_from_vehicle(Side::Left).apply(&ahead).mm(),
+            p.mm()
+        );
+        assert_eq!(
+            rig.camera_from_vehicle(Side::Right).apply(&ahead).mm(),
+            q.mm()
+        );
+        assert!((rig.right_from_left().apply(&p).mm() - q.mm()).norm() < 1e-9);
         // Down in Σ_H is down in the image.
         let d = rig
             .camera_from_vehicle(Side::Left)
@@ -317,10 +365,15 @@ mod tests {
     #[test]
     fn pinhole_projection_matches_hand_computation() {
         let cam = Camera::paper();
-        let px = cam.project(&Point::new(100.0, -50.0, 500.0)).unwrap();
+        let px = cam
+            .project(&Point::<LeftOptical>::new(100.0, -50.0, 500.0))
+            .unwrap();
         assert!((px.u - (600.0 * 0.2 + 319.5)).abs() < 1e-12);
         assert!((px.v - (600.0 * -0.1 + 239.5)).abs() < 1e-12);
-        assert!(cam.project(&Point::new(0.0, 0.0, -1.0)).is_none());
+        assert!(
+            cam.project(&Point::<LeftOptical>::new(0.0, 0.0, -1.0))
+                .is_none()
+        );
     }
 
     #[test]
@@ -331,7 +384,9 @@ mod tests {
         let distortion = Distortion::from_opencv(&[-0.3, 0.1, 0.001, -0.002, 0.01]).unwrap();
         let cam = Camera::new(640, 480, intrinsics, distortion).unwrap();
         // (x, y) = (0.2, -0.1) distorts to (0.19675025, -0.098542...) (see distortion tests).
-        let px = cam.project(&Point::new(200.0, -100.0, 1000.0)).unwrap();
+        let px = cam
+            .project(&Point::<LeftOptical>::new(200.0, -100.0, 1000.0))
+            .unwrap();
         let r2: f64 = 0.05;
         let radial = 1.0 - 0.3 * r2 + 0.1 * r2 * r2 + 0.01 * r2 * r2 * r2;
         let yd = -0.1 * radial + 0.001 * (r2 + 0.02) + 2.0 * -0.002 * 0.2 * -0.1;

@@ -31,7 +31,7 @@ mod avx2;
 
 use crate::camera::{Side, StereoRig};
 use crate::error::ConfigError;
-use crate::geometry::{MarkerPose, Optical, Point, PoseParams};
+use crate::geometry::PoseParams;
 use crate::marker::MarkerModel;
 use crate::optim::Objective;
 use crate::vision::{HueClassMap, StereoFrame};
@@ -611,25 +611,10 @@ impl Objective for FrameFitness<'_> {
     }
 }
 
-/// The centres of a marker's balls at `pose`, in the left camera's optical
-/// frame (the contract's `balls[].center_mm`).
-pub fn ball_centres_left(
-    rig: &StereoRig,
-    marker: &MarkerModel,
-    pose: &MarkerPose,
-) -> Vec<Point<Optical>> {
-    let to_left = rig.camera_from_vehicle(Side::Left) * *pose;
-    marker
-        .balls()
-        .iter()
-        .map(|b| to_left.apply(&b.center))
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::rotation_from_rpy_deg;
+    use crate::geometry::{MarkerPose, rotation_from_rpy_deg};
     use nalgebra::Vector3;
 
     fn paper_model() -> FitnessModel {

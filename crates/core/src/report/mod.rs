@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::estimator::Estimate;
-use crate::geometry::{MarkerPose, Optical, Point};
+use crate::geometry::{LeftOptical, MarkerPose, Point};
 
 /// A pose as the contract writes it: Σ_M in Σ_H.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -39,7 +39,7 @@ pub struct BallRecord {
 }
 
 impl BallRecord {
-    fn new(name: &str, p: &Point<Optical>) -> Self {
+    fn new(name: &str, p: &Point<LeftOptical>) -> Self {
         BallRecord {
             name: name.to_string(),
             center_mm: p.to_array().map(|v| round(v, 3)),
@@ -131,7 +131,7 @@ impl TruthRecord {
         t_s: f64,
         marker_visible: bool,
         pose: &MarkerPose,
-        balls: &[(String, Point<Optical>)],
+        balls: &[(String, Point<LeftOptical>)],
     ) -> Self {
         TruthRecord {
             frame,

@@ -1,0 +1,106 @@
+//! Hue-class maps, one byte per pixel with a bit per ball, and the stereo
+//! frame of both cameras' maps: what the fitness reads.
+
+use crate::camera::{Side, StereoRig};
+
+/// Zero bytes after a map's pixels.
+pub(super) const PADDING: usize = 4;
+
+/// One byte per pixel; bit `b` is set where the pixel matches ball `b`'s hue.
+///
+/// The bytes are followed by four zero bytes
+/// so that the fitness can read four bytes at any pixel without a check.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct HueClassMap {
+    pub(super) width: u32,
+    pub(super) height: u32,
+    /// The pixels row by row, then [`PADDING`] zero bytes.
+    pub(super) data: Vec<u8>,
+}
+
+impl HueClassMap {
+    /// A map with no pixel matching any ball.
+    pub fn new(width: u32, height: u32) -> Self {
+        HueClassMap {
+            width,
+            height,
+            data: vec![0; width as usize * height as usize + PADDING],
+        }
+    }
+
+    /// A map from its bytes, row by row; `None` unless there are
+    /// `width × height` of them.
+    pub fn from_data(width: u32, height: u32, mut data: Vec<u8>) -> Option<Self> {
+        (data.len() == width as usize * height as usize).then(|| {
+            data.resize(data.len() + PADDING, 0);
+            HueClassMap {
+                width,
+                height,
+                data,
+            }
+        })
+    }
+
+    /// Width, pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Height, pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// The classes row by row.
+    pub fn data(&self) -> &[u8] {
+        &self.data[..self.data.len() - PADDING]
+    }
+
+    /// The bytes followed by at least four zero bytes: the sentinel at index
+    /// `width · height` and the slack that a 4-byte gather at the last pixel reads.
+    pub(crate) fn padded_data(&self) -> &[u8] {
+        &self.data
+    }
+
+    /// The classes of pixel `(u, v)`; 0 outside the image.
+    pub fn get(&self, u: i64, v: i64) -> u8 {
+        if u < 0 || v < 0 || u >= self.width as i64 || v >= self.height as i64 {
+            0
+        } else {
+            self.data[v as usize * self.width as usize + u as usize]
+        }
+    }
+
+    /// How many pixels match ball `bit`.
+    pub fn count(&self, bit: usize) -> usize {
+        self.data().iter().filter(|&&c| c >> bit & 1 == 1).count()
+    }
+}
+
+/// Both cameras' hue-class maps of one stereo frame, in ideal pinhole geometry.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StereoFrame {
+    /// The left camera's map.
+    pub left: HueClassMap,
+    /// The right camera's map.
+    pub right: HueClassMap,
+}
+
+impl StereoFrame {
+    /// Empty maps sized for a rig.
+    pub fn for_rig(rig: &StereoRig) -> Self {
+        let map = |s| HueClassMap::new(rig.camera(s).width(), rig.camera(s).height());
+        StereoFrame {
+            left: map(Side::Left),
+            right: map(Side::Right),
+        }
+    }
+
+    /// Both maps dilated by `radius` (see [`HueClassMap::dilated`]).
+    pub fn dilated(&self, radius: u32) -> StereoFrame {
+        StereoFrame {
+            left: self.left.dilated(radius),
+            right: self.right.dilated(radius),
+        }
+    }
+}

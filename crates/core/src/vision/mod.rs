@@ -1,0 +1,199 @@
+//! Image input and the once-per-frame preprocessing that the fitness reads: a
+//! per-pixel hue-class map of each image, resampled into the ideal pinhole
+//! geometry of its camera.
+//!
+//! The fitness of Eq. (1) asks, for thousands of sample points per generation,
+//! "does this pixel show ball b's hue?". Answering from RGB each time would cost
+//! an HSV conversion per sample; instead each frame is classified once into a
+//! byte per pixel whose bit `b` says "matches ball b", and lens distortion is
+//! undone once per frame by a lookup table, so that the hot path projects with
+//! a plain pinhole model and reads one byte per sample point.
+//!
+//! A frame passes through these stages, one module each:
+//!
+//! 1. `load`: [`load_image`] decodes a file, refusing it with the file named
+//!    when it cannot serve;
+//! 2. `classify`: [`HueClassifier`] turns RGB pixels into class bytes;
+//! 3. `undistort`: a table per distorted camera moves each class byte to its
+//!    pixel in the ideal pinhole image;
+//! 4. `map`: the result, a [`HueClassMap`] per camera in a [`StereoFrame`];
+//! 5. `morphology` and `scale`: the dilated maps of the coarse-to-fine
+//!    acquisition ([`HueClassMap::dilated`]), cached per frame by a
+//!    [`ScaledFrame`].
+//!
+//! [`Vision`] runs stages 2 and 3 on a stereo pair.
+//!
+//! ```
+//! use image::{Rgb, RgbImage};
+//! use seadock_core::camera::StereoRig;
+//! use seadock_core::marker::MarkerModel;
+//! use seadock_core::vision::{StereoFrame, Vision};
+//!
+//! let rig = StereoRig::paper();
+//! let vision = Vision::new(&rig, &MarkerModel::default());
+//! // A red pixel in the left image, a blue one in the right.
+//! let mut left = RgbImage::new(640, 480);
+//! left.put_pixel(100, 50, Rgb([220, 20, 20]));
+//! let mut right = RgbImage::new(640, 480);
+//! right.put_pixel(300, 200, Rgb([20, 20, 220]));
+//! let mut frame = StereoFrame::for_rig(&rig);
+//! vision.prepare(&left, &right, &mut frame)?;
+//! assert_eq!(frame.left.get(100, 50), 0b001); // ball 0, red
+//! assert_eq!(frame.right.get(300, 200), 0b100); // ball 2, blue
+//! assert_eq!(frame.left.count(0) + frame.right.count(2), 2);
+//! # Ok::<(), seadock_core::error::ImageError>(())
+//! ```
+
+mod classify;
+mod load;
+mod map;
+mod morphology;
+mod scale;
+mod undistort;
+
+pub use classify::{HueClassifier, rgb_to_hsv};
+pub use load::load_image;
+pub use map::{HueClassMap, StereoFrame};
+pub use scale::ScaledFrame;
+
+use image::RgbImage;
+
+use crate::camera::{Side, StereoRig};
+use crate::error::{ImageError, ImageProblem, ImageSource};
+use crate::marker::MarkerModel;
+use undistort::UndistortMap;
+
+/// The per-frame preprocessing of one rig and marker: classify each image by
+/// hue and undo its lens distortion.
+#[derive(Debug, Clone)]
+pub struct Vision {
+    classifier: HueClassifier,
+    sizes: [(u32, u32); 2],
+    undistort: [Option<UndistortMap>; 2],
+}
+
+impl Vision {
+    /// The preprocessing for `rig` and `marker`; builds the undistortion tables
+    /// of distorted cameras once.
+    pub fn new(rig: &StereoRig, marker: &MarkerModel) -> Self {
+        let table = |s| {
+            let cam = rig.camera(s);
+            (!cam.distortion().is_none()).then(|| UndistortMap::new(cam))
+        };
+        let size = |s: Side| (rig.camera(s).width(), rig.camera(s).height());
+        Vision {
+            classifier: HueClassifier::new(marker),
+            sizes: [size(Side::Left), size(Side::Right)],
+            undistort: [table(Side::Left), table(Side::Right)],
+        }
+    }
+
+    /// Fills `frame` from a raw stereo pair, forgetting its old dilations.
+    pub fn prepare_scaled(
+        &self,
+        left: &RgbImage,
+        right: &RgbImage,
+        frame: &mut ScaledFrame,
+    ) -> Result<(), ImageError> {
+        frame.reset();
+        self.prepare(left, right, &mut frame.fine)
+    }
+
+    /// Fills `frame` from a raw stereo pair; the images must have the rig's
+    /// sizes (see [`load_image`], which checks them with the file named).
+    pub fn prepare(
+        &self,
+        left: &RgbImage,
+        right: &RgbImage,
+        frame: &mut StereoFrame,
+    ) -> Result<(), ImageError> {
+        for (i, (img, side)) in [(left, Side::Left), (right, Side::Right)]
+            .into_iter()
+            .enumerate()
+        {
+            let expected = self.sizes[i];
+            let found = (img.width(), img.height());
+            if found != expected {
+                return Err(ImageError {
+                    image: ImageSource::Camera(side),
+                    problem: ImageProblem::Size { expected, found },
+                });
+            }
+        }
+        let (l, r) = (&mut frame.left, &mut frame.right);
+        rayon::join(
+            || self.prepare_one(0, left, l),
+            || self.prepare_one(1, right, r),
+        );
+        Ok(())
+    }
+
+    fn prepare_one(&self, i: usize, image: &RgbImage, out: &mut HueClassMap) {
+        match &self.undistort[i] {
+            None => self.classifier.classify(image, out),
+            Some(table) => {
+                let mut raw = HueClassMap::new(image.width(), image.height());
+                self.classifier.classify(image, &mut raw);
+                table.apply(&raw, out);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::{Camera, Distortion, Intrinsics, Mount, Pixel};
+    use crate::geometry::Transform;
+    use nalgebra::{UnitQuaternion, Vector3};
+
+    #[test]
+    fn undistortion_moves_classes_to_their_ideal_pixels() {
+        let k =
+            Intrinsics::from_matrix([[500.0, 0.0, 159.5], [0.0, 500.0, 119.5], [0.0, 0.0, 1.0]])
+                .unwrap();
+        let cam = Camera::new(
+            320,
+            240,
+            k,
+            Distortion::from_opencv(&[-0.3, 0.1, 0.0, 0.0]).unwrap(),
+        )
+        .unwrap();
+        let rig = StereoRig::new(
+            cam.clone(),
+            cam.clone(),
+            Transform::from_parts(Vector3::new(-100.0, 0.0, 0.0), UnitQuaternion::identity()),
+            Mount::Default,
+        );
+        let marker = MarkerModel::default();
+        // A single red raw pixel where the ideal pixel (300, 200) is imaged.
+        let ideal = Pixel { u: 300.0, v: 200.0 };
+        let (x, y) = k.to_normalized(ideal);
+        let (xd, yd) = cam.distortion().distort(x, y);
+        let raw = k.to_pixel(xd, yd);
+        let mut img = RgbImage::new(320, 240);
+        img.put_pixel(
+            raw.u.round() as u32,
+            raw.v.round() as u32,
+            image::Rgb([220, 10, 10]),
+        );
+        let vision = Vision::new(&rig, &marker);
+        let mut frame = StereoFrame::for_rig(&rig);
+        vision.prepare(&img, &img, &mut frame).unwrap();
+        assert_eq!(frame.left.get(300, 200), 1);
+        // Barrel distortion compresses the periphery, so a few ideal pixels may share it.
+        assert!((1..=4).contains(&frame.left.count(0)));
+        assert!(raw.u < 299.0, "barrel distortion pulls it inwards: {raw:?}");
+    }
+
+    #[test]
+    fn wrong_size_is_refused() {
+        let rig = StereoRig::paper();
+        let vision = Vision::new(&rig, &MarkerModel::default());
+        let mut frame = StereoFrame::for_rig(&rig);
+        let small = RgbImage::new(320, 240);
+        let err = vision.prepare(&small, &small, &mut frame).unwrap_err();
+        assert_eq!(err.image, ImageSource::Camera(Side::Left));
+        assert!(err.to_string().contains("320x240"), "{err}");
+    }
+}

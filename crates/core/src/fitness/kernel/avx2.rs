@@ -4,7 +4,8 @@
 use std::arch::x86_64::*;
 use std::ops::Range;
 
-use super::{SamplePattern, Silhouette};
+use crate::fitness::pattern::SamplePattern;
+use crate::fitness::silhouette::Silhouette;
 use crate::vision::HueClassMap;
 
 /// How many points of `range` (whole 8-point blocks), relative radii scaled

@@ -327,28 +327,24 @@ impl PoseParams {
         })
     }
 
-    /// The rotation matrix of the quaternion, row-major, or `None` if `|ε| > 1`.
-    /// Written out because the fitness calls it once per gene.
+    /// The rotation matrix of the quaternion, or `None` if `|ε| > 1`.
+    /// Written out from `[w, ε]` (no normalisation, no allocation) because the
+    /// fitness calls it once per gene.
     #[inline]
-    pub fn rotation_rows(&self) -> Option<[[f64; 3]; 3]> {
+    pub fn rotation_matrix(&self) -> Option<Matrix3<f64>> {
         let [w, x, y, z] = self.quaternion_wxyz()?;
-        Some([
-            [
-                1.0 - 2.0 * (y * y + z * z),
-                2.0 * (x * y - w * z),
-                2.0 * (x * z + w * y),
-            ],
-            [
-                2.0 * (x * y + w * z),
-                1.0 - 2.0 * (x * x + z * z),
-                2.0 * (y * z - w * x),
-            ],
-            [
-                2.0 * (x * z - w * y),
-                2.0 * (y * z + w * x),
-                1.0 - 2.0 * (x * x + y * y),
-            ],
-        ])
+        // Matrix3::new takes the entries row by row.
+        Some(Matrix3::new(
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - w * z),
+            2.0 * (x * z + w * y),
+            2.0 * (x * y + w * z),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - w * x),
+            2.0 * (x * z - w * y),
+            2.0 * (y * z + w * x),
+            1.0 - 2.0 * (x * x + y * y),
+        ))
     }
 
     /// The pose as a transform, or `None` if `|ε| > 1`.
@@ -381,13 +377,8 @@ mod tests {
         let back = phi.to_pose().unwrap();
         assert!(back.angle_to_deg(&pose) < 1e-9);
         assert!((back.translation_mm() - pose.translation_mm()).norm() < 1e-12);
-        let r = phi.rotation_rows().unwrap();
-        let m = pose.rotation_matrix();
-        for i in 0..3 {
-            for j in 0..3 {
-                assert!((r[i][j] - m[(i, j)]).abs() < 1e-12);
-            }
-        }
+        let r = phi.rotation_matrix().unwrap();
+        assert!((r - pose.rotation_matrix()).abs().max() < 1e-12);
     }
 
     #[test]

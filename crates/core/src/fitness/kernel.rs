@@ -5,6 +5,8 @@
 #[cfg(target_arch = "x86_64")]
 mod avx2;
 
+use nalgebra::Vector3;
+
 use super::pattern::SamplePattern;
 use super::silhouette::{CameraModel, Silhouette, silhouette};
 use super::{BallModel, FitnessModel};
@@ -40,19 +42,19 @@ impl FitnessModel {
 
     #[inline(always)]
     fn evaluate_scalar(&self, frame: &StereoFrame, phi: &PoseParams, dilation_px: f32) -> [f64; 2] {
-        let Some(r) = phi.rotation_rows() else {
+        let Some(r) = phi.rotation_matrix() else {
             return [-1.0, -1.0];
         };
-        let t = phi.position_mm;
+        let t = Vector3::from(phi.position_mm);
         let maps = [&frame.left, &frame.right];
         let mut out = [0.0; 2];
         for ((cam, map), f) in self.cameras.iter().zip(maps).zip(&mut out) {
             // The candidate pose of Σ_M in this camera's optical frame.
-            let rc = mat_mul(&cam.rotation, &r);
-            let tc = add(&mat_vec(&cam.rotation, &t), &cam.translation);
+            let rc = cam.rotation * r;
+            let tc = cam.rotation * t + cam.translation;
             let mut score = 0i32;
             for ball in &self.balls {
-                let p = add(&mat_vec(&rc, &ball.center), &tc);
+                let p = rc * ball.center + tc;
                 score += self.score_ball(cam, map, ball, p, dilation_px);
             }
             *f = score as f64 / self.points_per_image;
@@ -67,7 +69,7 @@ impl FitnessModel {
         cam: &CameraModel,
         map: &HueClassMap,
         ball: &BallModel,
-        p: [f64; 3],
+        p: Vector3<f64>,
         dilation_px: f32,
     ) -> i32 {
         let pattern = &self.pattern;
@@ -202,26 +204,4 @@ pub(super) fn cpu_has_avx2_fma() -> bool {
     {
         false
     }
-}
-
-#[inline(always)]
-fn mat_mul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
-    let mut m = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            m[i][j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
-        }
-    }
-    m
-}
-
-#[inline(always)]
-fn mat_vec(a: &[[f64; 3]; 3], v: &[f64; 3]) -> [f64; 3] {
-    let row = |r: &[f64; 3]| r[0] * v[0] + r[1] * v[1] + r[2] * v[2];
-    [row(&a[0]), row(&a[1]), row(&a[2])]
-}
-
-#[inline(always)]
-fn add(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }

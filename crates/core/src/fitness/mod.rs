@@ -38,6 +38,8 @@ mod silhouette;
 
 pub use pattern::{Region, Ring, SamplePattern};
 
+use nalgebra::Vector3;
+
 use crate::camera::{Side, StereoRig};
 use crate::geometry::PoseParams;
 use crate::marker::MarkerModel;
@@ -48,7 +50,8 @@ use silhouette::CameraModel;
 
 #[derive(Debug, Clone, Copy)]
 struct BallModel {
-    center: [f64; 3],
+    /// The centre in Σ_M, millimetres.
+    center: Vector3<f64>,
     radius: f64,
     bit: u32,
 }
@@ -76,7 +79,7 @@ impl FitnessModel {
             .iter()
             .enumerate()
             .map(|(i, b)| BallModel {
-                center: b.center.to_array(),
+                center: b.center.mm().coords,
                 radius: b.radius_mm(),
                 bit: i as u32,
             })
@@ -160,7 +163,6 @@ mod tests {
     use super::*;
     use crate::geometry::{MarkerPose, rotation_from_rpy_deg};
     use crate::vision::HueClassMap;
-    use nalgebra::Vector3;
 
     fn paper_model() -> FitnessModel {
         FitnessModel::new(

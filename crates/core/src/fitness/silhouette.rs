@@ -1,6 +1,8 @@
 //! The image of a ball: the exact ellipse that a sphere projects to through
 //! an ideal pinhole camera.
 
+use nalgebra::{Matrix3, Vector3};
+
 use crate::camera::{Side, StereoRig};
 
 /// The image of a ball: the ellipse a sphere projects to, as its centre and the
@@ -20,9 +22,9 @@ pub(super) struct Silhouette {
 
 #[derive(Debug, Clone, Copy)]
 pub(super) struct CameraModel {
-    /// Σ_H → optical rotation, row-major, and translation (mm).
-    pub(super) rotation: [[f64; 3]; 3],
-    pub(super) translation: [f64; 3],
+    /// Σ_H → optical rotation and translation (mm).
+    pub(super) rotation: Matrix3<f64>,
+    pub(super) translation: Vector3<f64>,
     pub(super) fx: f32,
     pub(super) fy: f32,
     pub(super) cx: f32,
@@ -40,11 +42,9 @@ impl CameraModel {
         let cam = rig.camera(side);
         let k = cam.intrinsics();
         let pose = rig.camera_from_vehicle(side);
-        let m = pose.rotation_matrix();
-        let t = pose.translation_mm();
         CameraModel {
-            rotation: [0, 1, 2].map(|r| [0, 1, 2].map(|c| m[(r, c)])),
-            translation: [t.x, t.y, t.z],
+            rotation: pose.rotation_matrix(),
+            translation: pose.translation_mm(),
             fx: k.fx as f32,
             fy: k.fy as f32,
             cx: k.cx as f32,
@@ -66,10 +66,10 @@ impl CameraModel {
 // The negated comparisons are deliberate: NaN coordinates must give `None`.
 #[allow(clippy::neg_cmp_op_on_partial_ord)]
 #[inline(always)]
-pub(super) fn silhouette(cam: &CameraModel, p: [f64; 3], r: f64) -> Option<Silhouette> {
+pub(super) fn silhouette(cam: &CameraModel, p: Vector3<f64>, r: f64) -> Option<Silhouette> {
     // Single precision is ample here (1e-4 px at 1000 px) and halves the
     // cost of the divisions and square roots on the hot path.
-    let (x, y, z) = (p[0] as f32, p[1] as f32, p[2] as f32);
+    let (x, y, z) = (p.x as f32, p.y as f32, p.z as f32);
     let r = r as f32;
     if !(z > r) {
         return None;
@@ -115,16 +115,15 @@ pub(super) fn silhouette(cam: &CameraModel, p: [f64; 3], r: f64) -> Option<Silho
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Vector3;
 
     #[test]
     fn silhouette_matches_brute_force_tangent_rays() {
         let cam = &CameraModel::new(&StereoRig::paper(), Side::Left);
         // A ball well off-axis, where the ellipse is visibly elongated.
-        let p = [180.0, -120.0, 380.0];
+        let p = Vector3::new(180.0, -120.0, 380.0);
         let s = silhouette(cam, p, 20.0).unwrap();
         // Rays tangent to the sphere: directions at angle α from the centre direction.
-        let c = Vector3::new(p[0], p[1], p[2]);
+        let c = p;
         let d = c.norm();
         let alpha = (20.0 / d).asin();
         let axis = c / d;

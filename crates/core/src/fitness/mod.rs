@@ -23,8 +23,8 @@
 //! whose points all fall off the image, reads the map without bounds checks
 //! when the whole pattern is known to lie inside it, sends points off the image
 //! to a sentinel byte instead of branching, and on CPUs with AVX2 computes and
-//! gathers eight sample points at a time (`kernel/avx2.rs`; the portable code
-//! gives the same counts, which a test checks).
+//! gathers eight sample points at a time (`kernel/avx2.rs`). A test checks
+//! both builds against a plain computation of Eq. (1) without any of this.
 //!
 //! The stages, one module each: `pattern` ([`SamplePattern`], the rings of
 //! sample points), `silhouette` (the ellipse a ball images to) and `kernel`
@@ -230,45 +230,127 @@ mod tests {
         assert!(g < f - 0.05, "F 5 mm off = {g}, at truth {f}");
     }
 
+    /// Eq. (1) written plainly from its definition, without the hot path's
+    /// shortcuts (no bounding box, no unchecked reads, no sentinel, no SIMD):
+    /// every sample point of every ball in both images, read with a bounds
+    /// check, +1 for an inner point on the ball's hue or an outer point off
+    /// it, −1 otherwise. The geometry (the pose in each camera, the
+    /// silhouette, the ring radii) is computed as the definition says, in the
+    /// same floating-point operations as the hot path, so that the two must
+    /// agree exactly.
+    fn reference_fitness(
+        model: &FitnessModel,
+        frame: &StereoFrame,
+        phi: &PoseParams,
+        dilation_px: f32,
+    ) -> f64 {
+        let Some(r) = phi.rotation_matrix() else {
+            return -1.0;
+        };
+        let t = Vector3::from(phi.position_mm);
+        let pattern = &model.pattern;
+        let mut f = 0.0;
+        for (cam, map) in model.cameras.iter().zip([&frame.left, &frame.right]) {
+            let mut score = 0i32;
+            for ball in &model.balls {
+                let p = cam.rotation * r * ball.center + (cam.rotation * t + cam.translation);
+                let s = silhouette::silhouette(cam, p, ball.radius);
+                for j in 0..pattern.points_per_ball() {
+                    let inner = j < pattern.inner;
+                    let hit = s.is_some_and(|s| {
+                        let inv_rho = 1.0 / s.rho_px;
+                        let grow = if inner {
+                            1.0 + dilation_px * inv_rho
+                        } else {
+                            1.0 + std::f32::consts::SQRT_2 * dilation_px * inv_rho
+                        };
+                        let radius =
+                            (pattern.relative[j] * grow + pattern.pixels[j] * inv_rho).max(0.0);
+                        let [m11, m12, m21, m22] = s.axes;
+                        let (c, sn) = (pattern.cos[j], pattern.sin[j]);
+                        // +0.5 and floor: the nearest pixel centre.
+                        let u = (s.u + 0.5) + radius * (m11 * c + m12 * sn);
+                        let v = (s.v + 0.5) + radius * (m21 * c + m22 * sn);
+                        u.is_finite()
+                            && v.is_finite()
+                            && map.get(u.floor() as i64, v.floor() as i64) >> ball.bit & 1 == 1
+                    });
+                    score += if hit == inner { 1 } else { -1 };
+                }
+            }
+            f += score as f64 / model.points_per_image / 2.0;
+        }
+        f
+    }
+
     #[test]
-    fn simd_and_scalar_kernels_agree() {
+    fn the_kernels_agree_with_a_plain_computation_of_eq1() {
         let model = paper_model();
         let pose = MarkerPose::from_parts(
             Vector3::new(450.0, 60.0, 40.0),
             rotation_from_rpy_deg(4.0, -6.0, 15.0),
         );
         let frame = painted_frame(&model, &pose);
+        let coarse = frame.dilated(8);
         let mut scalar = model.clone();
         scalar.avx2 = false;
         scalar.avx2_pattern = false;
-        let space = crate::ga::SearchSpace::default();
         let mut seed = 12345u64;
-        let mut next = || {
+        let mut uniform = |lo: f64, hi: f64| {
             seed = seed
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
-            (seed >> 52) as u16
+            lo + (seed >> 11) as f64 / (1u64 << 53) as f64 * (hi - lo)
         };
         let truth = PoseParams::from_pose(&pose);
-        for k in 0..2000 {
-            let phi = if k % 2 == 0 {
+        let (mut partial, mut off_image) = (0, 0);
+        for k in 0..3000 {
+            let phi = if k % 3 == 0 {
+                // Close to the truth: the model half on the balls.
+                let mut p = truth;
+                for (x, e) in p.position_mm.iter_mut().zip(&mut p.epsilon) {
+                    *x += uniform(-30.0, 30.0);
+                    *e += uniform(-0.05, 0.05);
+                }
+                p
+            } else if k % 3 == 1 {
                 // Near the truth: whole patterns on the image, and some across its border.
                 let mut p = truth;
-                p.position_mm[1] += next() as f64 / 4095.0 * 400.0 - 200.0;
-                p.position_mm[2] += next() as f64 / 4095.0 * 300.0 - 150.0;
+                p.position_mm[1] += uniform(-200.0, 200.0);
+                p.position_mm[2] += uniform(-150.0, 150.0);
                 p
             } else {
-                space.decode(
-                    crate::ga::Chromosome::from_genes(std::array::from_fn(|_| next())),
-                    crate::ga::GeneCoding::Gray,
-                )
+                // Anywhere in the paper's search space: mostly off the balls,
+                // some off the image or behind the cameras.
+                PoseParams {
+                    position_mm: [
+                        uniform(-100.0, 1000.0),
+                        uniform(-400.0, 400.0),
+                        uniform(-400.0, 400.0),
+                    ],
+                    epsilon: [uniform(-0.2, 0.2), uniform(-0.2, 0.2), uniform(-0.5, 0.5)],
+                }
             };
-            assert_eq!(
-                model.evaluate(&frame, &phi),
-                scalar.evaluate(&frame, &phi),
-                "{phi:?}"
-            );
+            for (maps, d) in [(&frame, 0.0), (&coarse, 8.0)] {
+                let want = reference_fitness(&model, maps, &phi, d);
+                assert_eq!(
+                    scalar.evaluate_dilated(maps, &phi, d),
+                    want,
+                    "scalar at {phi:?}, dilation {d}"
+                );
+                // On a CPU without AVX2 `model` is the scalar path again.
+                assert_eq!(
+                    model.evaluate_dilated(maps, &phi, d),
+                    want,
+                    "AVX2 at {phi:?}, dilation {d}"
+                );
+                partial += (want.abs() > 0.05 && want < 0.95) as u32;
+                off_image += (want == 0.0) as u32;
+            }
         }
+        // The poses exercise both the marker's edges and the empty image.
+        assert!(partial > 1000 && off_image > 1000, "{partial} {off_image}");
+        assert!(reference_fitness(&model, &frame, &truth, 0.0) > 0.97);
     }
 
     #[test]

@@ -49,6 +49,15 @@ impl HueWindow {
 
     /// Whether a colour with hue `h` (degrees), saturation `s` and value `v`
     /// (both 0..1) falls in the window.
+    ///
+    /// ```
+    /// use seadock_core::marker::HueWindow;
+    ///
+    /// let red = HueWindow::new(0.0); // ±30°, as the default tolerance
+    /// assert!(red.matches(350.0, 0.9, 0.8)); // the window wraps at 360°
+    /// assert!(!red.matches(45.0, 0.9, 0.8)); // orange
+    /// assert!(!red.matches(0.0, 0.1, 0.8)); // too grey to have a hue
+    /// ```
     pub fn matches(&self, h: f64, s: f64, v: f64) -> bool {
         if s < self.min_saturation || v < self.min_value {
             return false;

@@ -4,6 +4,31 @@
 //!
 //! Pixel coordinates follow OpenCV: `(0, 0)` is the centre of the top-left pixel,
 //! `u` grows to the right and `v` downwards.
+//!
+//! ```
+//! use seadock_core::camera::{Camera, Distortion, Intrinsics};
+//! use seadock_core::error::CameraError;
+//! use seadock_core::geometry::{LeftOptical, Point};
+//!
+//! let k = Intrinsics::from_matrix([[800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]])?;
+//! let lens = Distortion::from_opencv(&[-0.3, 0.1, 0.0, 0.0, 0.0])?;
+//! let camera = Camera::new(640, 480, k, lens)?;
+//! // A point on the optical axis is imaged at the principal point...
+//! let px = camera.project(&Point::<LeftOptical>::new(0.0, 0.0, 1000.0)).unwrap();
+//! assert_eq!((px.u, px.v), (320.0, 240.0));
+//! // ...one off-axis is pulled inwards by the barrel distortion, and the ray
+//! // back through its pixel points at it again.
+//! let p = Point::<LeftOptical>::new(200.0, -100.0, 1000.0);
+//! let px = camera.project(&p).unwrap();
+//! assert!(px.u < 320.0 + 800.0 * 0.2);
+//! let ray = camera.ray(px).unwrap();
+//! assert!((ray - p.mm().coords.normalize()).norm() < 1e-9);
+//!
+//! // A camera matrix with a negative focal length is no camera's.
+//! let err = Intrinsics::from_matrix([[-800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]]);
+//! assert_eq!(err, Err(CameraError::NonPositiveFocal { fx: -800.0, fy: 800.0 }));
+//! # Ok::<(), CameraError>(())
+//! ```
 
 mod calib;
 mod distortion;

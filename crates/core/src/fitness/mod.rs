@@ -73,6 +73,50 @@ pub struct FitnessModel {
 impl FitnessModel {
     /// The model for a rig (its undistorted cameras; see [`crate::vision`]),
     /// a marker and a sample pattern.
+    ///
+    /// ```
+    /// use nalgebra::Vector3;
+    /// use seadock_core::camera::{Pixel, Side, StereoRig};
+    /// use seadock_core::fitness::{FitnessModel, SamplePattern};
+    /// use seadock_core::geometry::{MarkerPose, PoseParams, rotation_from_rpy_deg};
+    /// use seadock_core::marker::MarkerModel;
+    /// use seadock_core::vision::{HueClassMap, StereoFrame};
+    ///
+    /// let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
+    /// let model = FitnessModel::new(&rig, &marker, SamplePattern::default());
+    /// let pose = MarkerPose::from_parts(
+    ///     Vector3::new(600.0, 20.0, -30.0),
+    ///     rotation_from_rpy_deg(4.0, -6.0, 15.0),
+    /// );
+    /// // What a perfect camera sees: each pixel whose ray meets a ball has its bit.
+    /// let image = |side| {
+    ///     let cam = rig.camera(side);
+    ///     let centres = marker.centres_in(&(rig.camera_from_vehicle(side) * pose));
+    ///     let mut data = Vec::new();
+    ///     for v in 0..cam.height() {
+    ///         for u in 0..cam.width() {
+    ///             let ray = cam.ray(Pixel { u: u as f64, v: v as f64 }).unwrap();
+    ///             let mut classes = 0u8;
+    ///             for (bit, (c, ball)) in centres.iter().zip(marker.balls()).enumerate() {
+    ///                 let c = c.mm().coords;
+    ///                 let miss = (c - ray * ray.dot(&c)).norm();
+    ///                 classes |= ((miss <= ball.radius_mm()) as u8) << bit;
+    ///             }
+    ///             data.push(classes);
+    ///         }
+    ///     }
+    ///     HueClassMap::from_data(cam.width(), cam.height(), data).unwrap()
+    /// };
+    /// let frame = StereoFrame { left: image(Side::Left), right: image(Side::Right) };
+    ///
+    /// let truth = PoseParams::from_pose(&pose);
+    /// assert!(model.evaluate(&frame, &truth) > 0.97);
+    /// // 5 mm off in depth scores clearly less; a blank frame scores 0.
+    /// let mut off = truth;
+    /// off.position_mm[0] += 5.0;
+    /// assert!(model.evaluate(&frame, &off) < 0.9);
+    /// assert_eq!(model.evaluate(&StereoFrame::for_rig(&rig), &truth), 0.0);
+    /// ```
     pub fn new(rig: &StereoRig, marker: &MarkerModel, pattern: SamplePattern) -> Self {
         let balls: Vec<BallModel> = marker
             .balls()

@@ -51,6 +51,21 @@ impl SamplePattern {
     /// A pattern from its rings. Inner and outer points must be equally many,
     /// so that an image without the marker scores 0; a bad pattern is a
     /// [`ConfigError`] of the estimator's `pattern`.
+    ///
+    /// ```
+    /// use seadock_core::fitness::{Region, Ring, SamplePattern};
+    ///
+    /// let ring = |region, relative, points| Ring { region, relative, pixels: 0.0, points, phase: 0.0 };
+    /// let pattern = SamplePattern::new(&[ring(Region::Inner, 0.5, 8), ring(Region::Outer, 1.5, 8)])?;
+    /// assert_eq!(pattern.points_per_ball(), 16);
+    /// // For a ball imaged 10 px wide, the inner ring lies 5 px from its centre.
+    /// let (region, u, v) = pattern.points(10.0)[0];
+    /// assert_eq!((region, u, v), (Region::Inner, 5.0, 0.0));
+    ///
+    /// let err = SamplePattern::new(&[ring(Region::Inner, 0.5, 8), ring(Region::Outer, 1.5, 4)]);
+    /// assert_eq!(err.unwrap_err().field, "pattern");
+    /// # Ok::<(), seadock_core::error::ConfigError>(())
+    /// ```
     pub fn new(rings: &[Ring]) -> Result<Self, ConfigError> {
         let mut pattern = SamplePattern {
             cos: Vec::new(),

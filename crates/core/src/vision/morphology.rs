@@ -7,6 +7,17 @@ impl HueClassMap {
     /// The map dilated by a square of half-width `radius`: each pixel gets
     /// every class found within `radius` pixels along both axes. This is the
     /// coarse scale of [`crate::fitness::FitnessModel::evaluate_dilated`].
+    ///
+    /// ```
+    /// use seadock_core::vision::HueClassMap;
+    ///
+    /// let mut data = vec![0u8; 7 * 5];
+    /// data[2 * 7 + 3] = 0b010; // one pixel of ball 1 at (3, 2)
+    /// let map = HueClassMap::from_data(7, 5, data).unwrap();
+    /// let grown = map.dilated(1);
+    /// assert_eq!(grown.count(1), 9); // the 3×3 square around it
+    /// assert_eq!((grown.get(2, 1), grown.get(4, 3), grown.get(5, 2)), (0b010, 0b010, 0));
+    /// ```
     pub fn dilated(&self, radius: u32) -> HueClassMap {
         let (w, h) = (self.width as usize, self.height as usize);
         let mut out = self.clone();

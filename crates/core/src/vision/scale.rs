@@ -31,6 +31,18 @@ impl ScaledFrame {
 
     /// The frame dilated by `radius` (0: the frame itself); radii not given
     /// to [`ScaledFrame::new`] are dilated afresh each call.
+    ///
+    /// ```
+    /// use std::borrow::Cow;
+    /// use seadock_core::camera::StereoRig;
+    /// use seadock_core::vision::{ScaledFrame, StereoFrame};
+    ///
+    /// let frame = ScaledFrame::new(StereoFrame::for_rig(&StereoRig::paper()), &[8]);
+    /// // The cached scale is made once and lent out; any other is made afresh.
+    /// assert!(matches!(frame.at(8), Cow::Borrowed(_)));
+    /// assert!(matches!(frame.at(3), Cow::Owned(_)));
+    /// assert_eq!(*frame.at(8), frame.fine().dilated(8));
+    /// ```
     pub fn at(&self, radius: u32) -> Cow<'_, StereoFrame> {
         if radius == 0 {
             return Cow::Borrowed(&self.fine);

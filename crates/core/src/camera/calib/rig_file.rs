@@ -212,6 +212,18 @@ fn camera_spec(camera: &Camera) -> CameraSpec {
 }
 
 /// Writes a rig as a seadock TOML rig file (the mount written out explicitly).
+///
+/// ```
+/// use std::path::Path;
+/// use seadock_core::camera::{Side, StereoRig, parse_calibration, rig_to_toml};
+///
+/// let rig = StereoRig::paper();
+/// let text = rig_to_toml(&rig, "paper");
+/// let back = parse_calibration(&[(Path::new("rig.toml"), &text)])?;
+/// assert_eq!(back.camera(Side::Right), rig.camera(Side::Right));
+/// assert!((back.baseline_mm() - 178.0).abs() < 1e-9);
+/// # Ok::<(), seadock_core::error::CalibrationError>(())
+/// ```
 pub fn rig_to_toml(rig: &StereoRig, name: &str) -> String {
     let e = rig.right_from_left();
     let m = e.rotation_matrix();

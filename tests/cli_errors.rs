@@ -107,6 +107,48 @@ fn bad_calibrations_and_markers_are_refused_by_name() {
 }
 
 #[test]
+fn calibration_and_marker_errors_name_the_key_or_ball() {
+    let dir = tempfile::tempdir().unwrap();
+    let (left, right) = pair(dir.path());
+    let p = |name: &str, text: &str| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let rig = p(
+        "rig.toml",
+        "[left]\nimage_size = [640, 480]\nfx = -600.0\nfy = 600.0\ncx = 319.5\ncy = 239.5\n[right]\nimage_size = [640, 480]\nfx = 600.0\nfy = 600.0\ncx = 319.5\ncy = 239.5\n[extrinsics]\ntranslation_mm = [-178.0, 0.0, 0.0]\n",
+    );
+    assert_refused(
+        &["estimate", &left, &right, "--calib", &rig],
+        "rig.toml: [left]: focal lengths must be positive",
+    );
+    let ros = p(
+        "left.yaml",
+        "image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [600, 0, 319.5, 0, 600, 239.5, 0, 0, 1]}\ndistortion_model: plumb_bob\nprojection_matrix: {rows: 3, cols: 4, data: [600, 0, 319.5, 0, 0, 600, 239.5, 0, 0, 0, 1, 0]}\n",
+    );
+    assert_refused(
+        &["estimate", &left, &right, "--calib", &ros],
+        "left.yaml: a ROS camera_info file describes one camera",
+    );
+    // The number of files is the flag's business.
+    assert_refused(
+        &[
+            "estimate", &left, &right, "--calib", &ros, "--calib", &ros, "--calib", &ros,
+        ],
+        "--calib: give one calibration file or two",
+    );
+    let marker = p(
+        "marker.toml",
+        "name = \"m\"\n[[ball]]\nname = \"red\"\ncenter_mm = [0.0, 0.0, 0.0]\ndiameter_mm = 40.0\nhue_deg = 0.0\n[[ball]]\nname = \"green\"\ncenter_mm = [0.0, 100.0, 0.0]\ndiameter_mm = 40.0\nhue_deg = 360.0\n",
+    );
+    assert_refused(
+        &["estimate", &left, &right, "--marker", &marker],
+        "marker.toml: ball \"green\": hue_deg must be in [0, 360)",
+    );
+}
+
+#[test]
 fn bad_flag_values_are_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
     let (left, right) = pair(dir.path());

@@ -14,6 +14,8 @@ use crate::geometry::PoseParams;
 use crate::vision::{HueClassMap, StereoFrame};
 
 impl FitnessModel {
+    /// `[F_L, F_R]` at the scale of maps dilated by `dilation_px`, by the
+    /// AVX2 build where the CPU has it.
     pub(super) fn evaluate_per_camera_dilated(
         &self,
         frame: &StereoFrame,

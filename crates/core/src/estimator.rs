@@ -15,9 +15,9 @@ use image::RgbImage;
 use crate::acquisition::{AcquisitionConfig, CoarseToFine, PreparedFrame, Seeder};
 use crate::camera::StereoRig;
 use crate::error::{ConfigError, Result};
-use crate::fitness::{FitnessModel, FrameFitness, SamplePattern, ball_centres_left};
+use crate::fitness::{FitnessModel, FrameFitness, SamplePattern};
 use crate::ga::RmGa;
-use crate::geometry::{MarkerPose, Optical, Point, PoseParams};
+use crate::geometry::{LeftOptical, MarkerPose, Point, PoseParams};
 use crate::marker::MarkerModel;
 use crate::optim::{Budget, Executor, Observer, Solver, Spend, Stop, Termination};
 use crate::refine::{FrameEvidence, Refinement, RefinementPolicy, Refiner};
@@ -41,7 +41,7 @@ pub struct Estimate {
     /// The reported pose of Σ_M in Σ_H: the best gene, or its refinement.
     pub pose: MarkerPose,
     /// Each ball's centre at that pose in the left camera's optical frame.
-    pub balls: Vec<(String, Point<Optical>)>,
+    pub balls: Vec<(String, Point<LeftOptical>)>,
     /// The solver's iterations on this frame (RM-GA: generations).
     pub generations: u64,
     /// Fitness evaluations on this frame.
@@ -345,7 +345,10 @@ impl<S: Solver> Core<S> {
             .marker
             .balls()
             .iter()
-            .zip(ball_centres_left(&self.rig, &self.marker, &pose))
+            .zip(
+                self.marker
+                    .centres_in(&(self.rig.left_from_vehicle() * pose)),
+            )
             .map(|(b, c)| (b.name.clone(), c))
             .collect();
         Estimate {

@@ -4,6 +4,31 @@
 //!
 //! Pixel coordinates follow OpenCV: `(0, 0)` is the centre of the top-left pixel,
 //! `u` grows to the right and `v` downwards.
+//!
+//! ```
+//! use seadock_core::camera::{Camera, Distortion, Intrinsics};
+//! use seadock_core::error::CameraError;
+//! use seadock_core::geometry::{LeftOptical, Point};
+//!
+//! let k = Intrinsics::from_matrix([[800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]])?;
+//! let lens = Distortion::from_opencv(&[-0.3, 0.1, 0.0, 0.0, 0.0])?;
+//! let camera = Camera::new(640, 480, k, lens)?;
+//! // A point on the optical axis is imaged at the principal point...
+//! let px = camera.project(&Point::<LeftOptical>::new(0.0, 0.0, 1000.0)).unwrap();
+//! assert_eq!((px.u, px.v), (320.0, 240.0));
+//! // ...one off-axis is pulled inwards by the barrel distortion, and the ray
+//! // back through its pixel points at it again.
+//! let p = Point::<LeftOptical>::new(200.0, -100.0, 1000.0);
+//! let px = camera.project(&p).unwrap();
+//! assert!(px.u < 320.0 + 800.0 * 0.2);
+//! let ray = camera.ray(px).unwrap();
+//! assert!((ray - p.mm().coords.normalize()).norm() < 1e-9);
+//!
+//! // A camera matrix with a negative focal length is no camera's.
+//! let err = Intrinsics::from_matrix([[-800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]]);
+//! assert_eq!(err, Err(CameraError::NonPositiveFocal { fx: -800.0, fy: 800.0 }));
+//! # Ok::<(), CameraError>(())
+//! ```
 
 mod calib;
 mod distortion;
@@ -13,7 +38,8 @@ pub use distortion::{Distortion, RadialTangential};
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
-use crate::geometry::{Optical, Point, Transform, Vehicle};
+use crate::error::CameraError;
+use crate::geometry::{CameraFrame, LeftOptical, Optical, Point, RightOptical, Transform, Vehicle};
 
 /// A position in an image, in pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,14 +67,12 @@ pub struct Intrinsics {
 
 impl Intrinsics {
     /// Intrinsics from a camera matrix given row by row.
-    pub fn from_matrix(k: [[f64; 3]; 3]) -> Result<Self, String> {
+    pub fn from_matrix(k: [[f64; 3]; 3]) -> Result<Self, CameraError> {
         if k.iter().flatten().any(|v| !v.is_finite()) {
-            return Err("camera matrix has a non-finite entry".into());
+            return Err(CameraError::NonFiniteMatrix);
         }
         if k[1][0] != 0.0 || k[2][0] != 0.0 || k[2][1] != 0.0 || (k[2][2] - 1.0).abs() > 1e-9 {
-            return Err(
-                "camera matrix must have the form [[fx, s, cx], [0, fy, cy], [0, 0, 1]]".into(),
-            );
+            return Err(CameraError::NotACameraMatrix);
         }
         let intrinsics = Intrinsics {
             fx: k[0][0],
@@ -58,10 +82,10 @@ impl Intrinsics {
             skew: k[0][1],
         };
         if intrinsics.fx <= 0.0 || intrinsics.fy <= 0.0 {
-            return Err(format!(
-                "focal lengths must be positive, got fx = {}, fy = {}",
-                intrinsics.fx, intrinsics.fy
-            ));
+            return Err(CameraError::NonPositiveFocal {
+                fx: intrinsics.fx,
+                fy: intrinsics.fy,
+            });
         }
         Ok(intrinsics)
     }
@@ -98,11 +122,9 @@ impl Camera {
         height: u32,
         intrinsics: Intrinsics,
         distortion: Distortion,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, CameraError> {
         if width == 0 || height == 0 || width > 16384 || height > 16384 {
-            return Err(format!(
-                "image size {width}x{height} is not a camera's (1..=16384 pixels each way)"
-            ));
+            return Err(CameraError::ImageSize { width, height });
         }
         Ok(Camera {
             width,
@@ -122,7 +144,12 @@ impl Camera {
             cy: 239.5,
             skew: 0.0,
         };
-        Camera::new(640, 480, intrinsics, Distortion::None).expect("the paper's camera is valid")
+        Camera {
+            width: 640,
+            height: 480,
+            intrinsics,
+            distortion: Distortion::None,
+        }
     }
 
     /// Image width, pixels.
@@ -147,7 +174,7 @@ impl Camera {
 
     /// The pixel where a point of the optical frame is imaged, distortion
     /// included; `None` behind the camera. The pixel may lie outside the image.
-    pub fn project(&self, p: &Point<Optical>) -> Option<Pixel> {
+    pub fn project<F: CameraFrame>(&self, p: &Point<F>) -> Option<Pixel> {
         let p = p.mm();
         if p.z <= 0.0 {
             return None;
@@ -195,7 +222,7 @@ pub enum Mount {
     /// `z_c = x_H`.
     Default,
     /// The pose of the left camera's optical frame in Σ_H.
-    LeftCamera(Transform<Vehicle, Optical>),
+    LeftCamera(Transform<Vehicle, LeftOptical>),
 }
 
 /// A calibrated stereo pair and its mount in Σ_H.
@@ -203,9 +230,9 @@ pub enum Mount {
 pub struct StereoRig {
     left: Camera,
     right: Camera,
-    left_from_vehicle: Transform<Optical, Vehicle>,
-    right_from_vehicle: Transform<Optical, Vehicle>,
-    right_from_left: Transform<Optical, Optical>,
+    left_from_vehicle: Transform<LeftOptical, Vehicle>,
+    right_from_vehicle: Transform<RightOptical, Vehicle>,
+    right_from_left: Transform<RightOptical, LeftOptical>,
 }
 
 /// The rotation of the default mount: the left optical frame's axes in Σ_H.
@@ -221,10 +248,10 @@ impl StereoRig {
     pub fn new(
         left: Camera,
         right: Camera,
-        right_from_left: Transform<Optical, Optical>,
+        right_from_left: Transform<RightOptical, LeftOptical>,
         mount: Mount,
     ) -> Self {
-        let vehicle_from_left: Transform<Vehicle, Optical> = match mount {
+        let vehicle_from_left: Transform<Vehicle, LeftOptical> = match mount {
             Mount::LeftCamera(pose) => pose,
             Mount::Default => {
                 // The right optical centre in the left frame is -Rᵀ T.
@@ -259,16 +286,57 @@ impl StereoRig {
         }
     }
 
-    /// Maps Σ_H into a camera's optical frame (the pose of Σ_H in that frame).
+    /// Maps Σ_H into the optical frame of the camera on `side`, picked at
+    /// run time (for code that treats both cameras alike); see
+    /// [`StereoRig::left_from_vehicle`] and [`StereoRig::right_from_vehicle`]
+    /// for the typed transforms.
     pub fn camera_from_vehicle(&self, side: Side) -> Transform<Optical, Vehicle> {
-        match side {
-            Side::Left => self.left_from_vehicle,
-            Side::Right => self.right_from_vehicle,
-        }
+        let iso = match side {
+            Side::Left => self.left_from_vehicle.isometry(),
+            Side::Right => self.right_from_vehicle.isometry(),
+        };
+        Transform::from_isometry(*iso)
     }
 
-    /// The stereo extrinsics `X_right = R X_left + T`.
-    pub fn right_from_left(&self) -> Transform<Optical, Optical> {
+    /// Maps Σ_H into the left camera's optical frame.
+    pub fn left_from_vehicle(&self) -> Transform<LeftOptical, Vehicle> {
+        self.left_from_vehicle
+    }
+
+    /// Maps Σ_H into the right camera's optical frame.
+    pub fn right_from_vehicle(&self) -> Transform<RightOptical, Vehicle> {
+        self.right_from_vehicle
+    }
+
+    /// The stereo extrinsics `X_right = R X_left + T`: the left camera's
+    /// optical frame into the right one's.
+    ///
+    /// ```
+    /// use seadock_core::camera::StereoRig;
+    /// use seadock_core::geometry::{LeftOptical, Point};
+    ///
+    /// let rig = StereoRig::paper();
+    /// let ahead = Point::<LeftOptical>::new(0.0, 0.0, 600.0);
+    /// // The right camera sits 178 mm to the right: the point is on its left.
+    /// let seen_right = rig.right_from_left().apply(&ahead);
+    /// assert!((seen_right.mm().x + 178.0).abs() < 1e-9);
+    /// ```
+    ///
+    /// The same code with a point of the right camera does not compile (it
+    /// differs from the example above in the frame alone, so that it cannot
+    /// fail to compile for another reason):
+    ///
+    /// ```compile_fail,E0308
+    /// use seadock_core::camera::StereoRig;
+    /// use seadock_core::geometry::{RightOptical, Point};
+    ///
+    /// let rig = StereoRig::paper();
+    /// let ahead = Point::<RightOptical>::new(0.0, 0.0, 600.0);
+    /// // The right camera sits 178 mm to the right: the point is on its left.
+    /// let seen_right = rig.right_from_left().apply(&ahead);
+    /// assert!((seen_right.mm().x + 178.0).abs() < 1e-9);
+    /// ```
+    pub fn right_from_left(&self) -> Transform<RightOptical, LeftOptical> {
         self.right_from_left
     }
 
@@ -278,7 +346,7 @@ impl StereoRig {
     }
 
     /// The pose of the left optical frame in Σ_H.
-    pub fn left_camera_in_vehicle(&self) -> Transform<Vehicle, Optical> {
+    pub fn left_camera_in_vehicle(&self) -> Transform<Vehicle, LeftOptical> {
         self.left_from_vehicle.inverse()
     }
 }
@@ -297,14 +365,21 @@ mod tests {
             "{left}"
         );
         // A point 600 mm ahead on the centre line sits at x_c = +89 in the left camera.
-        let p = rig
-            .camera_from_vehicle(Side::Left)
-            .apply(&Point::new(600.0, 0.0, 0.0));
+        let ahead = Point::new(600.0, 0.0, 0.0);
+        let p = rig.left_from_vehicle().apply(&ahead);
         assert!((p.mm().coords - Vector3::new(89.0, 0.0, 600.0)).norm() < 1e-9);
-        let q = rig
-            .camera_from_vehicle(Side::Right)
-            .apply(&Point::new(600.0, 0.0, 0.0));
+        let q = rig.right_from_vehicle().apply(&ahead);
         assert!((q.mm().coords - Vector3::new(-89.0, 0.0, 600.0)).norm() < 1e-9);
+        // The run-time-sided transforms are the same ones.
+        assert_eq!(
+            rig.camera_from_vehicle(Side::Left).apply(&ahead).mm(),
+            p.mm()
+        );
+        assert_eq!(
+            rig.camera_from_vehicle(Side::Right).apply(&ahead).mm(),
+            q.mm()
+        );
+        assert!((rig.right_from_left().apply(&p).mm() - q.mm()).norm() < 1e-9);
         // Down in Σ_H is down in the image.
         let d = rig
             .camera_from_vehicle(Side::Left)
@@ -315,10 +390,15 @@ mod tests {
     #[test]
     fn pinhole_projection_matches_hand_computation() {
         let cam = Camera::paper();
-        let px = cam.project(&Point::new(100.0, -50.0, 500.0)).unwrap();
+        let px = cam
+            .project(&Point::<LeftOptical>::new(100.0, -50.0, 500.0))
+            .unwrap();
         assert!((px.u - (600.0 * 0.2 + 319.5)).abs() < 1e-12);
         assert!((px.v - (600.0 * -0.1 + 239.5)).abs() < 1e-12);
-        assert!(cam.project(&Point::new(0.0, 0.0, -1.0)).is_none());
+        assert!(
+            cam.project(&Point::<LeftOptical>::new(0.0, 0.0, -1.0))
+                .is_none()
+        );
     }
 
     #[test]
@@ -329,7 +409,9 @@ mod tests {
         let distortion = Distortion::from_opencv(&[-0.3, 0.1, 0.001, -0.002, 0.01]).unwrap();
         let cam = Camera::new(640, 480, intrinsics, distortion).unwrap();
         // (x, y) = (0.2, -0.1) distorts to (0.19675025, -0.098542...) (see distortion tests).
-        let px = cam.project(&Point::new(200.0, -100.0, 1000.0)).unwrap();
+        let px = cam
+            .project(&Point::<LeftOptical>::new(200.0, -100.0, 1000.0))
+            .unwrap();
         let r2: f64 = 0.05;
         let radial = 1.0 - 0.3 * r2 + 0.1 * r2 * r2 + 0.01 * r2 * r2 * r2;
         let yd = -0.1 * radial + 0.001 * (r2 + 0.02) + 2.0 * -0.002 * 0.2 * -0.1;

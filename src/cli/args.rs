@@ -61,19 +61,19 @@ pub struct SearchArgs {
     pub seed: u64,
 
     /// Chromosomes in the population (Table 2: 40)
-    #[arg(long, default_value_t = 40, value_name = "N")]
+    #[arg(long, default_value_t = GaParams::default().population, value_name = "N")]
     pub population: usize,
 
     /// Share of the ranked population selected to reproduce (Table 2: 0.6)
-    #[arg(long, default_value_t = 0.6, value_parser = unit_open, value_name = "RATE")]
+    #[arg(long, default_value_t = GaParams::default().selection_rate, value_parser = unit_open, value_name = "RATE")]
     pub selection_rate: f64,
 
     /// Share of chromosomes whose bits are changed each generation (Table 2: 0.1)
-    #[arg(long, default_value_t = 0.1, value_parser = unit_closed, value_name = "RATE")]
+    #[arg(long, default_value_t = GaParams::default().mutation_rate, value_parser = unit_closed, value_name = "RATE")]
     pub mutation_rate: f64,
 
     /// Bits flipped in a mutated chromosome
-    #[arg(long, default_value_t = 3, value_name = "N")]
+    #[arg(long, default_value_t = GaParams::default().mutation_bits, value_name = "N")]
     pub mutation_bits: u32,
 
     /// How the 12 bits of a gene code its value
@@ -81,28 +81,28 @@ pub struct SearchArgs {
     pub coding: Coding,
 
     /// Search interval of x_H, mm
-    #[arg(long, allow_hyphen_values = true, value_parser = interval, default_value = "200,1000", value_name = "LO,HI")]
-    pub x_range: Interval,
+    #[arg(long, allow_hyphen_values = true, default_value_t = Range(SearchSpace::default().x_mm), value_name = "LO,HI")]
+    pub x_range: Range,
 
     /// Search interval of y_H, mm
-    #[arg(long, allow_hyphen_values = true, value_parser = interval, default_value = "-200,200", value_name = "LO,HI")]
-    pub y_range: Interval,
+    #[arg(long, allow_hyphen_values = true, default_value_t = Range(SearchSpace::default().y_mm), value_name = "LO,HI")]
+    pub y_range: Range,
 
     /// Search interval of z_H, mm
-    #[arg(long, allow_hyphen_values = true, value_parser = interval, default_value = "-400,400", value_name = "LO,HI")]
-    pub z_range: Interval,
+    #[arg(long, allow_hyphen_values = true, default_value_t = Range(SearchSpace::default().z_mm), value_name = "LO,HI")]
+    pub z_range: Range,
 
     /// Search interval of ε1
-    #[arg(long, allow_hyphen_values = true, value_parser = interval, default_value = "-0.2,0.2", value_name = "LO,HI")]
-    pub e1_range: Interval,
+    #[arg(long, allow_hyphen_values = true, default_value_t = Range(SearchSpace::default().e1), value_name = "LO,HI")]
+    pub e1_range: Range,
 
     /// Search interval of ε2
-    #[arg(long, allow_hyphen_values = true, value_parser = interval, default_value = "-0.2,0.2", value_name = "LO,HI")]
-    pub e2_range: Interval,
+    #[arg(long, allow_hyphen_values = true, default_value_t = Range(SearchSpace::default().e2), value_name = "LO,HI")]
+    pub e2_range: Range,
 
     /// Search interval of ε3
-    #[arg(long, allow_hyphen_values = true, value_parser = interval, default_value = "-0.5,0.5", value_name = "LO,HI")]
-    pub e3_range: Interval,
+    #[arg(long, allow_hyphen_values = true, default_value_t = Range(SearchSpace::default().e3), value_name = "LO,HI")]
+    pub e3_range: Range,
 
     /// Fitness at and above which the marker counts as detected
     #[arg(long, allow_hyphen_values = true, default_value_t = DETECTION_THRESHOLD, value_parser = finite, value_name = "F")]
@@ -133,12 +133,12 @@ impl SearchArgs {
             },
         };
         let space = SearchSpace {
-            x_mm: self.x_range,
-            y_mm: self.y_range,
-            z_mm: self.z_range,
-            e1: self.e1_range,
-            e2: self.e2_range,
-            e3: self.e3_range,
+            x_mm: self.x_range.0,
+            y_mm: self.y_range.0,
+            z_mm: self.z_range.0,
+            e1: self.e1_range.0,
+            e2: self.e2_range.0,
+            e3: self.e3_range.0,
         };
         let mut acquisition = AcquisitionConfig {
             seeding: !self.no_seeding,
@@ -246,12 +246,26 @@ fn numbers<const N: usize>(s: &str) -> std::result::Result<[f64; N], String> {
         .map_err(|v: Vec<f64>| format!("expected {N} comma-separated numbers, got {}", v.len()))
 }
 
-fn interval(s: &str) -> std::result::Result<Interval, String> {
-    let [lo, hi] = numbers::<2>(s)?;
-    if lo < hi {
-        Ok(Interval::new(lo, hi))
-    } else {
-        Err("needs LO < HI".into())
+/// A search interval as the command line writes it: `LO,HI`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Range(pub Interval);
+
+impl std::fmt::Display for Range {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{},{}", self.0.lo, self.0.hi)
+    }
+}
+
+impl std::str::FromStr for Range {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        let [lo, hi] = numbers::<2>(s)?;
+        if lo < hi {
+            Ok(Range(Interval::new(lo, hi)))
+        } else {
+            Err("needs LO < HI".into())
+        }
     }
 }
 

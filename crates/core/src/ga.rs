@@ -215,12 +215,21 @@ impl Default for GaParams {
 }
 
 impl GaParams {
+    /// The populations RM-GA accepts: two parents at least, and few enough
+    /// that a generation stays well within a control period.
+    pub const POPULATIONS: std::ops::RangeInclusive<usize> = 2..=100_000;
+
     /// Checks the ranges, naming the offending field.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if !(2..=100_000).contains(&self.population) {
+        if !Self::POPULATIONS.contains(&self.population) {
             return Err(ConfigError::new(
                 "ga.population",
-                format!("must be 2..=100000, got {}", self.population),
+                format!(
+                    "must be {}..={}, got {}",
+                    Self::POPULATIONS.start(),
+                    Self::POPULATIONS.end(),
+                    self.population
+                ),
             ));
         }
         if !(self.selection_rate.is_finite()

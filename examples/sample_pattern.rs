@@ -11,7 +11,7 @@ use seadock_core::geometry::{MarkerPose, PoseParams, rotation_from_rpy_deg};
 use seadock_core::marker::MarkerModel;
 use seadock_core::vision::{StereoFrame, Vision};
 use seadock_lab::plot::{Panel, Rgb, Series, sample_pattern_png};
-use seadock_sim::{ClearWater, RenderOptions, Renderer, Station};
+use seadock_sim::{RenderOptions, Renderer, SceneConfig};
 
 fn main() -> seadock_core::Result<()> {
     let out = std::env::args()
@@ -22,13 +22,11 @@ fn main() -> seadock_core::Result<()> {
         nalgebra::Vector3::new(600.0, 20.0, -30.0),
         rotation_from_rpy_deg(3.0, -5.0, 15.0),
     );
-    let pair = Renderer::new(
-        rig.clone(),
-        marker.clone(),
-        Station::default(),
-        ClearWater::default(),
-    )
-    .render(&truth, &RenderOptions::default(), 1);
+    let pair = Renderer::new(rig.clone(), marker.clone(), &SceneConfig::default()).render(
+        &truth,
+        &RenderOptions::default(),
+        1,
+    );
     let mut frame = StereoFrame::for_rig(&rig);
     Vision::new(&rig, &marker).prepare(&pair.left, &pair.right, &mut frame)?;
     let pattern = SamplePattern::default();

@@ -5,7 +5,7 @@
 use seadock_core::camera::StereoRig;
 use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
 use seadock_core::marker::MarkerModel;
-use seadock_sim::{ClearWater, RenderOptions, Renderer, Station, StereoPair};
+use seadock_sim::{RenderOptions, Renderer, SceneConfig, StereoPair};
 
 /// The paper's rig and the built-in marker.
 pub fn rig_and_marker() -> (StereoRig, MarkerModel) {
@@ -24,9 +24,5 @@ pub fn oblique_pose() -> MarkerPose {
 /// The rendered pair of the marker at `pose`, in clear water.
 pub fn render(pose: &MarkerPose) -> StereoPair {
     let (rig, marker) = rig_and_marker();
-    Renderer::new(rig, marker, Station::default(), ClearWater::default()).render(
-        pose,
-        &RenderOptions::default(),
-        1,
-    )
+    Renderer::new(rig, marker, &SceneConfig::default()).render(pose, &RenderOptions::default(), 1)
 }

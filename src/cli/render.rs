@@ -12,9 +12,7 @@ use seadock_core::fitness::ball_centres_left;
 use seadock_core::geometry::MarkerPose;
 use seadock_core::report::TruthRecord;
 use seadock_core::{Error, Result};
-use seadock_sim::{
-    ClearWater, Keyframe, PoseSampler, RenderOptions, Renderer, Station, Trajectory,
-};
+use seadock_sim::{Keyframe, PoseSampler, RenderOptions, Renderer, SceneConfig, Trajectory};
 
 use super::args::{RigArgs, non_negative, pose, positive};
 
@@ -81,12 +79,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let mut truth = std::io::BufWriter::new(
         std::fs::File::create(&truth_path).map_err(|e| Error::io(&truth_path, e))?,
     );
-    let renderer = Renderer::new(
-        rig.clone(),
-        marker.clone(),
-        Station::default(),
-        ClearWater::default(),
-    );
+    let renderer = Renderer::new(rig.clone(), marker.clone(), &SceneConfig::default());
     let options = RenderOptions {
         noise_sigma_dn: args.noise as f32,
         show_marker: !args.no_marker,

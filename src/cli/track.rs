@@ -14,7 +14,7 @@ use seadock_core::report::{
 use seadock_core::vision::load_image;
 use seadock_core::{Error, Result};
 use seadock_lab::plot::track_png;
-use seadock_sim::{ClearWater, RenderOptions, Renderer, Station, Trajectory};
+use seadock_sim::{RenderOptions, Renderer, SceneConfig, Trajectory};
 
 use super::args::{BudgetArgs, RigArgs, SearchArgs, positive};
 
@@ -62,7 +62,7 @@ pub struct TrackArgs {
 enum Source {
     Files(Vec<(PathBuf, PathBuf)>),
     Rendered {
-        renderer: Box<Renderer<ClearWater>>,
+        renderer: Box<Renderer>,
         frames: usize,
         seed: u64,
     },
@@ -97,8 +97,7 @@ pub fn run(args: &TrackArgs) -> Result<()> {
                 renderer: Box::new(Renderer::new(
                     rig.clone(),
                     marker.clone(),
-                    Station::default(),
-                    ClearWater::default(),
+                    &SceneConfig::default(),
                 )),
                 frames: args.frames,
                 seed: args.search.seed,

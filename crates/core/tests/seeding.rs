@@ -7,17 +7,12 @@ use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
 use seadock_core::marker::MarkerModel;
 use seadock_core::seeding::Seeder;
 use seadock_core::vision::{StereoFrame, Vision};
-use seadock_sim::{ClearWater, RenderOptions, Renderer, Station};
+use seadock_sim::{RenderOptions, Renderer, SceneConfig};
 
 #[test]
 fn rendered_blobs_give_a_pose_within_millimetres() {
     let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
-    let renderer = Renderer::new(
-        rig.clone(),
-        marker.clone(),
-        Station::default(),
-        ClearWater::default(),
-    );
+    let renderer = Renderer::new(rig.clone(), marker.clone(), &SceneConfig::default());
     let truth = MarkerPose::from_parts(
         Vector3::new(550.0, -40.0, 30.0),
         rotation_from_rpy_deg(4.0, 6.0, -15.0),

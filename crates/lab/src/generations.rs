@@ -6,9 +6,9 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 
 use super::TankScene;
-use seadock_core::stats::quantile;
 use seadock_core::estimator::{Budget, EstimatorConfig, PoseEstimator};
 use seadock_core::ga::GaParams;
+use seadock_core::stats::quantile;
 use seadock_core::vision::ScaledFrame;
 
 /// The populations of Fig. 8.

@@ -16,7 +16,7 @@ use seadock_core::camera::StereoRig;
 use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
 use seadock_core::marker::MarkerModel;
 use seadock_core::vision::{ScaledFrame, StereoFrame, Vision};
-use seadock_sim::{ClearWater, RenderOptions, Renderer, Station};
+use seadock_sim::{RenderOptions, Renderer, SceneConfig};
 
 /// Frames per second of the paper's cameras (NTSC): one frame per 33 ms period.
 pub const FPS: f64 = 30.0;
@@ -24,7 +24,8 @@ pub const FPS: f64 = 30.0;
 /// Section 5.1's static environment: the paper's rig in clear tank water, the
 /// marker 415 mm ahead of the cameras and 10 mm below them (130 mm and 120 mm
 /// above the tank floor), facing them. Successive frames differ only by
-/// sensor noise, the paper's "dynamic images".
+/// sensor noise, the paper's "dynamic images". Another water or light is
+/// another [`SceneConfig`].
 #[derive(Debug, Clone)]
 pub struct TankScene {
     /// The rig.
@@ -33,6 +34,8 @@ pub struct TankScene {
     pub marker: MarkerModel,
     /// The marker's pose, Σ_M in Σ_H.
     pub pose: MarkerPose,
+    /// The station, water and lighting around the marker.
+    pub scene: SceneConfig,
 }
 
 impl Default for TankScene {
@@ -44,6 +47,7 @@ impl Default for TankScene {
                 Vector3::new(415.0, 0.0, 10.0),
                 rotation_from_rpy_deg(0.0, 0.0, 0.0),
             ),
+            scene: SceneConfig::default(),
         }
     }
 }
@@ -53,12 +57,7 @@ impl TankScene {
     /// into hue-class maps with their dilations by `coarse_scales_px`, ready to
     /// be replayed by many trials.
     pub fn frames(&self, n: usize, seed: u64, coarse_scales_px: &[u32]) -> Vec<ScaledFrame> {
-        let renderer = Renderer::new(
-            self.rig.clone(),
-            self.marker.clone(),
-            Station::default(),
-            ClearWater::default(),
-        );
+        let renderer = Renderer::new(self.rig.clone(), self.marker.clone(), &self.scene);
         let vision = Vision::new(&self.rig, &self.marker);
         (0..n)
             .into_par_iter()

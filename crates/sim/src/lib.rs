@@ -1,10 +1,20 @@
 //! The synthetic stereo camera: the docking scene rendered for any rig and
-//! pose, through a water model, with ground truth.
+//! pose, lit by daylight and lamps and seen through a water medium, with
+//! ground truth.
+//!
+//! [`SceneConfig`] says what surrounds the marker (the station, the
+//! [`WaterConfig`] and the [`Lighting`]); a [`Renderer`] draws stereo pairs
+//! of it, with every ray's optics asked of a [`Medium`]; [`Trajectory`] and
+//! [`PoseSampler`] say where the marker is.
 
+mod lighting;
 mod render;
+mod scene;
 mod trajectory;
 mod water;
 
-pub use render::{RenderOptions, Renderer, Station, StereoPair};
+pub use lighting::{Daylight, Lamp, Lighting};
+pub use render::{RenderOptions, Renderer, StereoPair};
+pub use scene::{SceneConfig, Station};
 pub use trajectory::{Keyframe, PoseSampler, TRAJECTORY_CSV_HEADER, Trajectory, fully_visible};
-pub use water::{ClearWater, Radiance, RadianceImage, Water};
+pub use water::{ClearWater, Medium, PathOptics, Radiance, RadianceImage, Ray, WaterConfig};

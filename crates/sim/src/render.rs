@@ -2,10 +2,10 @@
 //!
 //! Each pixel's ray (lens distortion included) is cast into the scene: the
 //! marker's shaded balls in front of the docking-station panel with its Ø130 mm
-//! hole (section 6.1.1), lit from above, seen through a [`Water`] model and
-//! recorded by a sensor with gamma and Gaussian noise. Ball edges are
-//! anti-aliased by their exact coverage of the pixel, so that the images have
-//! the sub-pixel edge information a real camera gives.
+//! hole (section 6.1.1), lit by the scene's [`Lighting`], seen through its
+//! [`Medium`] and recorded by a sensor with gamma and Gaussian noise. Ball edges
+//! are anti-aliased by their exact coverage of the pixel, so that the images
+//! have the sub-pixel edge information a real camera gives.
 
 use image::RgbImage;
 use nalgebra::{Matrix3, Vector3};
@@ -14,42 +14,12 @@ use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
-use super::water::{Radiance, RadianceImage, Water};
+use crate::lighting::{CameraLights, Lighting};
+use crate::scene::{SceneConfig, Station};
+use crate::water::{Medium, Radiance, RadianceImage, Ray};
 use seadock_core::camera::{Pixel, Side, StereoRig};
 use seadock_core::geometry::{Marker, MarkerPose, Point};
 use seadock_core::marker::MarkerModel;
-
-/// The docking station's face: a panel behind the marker with the docking hole.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Station {
-    /// The panel lies in the plane `x_M = panel_offset_mm`, facing −x_M (the vehicle).
-    pub panel_offset_mm: f64,
-    /// Half the panel's extent along y_M, mm.
-    pub panel_half_width_mm: f64,
-    /// Half the panel's extent along z_M, mm.
-    pub panel_half_height_mm: f64,
-    /// Centre of the docking hole in the panel, `(y_M, z_M)` mm.
-    pub hole_center_mm: [f64; 2],
-    /// Radius of the docking hole, mm.
-    pub hole_radius_mm: f64,
-    /// Linear albedo of the panel.
-    pub panel_albedo: Radiance,
-}
-
-impl Default for Station {
-    /// Section 6.1.1: the Ø130 mm hole 145 mm from the marker centre, on the
-    /// station's left (the vehicle's starboard, where its rod is, Fig. 17).
-    fn default() -> Self {
-        Station {
-            panel_offset_mm: 50.0,
-            panel_half_width_mm: 300.0,
-            panel_half_height_mm: 500.0,
-            hole_center_mm: [145.0, 0.0],
-            hole_radius_mm: 65.0,
-            panel_albedo: [0.42, 0.42, 0.40],
-        }
-    }
-}
 
 /// What to render besides the pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -81,7 +51,6 @@ pub struct StereoPair {
     pub right: RgbImage,
 }
 
-const AMBIENT: f32 = 0.30;
 const DIFFUSE: f32 = 0.85;
 const SPECULAR: f32 = 0.30;
 const SHININESS: i32 = 32;
@@ -89,12 +58,24 @@ const SHININESS: i32 = 32;
 const HOLE_DEPTH_MM: f32 = 200.0;
 const HOLE_ALBEDO: f32 = 0.02;
 
-/// Renders stereo pairs of the scene for one rig, marker and water.
-pub struct Renderer<W: Water> {
+/// Renders stereo pairs of the scene for one rig, marker, station, lighting
+/// and water.
+///
+/// ```
+/// use seadock_core::{camera::{Side, StereoRig}, geometry::MarkerPose, marker::MarkerModel};
+/// use seadock_sim::{RenderOptions, Renderer, SceneConfig};
+/// let renderer = Renderer::new(StereoRig::paper(), MarkerModel::default(), &SceneConfig::default());
+/// let pose = MarkerPose::from_parts(nalgebra::Vector3::new(600.0, 0.0, 0.0), Default::default());
+/// let pair = renderer.render(&pose, &RenderOptions::default(), 7);
+/// assert_eq!(pair.left.dimensions(), (640, 480));
+/// assert_eq!(pair.left, renderer.render_side(Side::Left, &pose, &RenderOptions::default(), 7));
+/// ```
+pub struct Renderer {
     rig: StereoRig,
     marker: MarkerModel,
     station: Station,
-    water: W,
+    lighting: Lighting,
+    medium: Box<dyn Medium>,
     /// Per camera, per pixel: the unit ray in the optical frame (NaN where the
     /// distortion model cannot be inverted).
     rays: [Vec<[f32; 3]>; 2],
@@ -110,15 +91,35 @@ struct CameraScene {
     /// Optical → Σ_M rotation and the marker origin in the optical frame.
     to_marker: Matrix3<f32>,
     marker_origin: Vector3<f32>,
-    /// Optical → Σ_H rotation, for the water's direction-dependent light.
+    /// Optical → Σ_H rotation and the optical centre in Σ_H, for the rays the
+    /// medium is asked about.
     to_vehicle: Matrix3<f32>,
-    light: Vector3<f32>,
+    origin_h: Vector3<f32>,
+    lights: CameraLights,
     focal_px: f32,
 }
 
-impl<W: Water> Renderer<W> {
-    /// A renderer; precomputes every pixel's ray of both cameras.
-    pub fn new(rig: StereoRig, marker: MarkerModel, station: Station, water: W) -> Self {
+impl Renderer {
+    /// A renderer of `scene`; precomputes every pixel's ray of both cameras.
+    pub fn new(rig: StereoRig, marker: MarkerModel, scene: &SceneConfig) -> Self {
+        Self::with_medium(
+            rig,
+            marker,
+            scene.station,
+            scene.lighting.clone(),
+            scene.water.medium(),
+        )
+    }
+
+    /// A renderer through a medium of one's own (one that no [`SceneConfig`]
+    /// names yet).
+    pub fn with_medium(
+        rig: StereoRig,
+        marker: MarkerModel,
+        station: Station,
+        lighting: Lighting,
+        medium: Box<dyn Medium>,
+    ) -> Self {
         let rays = Side::BOTH.map(|side| {
             let cam = rig.camera(side);
             let mut rays = Vec::with_capacity(cam.width() as usize * cam.height() as usize);
@@ -142,7 +143,8 @@ impl<W: Water> Renderer<W> {
             rig,
             marker,
             station,
-            water,
+            lighting,
+            medium,
             rays,
             albedo,
         }
@@ -195,7 +197,8 @@ impl<W: Water> Renderer<W> {
                     (*r, *d) = self.shade(&scene, Vector3::from(*ray));
                 }
             });
-        self.water.scatter(&mut radiance);
+        self.medium
+            .across_pixels(self.rig.camera(side), &mut radiance);
         sensor(
             &radiance,
             options,
@@ -233,8 +236,12 @@ impl<W: Water> Renderer<W> {
             .rotation_matrix()
             .transpose()
             .cast::<f32>();
-        // Light falls from above (−z_H) and a little from ahead.
-        let light_h = Vector3::new(-0.3f32, 0.15, -1.0).normalize();
+        let origin_h = self
+            .rig
+            .camera_from_vehicle(side)
+            .inverse()
+            .translation_mm()
+            .cast::<f32>();
         let k = self.rig.camera(side).intrinsics();
         CameraScene {
             balls,
@@ -242,8 +249,9 @@ impl<W: Water> Renderer<W> {
             panel_k: panel_normal.dot(&panel_point),
             to_marker: r.transpose(),
             marker_origin: to_cam.translation_mm().cast::<f32>(),
+            lights: CameraLights::new(&self.lighting, &to_vehicle, &origin_h),
             to_vehicle,
-            light: to_vehicle.transpose() * light_h,
+            origin_h,
             focal_px: (k.fx * k.fy).sqrt() as f32,
         }
     }
@@ -254,14 +262,17 @@ impl<W: Water> Renderer<W> {
         if !d.x.is_finite() {
             return ([0.0; 3], f32::INFINITY);
         }
-        let dir_h = scene.to_vehicle * d;
+        let ray = Ray {
+            origin_mm: scene.origin_h,
+            direction: scene.to_vehicle * d,
+        };
+        let medium = &*self.medium;
         let (mut colour, mut depth) = match self.panel_hit(scene, d) {
             Some((albedo, t)) => {
-                let lambert = scene.panel_normal.dot(&scene.light).max(0.0);
-                let surface = albedo.map(|a| a * (AMBIENT + DIFFUSE * lambert));
-                (self.water.through(surface, t, dir_h), t)
+                let surface = self.lit(scene, &(d * t), &scene.panel_normal, &d, albedo, 0.0);
+                (medium.path(&ray, t, &self.lighting).seen(surface), t)
             }
-            None => (self.water.open(dir_h), f32::INFINITY),
+            None => (medium.open_water(&ray, &self.lighting), f32::INFINITY),
         };
         for (c, radius, albedo) in &scene.balls {
             let c = Vector3::from(*c);
@@ -285,12 +296,9 @@ impl<W: Water> Renderer<W> {
                 let n = (d * along - c).normalize();
                 (c + n * *radius, n)
             };
-            let lambert = normal.dot(&scene.light).max(0.0);
-            let half = (scene.light - d).normalize();
-            let spec = SPECULAR * normal.dot(&half).max(0.0).powi(SHININESS);
-            let surface = albedo.map(|a| a * (AMBIENT + DIFFUSE * lambert) + spec);
+            let surface = self.lit(scene, &point, &normal, &d, *albedo, SPECULAR);
             let t = point.norm();
-            let seen = self.water.through(surface, t, dir_h);
+            let seen = medium.path(&ray, t, &self.lighting).seen(surface);
             for ch in 0..3 {
                 colour[ch] = coverage * seen[ch] + (1.0 - coverage) * colour[ch];
             }
@@ -299,6 +307,38 @@ impl<W: Water> Renderer<W> {
             }
         }
         (colour, depth)
+    }
+
+    /// The radiance leaving a surface point (camera frame) with unit `normal`
+    /// toward a camera looking along `d`: Lambert's diffuse reflection of
+    /// every source and the ambient light, with a Blinn–Phong highlight of
+    /// strength `specular`.
+    fn lit(
+        &self,
+        scene: &CameraScene,
+        point: &Vector3<f32>,
+        normal: &Vector3<f32>,
+        d: &Vector3<f32>,
+        albedo: Radiance,
+        specular: f32,
+    ) -> Radiance {
+        let medium = &*self.medium;
+        let mut irradiance = scene.lights.ambient(point, medium);
+        let mut highlight = [0.0f32; 3];
+        scene.lights.for_each_incident(point, medium, |light| {
+            let lambert = normal.dot(&light.toward).max(0.0);
+            let spec = if specular > 0.0 {
+                let half = (light.toward - d).normalize();
+                specular * normal.dot(&half).max(0.0).powi(SHININESS)
+            } else {
+                0.0
+            };
+            for c in 0..3 {
+                irradiance[c] += DIFFUSE * lambert * light.irradiance[c];
+                highlight[c] += spec * light.irradiance[c];
+            }
+        });
+        std::array::from_fn(|c| albedo[c] * irradiance[c] + highlight[c])
     }
 
     /// Where the ray meets the panel: its albedo there (dark inside the hole)
@@ -380,16 +420,14 @@ fn sensor(image: &RadianceImage, options: &RenderOptions, seed: u64) -> RgbImage
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ClearWater;
     use seadock_core::geometry::rotation_from_rpy_deg;
     use seadock_core::vision::rgb_to_hsv;
 
-    fn renderer() -> Renderer<ClearWater> {
+    fn renderer() -> Renderer {
         Renderer::new(
             StereoRig::paper(),
             MarkerModel::default(),
-            Station::default(),
-            ClearWater::default(),
+            &SceneConfig::default(),
         )
     }
 
@@ -447,6 +485,61 @@ mod tests {
         assert!(hole.0.iter().all(|&c| c < 60), "hole {hole:?}");
         let (_, s, v) = rgb_to_hsv(panel[0], panel[1], panel[2]);
         assert!(s < 0.35 && v > 0.3, "panel {panel:?}");
+    }
+
+    #[test]
+    fn at_night_only_a_lamps_cone_lights_the_panel() {
+        let pose = MarkerPose::from_parts(
+            Vector3::new(600.0, 0.0, 0.0),
+            rotation_from_rpy_deg(0.0, 0.0, 0.0),
+        );
+        let dark = SceneConfig {
+            lighting: Lighting {
+                daylight: None,
+                ..Lighting::default()
+            },
+            ..SceneConfig::default()
+        };
+        let mut lamp_lit = dark.clone();
+        lamp_lit.lighting.lamps.push(crate::Lamp {
+            position_mm: [0.0, 0.0, 0.0],
+            half_angle_deg: 12.0,
+            ..crate::Lamp::default()
+        });
+        let options = RenderOptions {
+            noise_sigma_dn: 0.0,
+            ..RenderOptions::default()
+        };
+        let render = |scene: &SceneConfig| {
+            Renderer::new(StereoRig::paper(), MarkerModel::default(), scene).render_side(
+                Side::Left,
+                &pose,
+                &options,
+                1,
+            )
+        };
+        let (day, night, lamp) = (
+            renderer().render_side(Side::Left, &pose, &options, 1),
+            render(&dark),
+            render(&lamp_lit),
+        );
+        let to_cam = StereoRig::paper().camera_from_vehicle(Side::Left) * pose;
+        let at = |img: &RgbImage, y: f64, z: f64| {
+            let px = StereoRig::paper()
+                .camera(Side::Left)
+                .project(&to_cam.apply(&Point::new(50.0, y, z)))
+                .unwrap();
+            img.get_pixel(px.u.round() as u32, px.v.round() as u32).0
+        };
+        // The panel beside the balls 9° off the lamp's axis, and 26° off it.
+        let (in_cone, outside) = ((-100.0, -40.0), (-250.0, 200.0));
+        let sum = |p: [u8; 3]| p.iter().map(|&c| c as u32).sum::<u32>();
+        assert!(sum(at(&lamp, in_cone.0, in_cone.1)) > sum(at(&night, in_cone.0, in_cone.1)) + 60);
+        assert_eq!(
+            at(&lamp, outside.0, outside.1),
+            at(&night, outside.0, outside.1)
+        );
+        assert!(sum(at(&day, outside.0, outside.1)) > sum(at(&night, outside.0, outside.1)) + 60);
     }
 
     #[test]

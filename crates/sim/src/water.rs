@@ -1,16 +1,29 @@
-//! The optics of the water between the scene and the camera: the one seam where
-//! a water model plugs into the renderer.
+//! The optics of the water: the one seam where a water model plugs into the
+//! renderer.
 //!
-//! For every ray the renderer asks the water model what reaches the sensor from
-//! a surface of known radiance at a known distance ([`Water::through`]), or
-//! from open water when the ray meets nothing ([`Water::open`]); partial pixels
-//! at ball edges blend those answers. Effects that spread light between pixels
-//! (forward scatter) act on the finished radiance image ([`Water::scatter`]).
-//! Clear water attenuates each colour channel along the path and adds a little
-//! veiling light; a turbid-water model adds backscatter and blur here, and
-//! nothing else in the renderer changes.
+//! A [`Medium`] answers, for a ray from an origin in a direction (both in
+//! Σ_H) over a path length, what the water does to radiance along it: the
+//! share of each colour channel that gets through ([`PathOptics::transmittance`])
+//! and the light it scatters into the ray on the way ([`PathOptics::in_scattered`],
+//! the veiling light or backscatter, which may depend on the [`Lighting`]: a
+//! vehicle lamp's cone lights the water in front of the camera). It also gives
+//! the radiance of a ray that meets nothing ([`Medium::open_water`]), how much
+//! daylight is left at a depth ([`Medium::downwelling`]), and its effects
+//! across pixels, given the camera and the range seen in each pixel
+//! ([`Medium::across_pixels`], forward-scatter blur that grows with range).
+//! The light reaching a surface from a lamp is attenuated by the same medium
+//! ([`Medium::transmittance`]), so lamps and daylight fade with the water.
+//!
+//! [`ClearWater`] is one medium, the tank water of section 5.1. Which medium a
+//! scene renders through is configuration ([`WaterConfig`], in
+//! [`SceneConfig`](crate::SceneConfig)), not a type at each call site.
 
 use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use seadock_core::camera::Camera;
+
+use crate::lighting::Lighting;
 
 /// Linear RGB radiance, each channel ≥ 0 (1.0 is the sensor's white).
 pub type Radiance = [f32; 3];
@@ -29,23 +42,81 @@ pub struct RadianceImage {
     pub distance_mm: Vec<f32>,
 }
 
-/// A model of the water's effect on what the cameras see.
-pub trait Water: Sync {
-    /// The radiance reaching the camera from a surface of radiance `surface`
-    /// `distance_mm` away along the unit Σ_H direction `direction`.
-    fn through(&self, surface: Radiance, distance_mm: f32, direction: Vector3<f32>) -> Radiance;
+/// A ray through the water, in Σ_H.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ray {
+    /// Where the ray starts (a camera's optical centre, a lamp), Σ_H, mm.
+    pub origin_mm: Vector3<f32>,
+    /// Its unit direction, Σ_H (z_H down).
+    pub direction: Vector3<f32>,
+}
 
-    /// The radiance of a ray that meets no surface.
-    fn open(&self, direction: Vector3<f32>) -> Radiance;
+/// What the water does to light along one path.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathOptics {
+    /// The share of each channel (red, green, blue) that crosses the path.
+    pub transmittance: [f32; 3],
+    /// The radiance the water scatters into the path toward its origin.
+    pub in_scattered: Radiance,
+}
 
-    /// Effects across pixels (forward scatter), applied to the whole image;
-    /// none in clear water.
-    fn scatter(&self, _image: &mut RadianceImage) {}
+impl PathOptics {
+    /// The radiance reaching the path's origin from a surface of radiance
+    /// `surface` at its end.
+    ///
+    /// ```
+    /// use seadock_sim::PathOptics;
+    /// let path = PathOptics { transmittance: [0.5, 1.0, 0.0], in_scattered: [0.1, 0.0, 0.2] };
+    /// assert_eq!(path.seen([1.0, 0.5, 1.0]), [0.6, 0.5, 0.2]);
+    /// ```
+    pub fn seen(&self, surface: Radiance) -> Radiance {
+        std::array::from_fn(|c| surface[c] * self.transmittance[c] + self.in_scattered[c])
+    }
+}
+
+/// A model of the water between the light sources, the scene and the cameras.
+///
+/// Rays and depths are in Σ_H (millimetres, z_H down); the renderer asks once
+/// per surface a pixel sees, so implementations should not allocate.
+pub trait Medium: Send + Sync {
+    /// What the water does along `ray` over its first `length_mm`: the
+    /// transmittance and the light scattered into the ray under `lighting`.
+    fn path(&self, ray: &Ray, length_mm: f32, lighting: &Lighting) -> PathOptics;
+
+    /// The radiance along a ray that meets no surface.
+    fn open_water(&self, ray: &Ray, lighting: &Lighting) -> Radiance;
+
+    /// The transmittance alone along `ray` over `length_mm`: the share of a
+    /// lamp's light that reaches a surface that far away.
+    fn transmittance(&self, ray: &Ray, length_mm: f32) -> [f32; 3];
+
+    /// The share of the daylight just below the surface that is left
+    /// `depth_mm` below it, per channel (`exp(−K_d depth)` in a Jerlov water).
+    fn downwelling(&self, depth_mm: f32) -> [f32; 3];
+
+    /// Effects across pixels (forward-scatter blur), applied to a camera's
+    /// whole radiance image, whose `distance_mm` gives each pixel's range;
+    /// none by default.
+    fn across_pixels(&self, _camera: &Camera, _image: &mut RadianceImage) {}
 }
 
 /// Clear water: per-channel exponential attenuation `exp(−c d)` and the
 /// veiling light of the water body, brighter toward the surface.
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// Clear tank water is shallow and lit from above: its veiling light is a
+/// fixed radiance (it does not follow the [`Lighting`]), the daylight reaches
+/// the scene undimmed (no `K_d`), and nothing spreads light between pixels.
+///
+/// ```
+/// use nalgebra::Vector3;
+/// use seadock_sim::{ClearWater, Lighting, Medium, Ray};
+/// let water = ClearWater::default();
+/// let ahead = Ray { origin_mm: Vector3::zeros(), direction: Vector3::x() };
+/// let [r, g, b] = water.path(&ahead, 1000.0, &Lighting::default()).transmittance;
+/// assert!(r < g && g < b && b < 1.0); // red fades first
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ClearWater {
     /// Attenuation coefficients (red, green, blue), per metre.
     pub attenuation_per_m: [f32; 3],
@@ -63,20 +134,63 @@ impl Default for ClearWater {
     }
 }
 
-impl Water for ClearWater {
-    fn through(&self, surface: Radiance, distance_mm: f32, direction: Vector3<f32>) -> Radiance {
-        let body = self.open(direction);
-        let metres = distance_mm / 1000.0;
-        std::array::from_fn(|c| {
-            let t = (-self.attenuation_per_m[c] * metres).exp();
-            surface[c] * t + body[c] * (1.0 - t)
-        })
+impl Medium for ClearWater {
+    fn path(&self, ray: &Ray, length_mm: f32, lighting: &Lighting) -> PathOptics {
+        let body = self.open_water(ray, lighting);
+        let transmittance = self.transmittance(ray, length_mm);
+        PathOptics {
+            transmittance,
+            in_scattered: std::array::from_fn(|c| body[c] * (1.0 - transmittance[c])),
+        }
     }
 
-    fn open(&self, direction: Vector3<f32>) -> Radiance {
+    fn open_water(&self, ray: &Ray, _lighting: &Lighting) -> Radiance {
         // Looking up (−z_H) toward the lit surface is brighter than looking down.
-        let gain = 1.0 - 0.6 * direction.z.clamp(-1.0, 1.0);
+        let gain = 1.0 - 0.6 * ray.direction.z.clamp(-1.0, 1.0);
         self.veiling_light.map(|c| c * gain)
+    }
+
+    fn transmittance(&self, _ray: &Ray, length_mm: f32) -> [f32; 3] {
+        let metres = length_mm / 1000.0;
+        self.attenuation_per_m.map(|c| (-c * metres).exp())
+    }
+
+    fn downwelling(&self, _depth_mm: f32) -> [f32; 3] {
+        [1.0; 3]
+    }
+}
+
+/// Which water a scene is rendered through: a serde-deserialisable choice
+/// (`kind = "clear"` in a scene file, with optional overrides of the
+/// medium's numbers), clear water by default.
+///
+/// ```
+/// use seadock_sim::{ClearWater, WaterConfig};
+/// let water: WaterConfig = serde_json::from_str(r#"{"kind": "clear"}"#).unwrap();
+/// assert_eq!(water, WaterConfig::default());
+/// let murky: WaterConfig =
+///     serde_json::from_str(r#"{"kind": "clear", "attenuation_per_m": [0.5, 0.2, 0.1]}"#).unwrap();
+/// assert_ne!(murky, WaterConfig::Clear(ClearWater::default()));
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum WaterConfig {
+    /// [`ClearWater`].
+    Clear(ClearWater),
+}
+
+impl Default for WaterConfig {
+    fn default() -> Self {
+        WaterConfig::Clear(ClearWater::default())
+    }
+}
+
+impl WaterConfig {
+    /// The medium this configuration describes.
+    pub fn medium(&self) -> Box<dyn Medium> {
+        match self {
+            WaterConfig::Clear(water) => Box::new(*water),
+        }
     }
 }
 
@@ -84,14 +198,50 @@ impl Water for ClearWater {
 mod tests {
     use super::*;
 
+    fn ray(direction: Vector3<f32>) -> Ray {
+        Ray {
+            origin_mm: Vector3::zeros(),
+            direction,
+        }
+    }
+
     #[test]
     fn red_fades_first_and_distance_tends_to_open_water() {
-        let water = ClearWater::default();
-        let ahead = Vector3::new(1.0, 0.0, 0.0);
-        let [r, g, b] = water.through([1.0; 3], 1000.0, ahead);
+        let (water, light) = (ClearWater::default(), Lighting::default());
+        let ahead = ray(Vector3::new(1.0, 0.0, 0.0));
+        let [r, g, b] = water.path(&ahead, 1000.0, &light).seen([1.0; 3]);
         assert!(r < g && g < b && b < 1.0);
-        let far = water.through([1.0; 3], 1e9, ahead);
-        assert_eq!(far, water.open(ahead));
-        assert!(water.open(Vector3::new(0.0, 0.0, -1.0))[2] > water.open(ahead)[2]);
+        let far = water.path(&ahead, 1e9, &light).seen([1.0; 3]);
+        assert_eq!(far, water.open_water(&ahead, &light));
+        let up = ray(Vector3::new(0.0, 0.0, -1.0));
+        assert!(water.open_water(&up, &light)[2] > water.open_water(&ahead, &light)[2]);
+    }
+
+    #[test]
+    fn a_lamps_light_fades_like_the_view_and_daylight_is_undimmed() {
+        let water = ClearWater::default();
+        let ahead = ray(Vector3::new(1.0, 0.0, 0.0));
+        let path = water.path(&ahead, 700.0, &Lighting::default());
+        assert_eq!(water.transmittance(&ahead, 700.0), path.transmittance);
+        assert_eq!(water.transmittance(&ahead, 0.0), [1.0; 3]);
+        assert_eq!(water.downwelling(30_000.0), [1.0; 3]);
+    }
+
+    #[test]
+    fn the_water_is_chosen_by_configuration() {
+        let parsed: WaterConfig = serde_json::from_str(r#"{"kind": "clear"}"#).unwrap();
+        assert_eq!(parsed, WaterConfig::default());
+        let custom: WaterConfig =
+            serde_json::from_str(r#"{"kind": "clear", "veiling_light": [0.0, 0.0, 0.0]}"#).unwrap();
+        let lighting = Lighting::default();
+        let open = custom.medium().open_water(&ray(Vector3::x()), &lighting);
+        assert_eq!(open, [0.0; 3]);
+        for bad in [
+            r#"{"kind": "turbid"}"#,
+            r#"{"kind": "clear", "attenuation": [1, 1, 1]}"#,
+            r#"{}"#,
+        ] {
+            assert!(serde_json::from_str::<WaterConfig>(bad).is_err(), "{bad}");
+        }
     }
 }

@@ -31,6 +31,7 @@ pub mod marker;
 pub mod optim;
 pub mod report;
 pub mod seeding;
+pub mod sequence;
 pub mod stats;
 pub mod vision;
 

@@ -1,6 +1,8 @@
 //! What seadock writes: the JSON records of `INTERFACE.md`, JSON-lines and CSV
 //! sinks that flush record by record, and plots.
 
+pub mod summary;
+
 use std::io::Write;
 use std::path::Path;
 

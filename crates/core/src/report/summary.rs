@@ -1,0 +1,267 @@
+//! What a tracking run amounts to, and the ground truth it is measured
+//! against: the truth record of a frame at a known pose, and the summary of
+//! a run's records (detections, fitness, generations and, against the
+//! truth, the worst-ball error once RM-GA has settled).
+//!
+//! Medians and maxima are [`quantile`]s, the one quantile definition.
+
+use std::fmt;
+
+use crate::camera::StereoRig;
+use crate::fitness::ball_centres_left;
+use crate::geometry::MarkerPose;
+use crate::marker::MarkerModel;
+use crate::report::{FrameRecord, TruthRecord};
+use crate::stats::quantile;
+
+/// The frames a tracking run is given to settle before its errors count:
+/// RM-GA starts from a random population and needs a few frames to lock on.
+pub const SETTLING_FRAMES: usize = 3;
+
+impl TruthRecord {
+    /// The ground truth of frame `frame` at `t_s`, the marker at `pose`
+    /// (Σ_M in Σ_H): the pose and each ball's centre in the left camera's
+    /// optical frame, by the marker's ball names.
+    ///
+    /// ```
+    /// use seadock_core::{camera::StereoRig, geometry::MarkerPose, marker::MarkerModel};
+    /// use seadock_core::report::TruthRecord;
+    /// let pose = MarkerPose::from_parts(nalgebra::Vector3::new(600.0, 0.0, 0.0), Default::default());
+    /// let truth = TruthRecord::at_pose(4, 0.1333333333, true, &StereoRig::paper(), &MarkerModel::default(), &pose);
+    /// assert_eq!((truth.frame, truth.t_s), (4, 0.133333));
+    /// assert_eq!(truth.balls[0].name, "red");
+    /// // The left camera sits 89 mm to port: the red ball is 89 mm to its right.
+    /// assert_eq!(truth.balls[0].center_mm, [89.0, -55.0, 600.0]);
+    /// ```
+    pub fn at_pose(
+        frame: usize,
+        t_s: f64,
+        marker_visible: bool,
+        rig: &StereoRig,
+        marker: &MarkerModel,
+        pose: &MarkerPose,
+    ) -> Self {
+        let balls: Vec<_> = marker
+            .balls()
+            .iter()
+            .map(|b| b.name.clone())
+            .zip(ball_centres_left(rig, marker, pose))
+            .collect();
+        TruthRecord::new(frame, t_s, marker_visible, pose, &balls)
+    }
+}
+
+/// The worst-ball error of a run against its truth, millimetres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ErrorSummary {
+    /// The frames counted (from [`SETTLING_FRAMES`] on).
+    pub frames: usize,
+    /// Median over those frames.
+    pub median_mm: f64,
+    /// Maximum over those frames.
+    pub max_mm: f64,
+}
+
+/// A tracking run in a few numbers; displays as one line.
+///
+/// ```
+/// use seadock_core::report::{EstimateRecord, FrameRecord, PoseRecord};
+/// use seadock_core::report::summary::TrackSummary;
+/// let record = |frame, fitness: f64| FrameRecord {
+///     frame,
+///     t_s: frame as f64 / 30.0,
+///     estimate: EstimateRecord {
+///         detected: fitness >= 0.2,
+///         fitness,
+///         pose: PoseRecord { position_mm: [600.0, 0.0, 0.0], quaternion_wxyz: [1.0, 0.0, 0.0, 0.0] },
+///         balls: vec![],
+///         generations: 100,
+///         evaluations: 4000,
+///         elapsed_ms: 1.0,
+///     },
+/// };
+/// let records = [record(0, 0.1), record(1, 0.9), record(2, 0.8), record(3, 0.95)];
+/// let summary = TrackSummary::new(&records, None);
+/// assert_eq!((summary.frames, summary.detected), (4, 3));
+/// assert_eq!(summary.median_fitness, Some(0.8));
+/// assert_eq!(
+///     summary.to_string(),
+///     "4 frames, detected in 3 (75 %), median fitness 0.800, 100 generations per frame"
+/// );
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackSummary {
+    /// Frames tracked.
+    pub frames: usize,
+    /// Frames where the marker was detected.
+    pub detected: usize,
+    /// Median fitness over the frames (`None` for no frame).
+    pub median_fitness: Option<f64>,
+    /// Mean generations per frame (0 for no frame).
+    pub generations_per_frame: f64,
+    /// The worst-ball error from [`SETTLING_FRAMES`] on, where the truth is
+    /// known and the run is longer than that.
+    pub worst_ball_error: Option<ErrorSummary>,
+}
+
+impl TrackSummary {
+    /// The summary of `records`, compared frame by frame with `truth` where
+    /// it is given.
+    pub fn new(records: &[FrameRecord], truth: Option<&[TruthRecord]>) -> Self {
+        let per_frame = |total: f64| total / records.len().max(1) as f64;
+        let fitness: Vec<f64> = records.iter().map(|r| r.estimate.fitness).collect();
+        let generations: u64 = records.iter().map(|r| r.estimate.generations).sum();
+        let worst_ball_error = truth.and_then(|truth| {
+            let errors: Vec<f64> = records
+                .iter()
+                .zip(truth)
+                .skip(SETTLING_FRAMES)
+                .map(|(r, t)| r.estimate.worst_ball_error_mm(t))
+                .collect();
+            Some(ErrorSummary {
+                frames: errors.len(),
+                median_mm: quantile(&errors, 0.5)?,
+                max_mm: quantile(&errors, 1.0)?,
+            })
+        });
+        TrackSummary {
+            frames: records.len(),
+            detected: records.iter().filter(|r| r.estimate.detected).count(),
+            median_fitness: quantile(&fitness, 0.5),
+            generations_per_frame: per_frame(generations as f64),
+            worst_ball_error,
+        }
+    }
+}
+
+impl fmt::Display for TrackSummary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let share = 100.0 * self.detected as f64 / self.frames.max(1) as f64;
+        write!(
+            f,
+            "{} frames, detected in {} ({share:.0} %), median fitness ",
+            self.frames, self.detected
+        )?;
+        match self.median_fitness {
+            Some(m) => write!(f, "{m:.3}")?,
+            None => f.write_str("n/a")?,
+        }
+        write!(
+            f,
+            ", {:.0} generations per frame",
+            self.generations_per_frame
+        )?;
+        if let Some(e) = &self.worst_ball_error {
+            write!(
+                f,
+                "; worst-ball error from frame {SETTLING_FRAMES} on: median {:.2} mm, max {:.2} mm",
+                e.median_mm, e.max_mm
+            )?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::{BallRecord, EstimateRecord, PoseRecord};
+
+    fn record(frame: usize, x_mm: f64, fitness: f64) -> FrameRecord {
+        FrameRecord {
+            frame,
+            t_s: frame as f64 / 30.0,
+            estimate: EstimateRecord {
+                detected: fitness >= 0.2,
+                fitness,
+                pose: PoseRecord {
+                    position_mm: [600.0, 0.0, 0.0],
+                    quaternion_wxyz: [1.0, 0.0, 0.0, 0.0],
+                },
+                balls: vec![BallRecord {
+                    name: "red".into(),
+                    center_mm: [x_mm, 0.0, 600.0],
+                }],
+                generations: 10 * frame as u64,
+                evaluations: 400,
+                elapsed_ms: 1.0,
+            },
+        }
+    }
+
+    fn truth(frame: usize) -> TruthRecord {
+        TruthRecord {
+            frame,
+            t_s: frame as f64 / 30.0,
+            marker_visible: true,
+            pose: PoseRecord {
+                position_mm: [600.0, 0.0, 0.0],
+                quaternion_wxyz: [1.0, 0.0, 0.0, 0.0],
+            },
+            balls: vec![BallRecord {
+                name: "red".into(),
+                center_mm: [0.0, 0.0, 600.0],
+            }],
+        }
+    }
+
+    #[test]
+    fn errors_count_from_the_settling_frames_on_with_nearest_rank_medians() {
+        // Errors 50, 40, 30 mm in the settling frames, then 4, 1, 3, 2 mm.
+        let xs = [50.0, 40.0, 30.0, 4.0, 1.0, 3.0, 2.0];
+        let fitness = [0.3, 0.9, 0.5, 0.7, 0.6, 0.8, 0.4];
+        let records: Vec<_> = (0..xs.len())
+            .map(|i| record(i, xs[i], fitness[i]))
+            .collect();
+        let truth: Vec<_> = (0..xs.len()).map(truth).collect();
+        let s = TrackSummary::new(&records, Some(&truth));
+        assert_eq!(
+            s.worst_ball_error,
+            Some(ErrorSummary {
+                frames: 4,
+                median_mm: 2.0,
+                max_mm: 4.0
+            })
+        );
+        assert_eq!(s.median_fitness, Some(0.6));
+        assert_eq!(s.generations_per_frame, 30.0);
+        assert_eq!(
+            s.to_string(),
+            "7 frames, detected in 7 (100 %), median fitness 0.600, 30 generations per frame; \
+             worst-ball error from frame 3 on: median 2.00 mm, max 4.00 mm"
+        );
+    }
+
+    #[test]
+    fn short_runs_and_empty_runs_say_what_they_can() {
+        let records: Vec<_> = (0..3).map(|i| record(i, 1.0, 0.1)).collect();
+        let truth: Vec<_> = (0..3).map(truth).collect();
+        let s = TrackSummary::new(&records, Some(&truth));
+        assert_eq!(s.worst_ball_error, None);
+        assert_eq!(s.detected, 0);
+        let empty = TrackSummary::new(&[], None);
+        assert_eq!(
+            empty.to_string(),
+            "0 frames, detected in 0 (0 %), median fitness n/a, 0 generations per frame"
+        );
+    }
+
+    #[test]
+    fn the_truth_of_a_pose_names_every_ball_in_the_left_camera_frame() {
+        let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
+        let pose = MarkerPose::from_parts(
+            nalgebra::Vector3::new(500.0, 10.0, -20.0),
+            crate::geometry::rotation_from_rpy_deg(0.0, 0.0, 30.0),
+        );
+        let t = TruthRecord::at_pose(2, 1.0 / 15.0, false, &rig, &marker, &pose);
+        assert!(!t.marker_visible);
+        assert_eq!(t.t_s, 0.066667);
+        let names: Vec<_> = t.balls.iter().map(|b| b.name.as_str()).collect();
+        assert_eq!(names, ["red", "green", "blue"]);
+        for (b, p) in t.balls.iter().zip(ball_centres_left(&rig, &marker, &pose)) {
+            for i in 0..3 {
+                assert!((b.center_mm[i] - p.to_array()[i]).abs() <= 5e-4);
+            }
+        }
+    }
+}

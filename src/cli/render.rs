@@ -1,18 +1,17 @@
 //! `seadock render`: synthetic stereo pairs with ground truth.
 
-use std::io::Write;
+use std::num::NonZeroUsize;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use rand::SeedableRng;
-use rand_pcg::Pcg64Mcg;
-use seadock_core::camera::rig_to_toml;
-use seadock_core::fitness::ball_centres_left;
-use seadock_core::geometry::MarkerPose;
-use seadock_core::report::TruthRecord;
+use seadock_core::error::ConfigError;
 use seadock_core::{Error, Result};
-use seadock_sim::{Keyframe, PoseSampler, RenderOptions, Renderer, SceneConfig, Trajectory};
+use seadock_sim::dataset::{DatasetError, write_dataset};
+use seadock_sim::{
+    Keyframe, Motion, PoseSampler, RenderOptions, RenderedSequence, Renderer, SceneConfig,
+    Trajectory,
+};
 
 use super::args::{RigArgs, non_negative, pose, positive};
 
@@ -68,54 +67,25 @@ pub struct RenderArgs {
 
 pub fn run(args: &RenderArgs) -> Result<()> {
     let (rig, marker) = args.rig.load()?;
-    let poses = poses(args, &rig, &marker)?;
-    for dir in ["left", "right"] {
-        let d = args.out.join(dir);
-        std::fs::create_dir_all(&d).map_err(|e| Error::io(&d, e))?;
-    }
-    write_file(&args.out.join("rig.toml"), &rig_to_toml(&rig, "rendered"))?;
-    write_file(&args.out.join("marker.toml"), &marker.to_toml())?;
-    let truth_path = args.out.join("truth.jsonl");
-    let mut truth = std::io::BufWriter::new(
-        std::fs::File::create(&truth_path).map_err(|e| Error::io(&truth_path, e))?,
-    );
-    let renderer = Renderer::new(rig.clone(), marker.clone(), &SceneConfig::default());
+    let frames = motion(args)?
+        .frames(args.fps, args.seed, &rig, &marker)
+        .map_err(config_error)?;
+    let n = frames.len();
+    let renderer = Renderer::new(rig, marker, &SceneConfig::default());
     let options = RenderOptions {
         noise_sigma_dn: args.noise as f32,
         show_marker: !args.no_marker,
         ..RenderOptions::default()
     };
-    let progress = ProgressBar::new(poses.len() as u64).with_style(
+    let progress = ProgressBar::new(n as u64).with_style(
         ProgressStyle::with_template("{spinner} rendering [{bar:30}] {pos}/{len} pairs, eta {eta}")
             .expect("valid template")
             .progress_chars("=> "),
     );
-    for (frame, (t_s, pose)) in poses.iter().enumerate() {
-        let pair = renderer.render(pose, &options, args.seed.wrapping_add(frame as u64));
-        for (dir, image) in [("left", &pair.left), ("right", &pair.right)] {
-            let path = args.out.join(dir).join(format!("{frame:06}.png"));
-            image
-                .save(&path)
-                .map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))?;
-        }
-        let balls: Vec<_> = marker
-            .balls()
-            .iter()
-            .map(|b| b.name.clone())
-            .zip(ball_centres_left(&rig, &marker, pose))
-            .collect();
-        let record = TruthRecord::new(frame, *t_s, !args.no_marker, pose, &balls);
-        writeln!(
-            truth,
-            "{}",
-            serde_json::to_string(&record).expect("records always serialise")
-        )
-        .and_then(|_| truth.flush())
-        .map_err(|e| Error::io(&truth_path, e))?;
-        progress.inc(1);
-    }
+    let sequence = RenderedSequence::new(&renderer, frames, options, args.seed);
+    write_dataset(&args.out, sequence, |_| progress.inc(1))
+        .map_err(|e| dataset_error(&args.out, e))?;
     progress.finish_and_clear();
-    let n = poses.len();
     let plural = if n == 1 { "" } else { "s" };
     eprintln!(
         "seadock: rendered {n} stereo pair{plural} into {}",
@@ -124,24 +94,21 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
-/// The time and pose of every frame to render.
-fn poses(
-    args: &RenderArgs,
-    rig: &seadock_core::camera::StereoRig,
-    marker: &seadock_core::marker::MarkerModel,
-) -> Result<Vec<(f64, MarkerPose)>> {
+/// The motion the flags ask for.
+fn motion(args: &RenderArgs) -> Result<Motion> {
     if let Some(k) = args.pose {
-        return Ok(vec![(0.0, k.pose())]);
+        return Ok(Motion::Trajectory {
+            trajectory: Trajectory::Still(k),
+            frames: None,
+        });
     }
     if let Some(n) = args.random {
-        if n == 0 {
-            return Err(Error::parameter("--random", "must be at least 1"));
-        }
-        let mut rng = Pcg64Mcg::seed_from_u64(args.seed);
-        let sampler = PoseSampler::default();
-        return Ok((0..n)
-            .map(|i| (i as f64 / args.fps, sampler.sample(&mut rng, rig, marker)))
-            .collect());
+        let count = NonZeroUsize::new(n)
+            .ok_or_else(|| Error::parameter("--random", "must be at least 1"))?;
+        return Ok(Motion::Random {
+            count,
+            sampler: PoseSampler::default(),
+        });
     }
     let trajectory = match args.trajectory.as_deref() {
         None | Some("approach") => Trajectory::Approach,
@@ -149,21 +116,28 @@ fn poses(
     };
     let frames = match args.frames {
         Some(0) => return Err(Error::parameter("--frames", "must be at least 1")),
-        Some(n) => n,
-        None => ((trajectory.duration_s() * args.fps).round() as usize).max(1),
+        n => n.and_then(NonZeroUsize::new),
     };
-    let start = match &trajectory {
-        Trajectory::Keyframes(keys) => keys[0].t_s,
-        _ => 0.0,
-    };
-    Ok((0..frames)
-        .map(|i| {
-            let t = i as f64 / args.fps;
-            (t, trajectory.pose_at(start + t))
-        })
-        .collect())
+    Ok(Motion::Trajectory { trajectory, frames })
 }
 
-fn write_file(path: &Path, text: &str) -> Result<()> {
-    std::fs::write(path, text).map_err(|e| Error::io(path, e))
+/// A frame plan's setting, named by its flag.
+fn config_error(e: ConfigError) -> Error {
+    let flag = match e.field {
+        "fps" => "--fps",
+        "trajectory" => "--trajectory",
+        other => other,
+    };
+    Error::parameter(flag, e.message)
+}
+
+/// A dataset in `dir` that could not be written, named by its file.
+fn dataset_error(dir: &Path, e: DatasetError) -> Error {
+    match e {
+        DatasetError::Io { path, source } => Error::io(path, source),
+        DatasetError::Image { path, message } => Error::io(path, std::io::Error::other(message)),
+        other @ DatasetError::NoTruth { .. } => {
+            Error::io(dir, std::io::Error::other(other.to_string()))
+        }
+    }
 }

@@ -5,13 +5,19 @@
 //! [`SceneConfig`] says what surrounds the marker (the station, the
 //! [`WaterConfig`] and the [`Lighting`]); a [`Renderer`] draws stereo pairs
 //! of it, with every ray's optics asked of a [`Medium`]; [`Trajectory`] and
-//! [`PoseSampler`] say where the marker is.
+//! [`PoseSampler`] say where the marker is, and a [`Motion`] plans them into
+//! frames that a [`RenderedSequence`] renders one by one. [`dataset`] writes
+//! such a sequence to disk with its ground truth (`seadock render`).
 
+pub mod dataset;
+mod frames;
 mod lighting;
 mod render;
 mod scene;
 mod trajectory;
 mod water;
+
+pub use frames::{Motion, PlannedFrame, RenderedSequence};
 
 pub use lighting::{Daylight, Lamp, Lighting};
 pub use render::{RenderOptions, Renderer, StereoPair};

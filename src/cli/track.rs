@@ -1,20 +1,21 @@
 //! `seadock track`: the marker through a stereo sequence, one JSON line (or
 //! CSV row) per frame.
 
+use std::num::NonZeroUsize;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use seadock_core::camera::Side;
 use seadock_core::estimator::{CONTROL_PERIOD, PoseEstimator};
-use seadock_core::fitness::ball_centres_left;
+use seadock_core::report::summary::TrackSummary;
 use seadock_core::report::{
     EstimateRecord, FrameRecord, JsonLines, RecordSink, TruthRecord, file_sink,
 };
-use seadock_core::vision::load_image;
+use seadock_core::sequence::{ImageSource, SequenceError, SequenceFrame, StereoSequence};
 use seadock_core::{Error, Result};
 use seadock_lab::plot::track_png;
-use seadock_sim::{RenderOptions, Renderer, SceneConfig, Trajectory};
+use seadock_sim::{Motion, RenderOptions, RenderedSequence, Renderer, SceneConfig, Trajectory};
 
 use super::args::{BudgetArgs, RigArgs, SearchArgs, positive};
 
@@ -58,25 +59,6 @@ pub struct TrackArgs {
     pub plot: Option<PathBuf>,
 }
 
-/// Where the frames come from.
-enum Source {
-    Files(Vec<(PathBuf, PathBuf)>),
-    Rendered {
-        renderer: Box<Renderer>,
-        frames: usize,
-        seed: u64,
-    },
-}
-
-impl Source {
-    fn len(&self) -> usize {
-        match self {
-            Source::Files(pairs) => pairs.len(),
-            Source::Rendered { frames, .. } => *frames,
-        }
-    }
-}
-
 pub fn run(args: &TrackArgs) -> Result<()> {
     let (rig, marker) = args.rig.load()?;
     let config = args.search.config()?;
@@ -84,73 +66,64 @@ pub fn run(args: &TrackArgs) -> Result<()> {
     if let Some(path) = &args.plot {
         check_png_path("--plot", path)?;
     }
-    let source = match (&args.left, &args.right) {
-        (Some(l), Some(r)) => Source::Files(pair_up(
-            list_images("--left", l)?,
-            list_images("--right", r)?,
-        )?),
-        _ => {
-            if args.frames == 0 {
-                return Err(Error::parameter("--frames", "must be at least 1"));
+    // The frames borrow the sequence or the renderer they come from.
+    let (sequence, renderer);
+    let options = RenderOptions::default();
+    let frames: Box<dyn ExactSizeIterator<Item = Result<SequenceFrame>>> =
+        match (&args.left, &args.right) {
+            (Some(l), Some(r)) => {
+                let (left, right) = (image_source("--left", l)?, image_source("--right", r)?);
+                sequence = StereoSequence::new(&left, &right, args.fps)
+                    .map_err(|e| sequence_error(e, l, r))?;
+                Box::new(sequence.decode(&rig))
             }
-            Source::Rendered {
-                renderer: Box::new(Renderer::new(
-                    rig.clone(),
-                    marker.clone(),
-                    &SceneConfig::default(),
-                )),
-                frames: args.frames,
-                seed: args.search.seed,
+            _ => {
+                let frames = NonZeroUsize::new(args.frames)
+                    .ok_or_else(|| Error::parameter("--frames", "must be at least 1"))?;
+                // The approach lasts 3 s; longer runs replay its end.
+                let approach = Motion::Trajectory {
+                    trajectory: Trajectory::Approach,
+                    frames: Some(frames),
+                };
+                let planned = approach
+                    .frames(args.fps, args.search.seed, &rig, &marker)
+                    .map_err(|e| Error::parameter("--fps", e.message))?;
+                renderer = Renderer::new(rig.clone(), marker.clone(), &SceneConfig::default());
+                Box::new(
+                    RenderedSequence::new(&renderer, planned, options, args.search.seed).map(Ok),
+                )
             }
-        }
-    };
+        };
     let mut sink: Box<dyn RecordSink> = match &args.out {
         Some(path) => file_sink(path)?,
         None => Box::new(JsonLines::new(std::io::stdout().lock(), "<stdout>")),
     };
-    let size = |s: Side| Some((rig.camera(s).width(), rig.camera(s).height()));
     let mut estimator = PoseEstimator::new(rig.clone(), marker.clone(), config)?;
-    let progress = ProgressBar::new(source.len() as u64).with_style(
+    let progress = ProgressBar::new(frames.len() as u64).with_style(
         ProgressStyle::with_template(
             "{spinner} tracking [{bar:30}] {pos}/{len} frames, {per_sec}, eta {eta}",
         )
         .expect("valid template")
         .progress_chars("=> "),
     );
-    let mut records = Vec::with_capacity(source.len());
+    let mut records = Vec::with_capacity(frames.len());
     let mut truths = Vec::new();
-    for frame in 0..source.len() {
-        let t_s = frame as f64 / args.fps;
-        let (left, right) = match &source {
-            Source::Files(pairs) => {
-                let (l, r) = &pairs[frame];
-                (
-                    load_image(l, size(Side::Left))?,
-                    load_image(r, size(Side::Right))?,
-                )
-            }
-            Source::Rendered { renderer, seed, .. } => {
-                // The approach lasts 3 s; longer runs replay its end.
-                let pose = Trajectory::Approach.pose_at(t_s);
-                let pair = renderer.render(
-                    &pose,
-                    &RenderOptions::default(),
-                    seed.wrapping_add(frame as u64),
-                );
-                let balls: Vec<_> = marker
-                    .balls()
-                    .iter()
-                    .map(|b| b.name.clone())
-                    .zip(ball_centres_left(&rig, &marker, &pose))
-                    .collect();
-                truths.push(TruthRecord::new(frame, t_s, true, &pose, &balls));
-                (pair.left, pair.right)
-            }
-        };
-        let estimate = estimator.track(&left, &right, budget)?;
+    for frame in frames {
+        let frame = frame?;
+        if let Some(pose) = &frame.truth {
+            truths.push(TruthRecord::at_pose(
+                frame.index,
+                frame.t_s,
+                options.show_marker,
+                &rig,
+                &marker,
+                pose,
+            ));
+        }
+        let estimate = estimator.track(&frame.left, &frame.right, budget)?;
         let record = FrameRecord {
-            frame,
-            t_s: (t_s * 1e6).round() / 1e6,
+            frame: frame.index,
+            t_s: (frame.t_s * 1e6).round() / 1e6,
             estimate: EstimateRecord::from(&estimate),
         };
         sink.write(&record)?;
@@ -162,7 +135,7 @@ pub fn run(args: &TrackArgs) -> Result<()> {
     if let Some(path) = &args.plot {
         track_png(path, &records, truth)?;
     }
-    eprintln!("{}", summary(&records, truth));
+    eprintln!("seadock: {}", TrackSummary::new(&records, truth));
     Ok(())
 }
 
@@ -180,87 +153,46 @@ fn check_png_path(flag: &str, path: &Path) -> Result<()> {
     }
 }
 
-/// The images of a directory (sorted by file name) or of a glob (sorted).
-fn list_images(flag: &str, src: &str) -> Result<Vec<PathBuf>> {
+/// One camera's images as `flag` gives them: a directory, or a glob that is
+/// expanded here (the library takes the paths).
+fn image_source(flag: &str, src: &str) -> Result<ImageSource> {
     let err = |message: String| Error::Sequence {
         name: flag.to_string(),
         message,
     };
-    let is_image = |p: &Path| {
-        p.is_file()
-            && p.extension()
-                .and_then(|e| e.to_str())
-                .is_some_and(|e| ["png", "jpg", "jpeg"].contains(&e.to_ascii_lowercase().as_str()))
-    };
-    let dir = Path::new(src);
-    let mut files: Vec<PathBuf> = if dir.is_dir() {
-        std::fs::read_dir(dir)
-            .map_err(|e| err(format!("{src}: {e}")))?
-            .filter_map(|entry| entry.ok().map(|e| e.path()))
-            .filter(|p| is_image(p))
-            .collect()
+    if Path::new(src).is_dir() {
+        Ok(ImageSource::Directory(src.into()))
     } else if src.contains(['*', '?', '[']) {
-        glob::glob(src)
-            .map_err(|e| err(format!("{src}: bad glob: {e}")))?
-            .filter_map(|p| p.ok())
-            .filter(|p| is_image(p))
-            .collect()
+        let paths = glob::glob(src).map_err(|e| err(format!("{src}: bad glob: {e}")))?;
+        Ok(ImageSource::Paths(paths.filter_map(|p| p.ok()).collect()))
     } else {
-        return Err(err(format!("{src}: no such directory, and not a glob")));
+        Err(err(format!("{src}: no such directory, and not a glob")))
+    }
+}
+
+/// A sequence error named by the flag of the side it is about, `left` and
+/// `right` being what the flags said.
+fn sequence_error(e: SequenceError, left: &str, right: &str) -> Error {
+    let flag = |side| match side {
+        Side::Left => ("--left", left),
+        Side::Right => ("--right", right),
     };
-    files.sort_by(|a, b| a.file_name().cmp(&b.file_name()).then_with(|| a.cmp(b)));
-    if files.is_empty() {
-        return Err(err(format!("{src}: no PNG or JPEG images")));
-    }
-    Ok(files)
-}
-
-fn pair_up(left: Vec<PathBuf>, right: Vec<PathBuf>) -> Result<Vec<(PathBuf, PathBuf)>> {
-    if left.len() != right.len() {
-        return Err(Error::Sequence {
-            name: "--right".into(),
-            message: format!("{} images, but --left has {}", right.len(), left.len()),
-        });
-    }
-    Ok(left.into_iter().zip(right).collect())
-}
-
-/// One paragraph on stderr: detection, fitness, generations and, against
-/// the truth, the worst-ball error from frame 3 on.
-fn summary(records: &[FrameRecord], truth: Option<&[TruthRecord]>) -> String {
-    let n = records.len().max(1);
-    let detected = records.iter().filter(|r| r.estimate.detected).count();
-    let mut fitness: Vec<f64> = records.iter().map(|r| r.estimate.fitness).collect();
-    let generations: u64 = records.iter().map(|r| r.estimate.generations).sum();
-    let mut text = format!(
-        "seadock: {} frames, detected in {detected} ({:.0} %), median fitness {:.3}, {:.0} generations per frame",
-        records.len(),
-        100.0 * detected as f64 / n as f64,
-        median(&mut fitness),
-        generations as f64 / n as f64
-    );
-    if let Some(truth) = truth {
-        let mut errors: Vec<f64> = records
-            .iter()
-            .zip(truth)
-            .skip(3)
-            .map(|(r, t)| r.estimate.worst_ball_error_mm(t))
-            .collect();
-        if !errors.is_empty() {
-            let max = errors.iter().cloned().fold(0.0, f64::max);
-            text.push_str(&format!(
-                "; worst-ball error from frame 3 on: median {:.2} mm, max {max:.2} mm",
-                median(&mut errors)
-            ));
+    let (name, message) = match e {
+        SequenceError::ReadDir { side, source, .. } => {
+            let (flag, src) = flag(side);
+            (flag, format!("{src}: {source}"))
         }
+        SequenceError::NoImages { side, .. } => {
+            let (flag, src) = flag(side);
+            (flag, format!("{src}: no PNG or JPEG images"))
+        }
+        SequenceError::CountMismatch { left, right } => {
+            ("--right", format!("{right} images, but --left has {left}"))
+        }
+        SequenceError::Config(c) => ("--fps", c.message),
+    };
+    Error::Sequence {
+        name: name.into(),
+        message,
     }
-    text
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
 }

@@ -543,6 +543,32 @@ mod tests {
     }
 
     #[test]
+    fn the_configured_water_is_the_one_rendered_through() {
+        let pose = MarkerPose::from_parts(
+            Vector3::new(600.0, 0.0, 0.0),
+            rotation_from_rpy_deg(0.0, 0.0, 0.0),
+        );
+        let murky = SceneConfig {
+            water: crate::WaterConfig::Clear(crate::ClearWater {
+                attenuation_per_m: [3.0, 1.5, 1.0],
+                ..crate::ClearWater::default()
+            }),
+            ..SceneConfig::default()
+        };
+        let options = RenderOptions::default();
+        let clear = renderer().render_side(Side::Left, &pose, &options, 2);
+        let murky = Renderer::new(StereoRig::paper(), MarkerModel::default(), &murky).render_side(
+            Side::Left,
+            &pose,
+            &options,
+            2,
+        );
+        // The panel 650 mm away loses most of its red in the murky water.
+        let (c, m) = (clear.get_pixel(320, 240), murky.get_pixel(320, 240));
+        assert!(m[0] + 40 < c[0], "clear {c:?}, murky {m:?}");
+    }
+
+    #[test]
     fn same_seed_same_image() {
         let r = renderer();
         let pose = MarkerPose::from_parts(

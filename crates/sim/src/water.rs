@@ -78,6 +78,52 @@ impl PathOptics {
 ///
 /// Rays and depths are in Σ_H (millimetres, z_H down); the renderer asks once
 /// per surface a pixel sees, so implementations should not allocate.
+///
+/// A grey fog that halves the light every metre, and (across pixels) hides
+/// everything farther than 620 mm:
+///
+/// ```
+/// use seadock_core::{camera::{Camera, Side, StereoRig}, geometry::MarkerPose, marker::MarkerModel};
+/// use seadock_sim::{Lighting, Medium, PathOptics, Radiance, RadianceImage, Ray};
+/// use seadock_sim::{RenderOptions, Renderer, SceneConfig};
+/// struct Fog;
+/// impl Medium for Fog {
+///     fn path(&self, ray: &Ray, length_mm: f32, _: &Lighting) -> PathOptics {
+///         let t = self.transmittance(ray, length_mm);
+///         PathOptics { transmittance: t, in_scattered: t.map(|t| 0.2 * (1.0 - t)) }
+///     }
+///     fn open_water(&self, _: &Ray, _: &Lighting) -> Radiance {
+///         [0.2; 3]
+///     }
+///     fn transmittance(&self, _: &Ray, length_mm: f32) -> [f32; 3] {
+///         [0.5f32.powf(length_mm / 1000.0); 3]
+///     }
+///     fn downwelling(&self, _: f32) -> [f32; 3] {
+///         [1.0; 3]
+///     }
+///     fn across_pixels(&self, _: &Camera, image: &mut RadianceImage) {
+///         for (r, d) in image.radiance.iter_mut().zip(&image.distance_mm) {
+///             if *d > 620.0 {
+///                 *r = [0.2; 3];
+///             }
+///         }
+///     }
+/// }
+/// let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
+/// let red = marker.balls()[0].center;
+/// let scene = SceneConfig::default();
+/// let fog = Renderer::with_medium(rig.clone(), marker, scene.station, scene.lighting, Box::new(Fog));
+/// let pose = MarkerPose::from_parts(nalgebra::Vector3::new(600.0, 0.0, 0.0), Default::default());
+/// let options = RenderOptions { noise_sigma_dn: 0.0, ..RenderOptions::default() };
+/// let image = fog.render_side(Side::Left, &pose, &options, 0);
+/// let grey = (0.2f32.powf(1.0 / 2.2) * 255.0).round() as u8;
+/// // Open water (the corner) and the panel 650 mm away are fog; the red ball is not.
+/// assert_eq!(image.get_pixel(0, 0).0, [grey; 3]);
+/// assert_eq!(image.get_pixel(320, 240).0, [grey; 3]);
+/// let at = rig.camera(Side::Left).project(&(rig.camera_from_vehicle(Side::Left) * pose).apply(&red));
+/// let [r, g, b] = image.get_pixel(at.unwrap().u as u32, at.unwrap().v as u32).0;
+/// assert!(r > g && r > b && r > grey);
+/// ```
 pub trait Medium: Send + Sync {
     /// What the water does along `ray` over its first `length_mm`: the
     /// transmittance and the light scattered into the ray under `lighting`.

@@ -23,6 +23,7 @@ use seadock_core::report::TruthRecord;
 use seadock_core::sequence::SequenceFrame;
 
 use crate::frames::RenderedSequence;
+use crate::water::Medium;
 
 /// The directory of the left camera's images.
 pub const LEFT_DIR: &str = "left";
@@ -182,9 +183,9 @@ impl DatasetWriter {
 /// `on_frame` with each frame's index once it is on disk; the number of
 /// frames written. The truth says the marker is visible as the sequence's
 /// options render it.
-pub fn write_dataset(
+pub fn write_dataset<M: Medium>(
     dir: &Path,
-    sequence: RenderedSequence<'_>,
+    sequence: RenderedSequence<'_, M>,
     mut on_frame: impl FnMut(usize),
 ) -> Result<usize, DatasetError> {
     let renderer = sequence.renderer();

@@ -15,6 +15,7 @@ use seadock_core::sequence::SequenceFrame;
 
 use crate::render::{RenderOptions, Renderer};
 use crate::trajectory::{PoseSampler, Trajectory};
+use crate::water::{Medium, WaterConfig};
 
 /// How the marker's pose changes from frame to frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -129,17 +130,17 @@ impl Motion {
 /// assert_eq!(frames[1].index, 1);
 /// assert!(frames[1].truth.is_some());
 /// ```
-pub struct RenderedSequence<'a> {
-    renderer: &'a Renderer,
+pub struct RenderedSequence<'a, M: Medium = WaterConfig> {
+    renderer: &'a Renderer<M>,
     frames: std::iter::Enumerate<std::vec::IntoIter<PlannedFrame>>,
     options: RenderOptions,
     seed: u64,
 }
 
-impl<'a> RenderedSequence<'a> {
+impl<'a, M: Medium> RenderedSequence<'a, M> {
     /// `frames` rendered by `renderer` with `options`, noise from `seed`.
     pub fn new(
-        renderer: &'a Renderer,
+        renderer: &'a Renderer<M>,
         frames: Vec<PlannedFrame>,
         options: RenderOptions,
         seed: u64,
@@ -153,7 +154,7 @@ impl<'a> RenderedSequence<'a> {
     }
 
     /// The renderer.
-    pub fn renderer(&self) -> &'a Renderer {
+    pub fn renderer(&self) -> &'a Renderer<M> {
         self.renderer
     }
 
@@ -163,7 +164,7 @@ impl<'a> RenderedSequence<'a> {
     }
 }
 
-impl Iterator for RenderedSequence<'_> {
+impl<M: Medium> Iterator for RenderedSequence<'_, M> {
     type Item = SequenceFrame;
 
     fn next(&mut self) -> Option<SequenceFrame> {
@@ -187,7 +188,7 @@ impl Iterator for RenderedSequence<'_> {
     }
 }
 
-impl ExactSizeIterator for RenderedSequence<'_> {}
+impl<M: Medium> ExactSizeIterator for RenderedSequence<'_, M> {}
 
 #[cfg(test)]
 mod tests {

@@ -167,27 +167,20 @@ impl CameraLights {
         }
     }
 
-    /// The diffuse ambient light at `point` (camera frame, mm).
-    pub fn ambient(&self, point: &Vector3<f32>, medium: &dyn Medium) -> Radiance {
-        match &self.daylight {
-            Some((_, _, ambient)) => {
-                let left = medium.downwelling(self.depth_mm(point));
-                std::array::from_fn(|c| ambient[c] * left[c])
-            }
-            None => [0.0; 3],
-        }
-    }
-
-    /// Calls `f` with the light of every source that reaches `point` (camera
-    /// frame, mm), the water's share taken.
-    pub fn for_each_incident(
+    /// The light reaching `point` (camera frame, mm), the water's share
+    /// taken: calls `f` with each source's, and returns the diffuse ambient
+    /// light there.
+    #[inline]
+    pub fn illuminate(
         &self,
         point: &Vector3<f32>,
-        medium: &dyn Medium,
+        medium: &impl Medium,
         mut f: impl FnMut(Incident),
-    ) {
-        if let Some((toward, irradiance, _)) = &self.daylight {
+    ) -> Radiance {
+        let mut ambient = [0.0; 3];
+        if let Some((toward, irradiance, diffuse)) = &self.daylight {
             let left = medium.downwelling(self.depth_mm(point));
+            ambient = std::array::from_fn(|c| diffuse[c] * left[c]);
             f(Incident {
                 toward: *toward,
                 irradiance: std::array::from_fn(|c| irradiance[c] * left[c]),
@@ -214,8 +207,10 @@ impl CameraLights {
                 irradiance: std::array::from_fn(|c| lamp.intensity[c] * falloff * through[c]),
             });
         }
+        ambient
     }
 
+    #[inline]
     fn depth_mm(&self, point: &Vector3<f32>) -> f32 {
         self.depth0_mm + self.down.dot(point)
     }
@@ -228,8 +223,12 @@ mod tests {
 
     fn incident(lights: &CameraLights, point: Vector3<f32>) -> Vec<Incident> {
         let mut out = Vec::new();
-        lights.for_each_incident(&point, &ClearWater::default(), |i| out.push(i));
+        lights.illuminate(&point, &ClearWater::default(), |i| out.push(i));
         out
+    }
+
+    fn ambient(lights: &CameraLights, point: Vector3<f32>) -> Radiance {
+        lights.illuminate(&point, &ClearWater::default(), |_| {})
     }
 
     #[test]
@@ -243,8 +242,7 @@ mod tests {
         assert_eq!(seen.len(), 1);
         assert!(seen[0].toward.z < -0.9 && (seen[0].toward.norm() - 1.0).abs() < 1e-6);
         assert_eq!(seen[0].irradiance, [1.0; 3]);
-        let ambient = lights.ambient(&Vector3::zeros(), &ClearWater::default());
-        assert_eq!(ambient, [0.30; 3]);
+        assert_eq!(ambient(&lights, Vector3::zeros()), [0.30; 3]);
     }
 
     #[test]
@@ -258,10 +256,7 @@ mod tests {
             ..Lighting::default()
         };
         let lights = CameraLights::new(&lighting, &Matrix3::identity(), &Vector3::zeros());
-        assert_eq!(
-            lights.ambient(&Vector3::x(), &ClearWater::default()),
-            [0.0; 3]
-        );
+        assert_eq!(ambient(&lights, Vector3::x()), [0.0; 3]);
         let near = incident(&lights, Vector3::new(500.0, 0.0, 0.0));
         let far = incident(&lights, Vector3::new(1000.0, 0.0, 0.0));
         let [r, g, b] = far[0].irradiance;

@@ -16,7 +16,7 @@ use rayon::prelude::*;
 
 use crate::lighting::{CameraLights, Lighting};
 use crate::scene::{SceneConfig, Station};
-use crate::water::{Medium, Radiance, RadianceImage, Ray};
+use crate::water::{Medium, Radiance, RadianceImage, Ray, WaterConfig};
 use seadock_core::camera::{Pixel, Side, StereoRig};
 use seadock_core::geometry::{Marker, MarkerPose, Point};
 use seadock_core::marker::MarkerModel;
@@ -59,7 +59,10 @@ const HOLE_DEPTH_MM: f32 = 200.0;
 const HOLE_ALBEDO: f32 = 0.02;
 
 /// Renders stereo pairs of the scene for one rig, marker, station, lighting
-/// and water.
+/// and water medium `M`: by default the built-in water a [`SceneConfig`]
+/// chooses, any [`Medium`] through [`Renderer::with_medium`]. The medium is a
+/// type parameter rather than a trait object so that its optics inline into
+/// the per-pixel loop (a third of the render time otherwise).
 ///
 /// ```
 /// use seadock_core::{camera::{Side, StereoRig}, geometry::MarkerPose, marker::MarkerModel};
@@ -70,12 +73,12 @@ const HOLE_ALBEDO: f32 = 0.02;
 /// assert_eq!(pair.left.dimensions(), (640, 480));
 /// assert_eq!(pair.left, renderer.render_side(Side::Left, &pose, &RenderOptions::default(), 7));
 /// ```
-pub struct Renderer {
+pub struct Renderer<M: Medium = WaterConfig> {
     rig: StereoRig,
     marker: MarkerModel,
     station: Station,
     lighting: Lighting,
-    medium: Box<dyn Medium>,
+    medium: M,
     /// Per camera, per pixel: the unit ray in the optical frame (NaN where the
     /// distortion model cannot be inverted).
     rays: [Vec<[f32; 3]>; 2],
@@ -107,18 +110,20 @@ impl Renderer {
             marker,
             scene.station,
             scene.lighting.clone(),
-            scene.water.medium(),
+            scene.water.clone(),
         )
     }
+}
 
+impl<M: Medium> Renderer<M> {
     /// A renderer through a medium of one's own (one that no [`SceneConfig`]
-    /// names yet).
+    /// names yet); precomputes every pixel's ray of both cameras.
     pub fn with_medium(
         rig: StereoRig,
         marker: MarkerModel,
         station: Station,
         lighting: Lighting,
-        medium: Box<dyn Medium>,
+        medium: M,
     ) -> Self {
         let rays = Side::BOTH.map(|side| {
             let cam = rig.camera(side);
@@ -266,7 +271,7 @@ impl Renderer {
             origin_mm: scene.origin_h,
             direction: scene.to_vehicle * d,
         };
-        let medium = &*self.medium;
+        let medium = &self.medium;
         let (mut colour, mut depth) = match self.panel_hit(scene, d) {
             Some((albedo, t)) => {
                 let surface = self.lit(scene, &(d * t), &scene.panel_normal, &d, albedo, 0.0);
@@ -322,10 +327,10 @@ impl Renderer {
         albedo: Radiance,
         specular: f32,
     ) -> Radiance {
-        let medium = &*self.medium;
-        let mut irradiance = scene.lights.ambient(point, medium);
+        let medium = &self.medium;
+        let mut diffuse = [0.0f32; 3];
         let mut highlight = [0.0f32; 3];
-        scene.lights.for_each_incident(point, medium, |light| {
+        let ambient = scene.lights.illuminate(point, medium, |light| {
             let lambert = normal.dot(&light.toward).max(0.0);
             let spec = if specular > 0.0 {
                 let half = (light.toward - d).normalize();
@@ -334,11 +339,11 @@ impl Renderer {
                 0.0
             };
             for c in 0..3 {
-                irradiance[c] += DIFFUSE * lambert * light.irradiance[c];
+                diffuse[c] += DIFFUSE * lambert * light.irradiance[c];
                 highlight[c] += spec * light.irradiance[c];
             }
         });
-        std::array::from_fn(|c| albedo[c] * irradiance[c] + highlight[c])
+        std::array::from_fn(|c| albedo[c] * (ambient[c] + diffuse[c]) + highlight[c])
     }
 
     /// Where the ray meets the panel: its albedo there (dark inside the hole)

@@ -112,7 +112,7 @@ impl PathOptics {
 /// let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
 /// let red = marker.balls()[0].center;
 /// let scene = SceneConfig::default();
-/// let fog = Renderer::with_medium(rig.clone(), marker, scene.station, scene.lighting, Box::new(Fog));
+/// let fog = Renderer::with_medium(rig.clone(), marker, scene.station, scene.lighting, Fog);
 /// let pose = MarkerPose::from_parts(nalgebra::Vector3::new(600.0, 0.0, 0.0), Default::default());
 /// let options = RenderOptions { noise_sigma_dn: 0.0, ..RenderOptions::default() };
 /// let image = fog.render_side(Side::Left, &pose, &options, 0);
@@ -208,7 +208,8 @@ impl Medium for ClearWater {
 
 /// Which water a scene is rendered through: a serde-deserialisable choice
 /// (`kind = "clear"` in a scene file, with optional overrides of the
-/// medium's numbers), clear water by default.
+/// medium's numbers), clear water by default. It is the medium it names: it
+/// passes every question to that one, without a dynamic call per ray.
 ///
 /// ```
 /// use seadock_sim::{ClearWater, WaterConfig};
@@ -231,11 +232,38 @@ impl Default for WaterConfig {
     }
 }
 
-impl WaterConfig {
-    /// The medium this configuration describes.
-    pub fn medium(&self) -> Box<dyn Medium> {
+impl Medium for WaterConfig {
+    #[inline]
+    fn path(&self, ray: &Ray, length_mm: f32, lighting: &Lighting) -> PathOptics {
         match self {
-            WaterConfig::Clear(water) => Box::new(*water),
+            WaterConfig::Clear(w) => w.path(ray, length_mm, lighting),
+        }
+    }
+
+    #[inline]
+    fn open_water(&self, ray: &Ray, lighting: &Lighting) -> Radiance {
+        match self {
+            WaterConfig::Clear(w) => w.open_water(ray, lighting),
+        }
+    }
+
+    #[inline]
+    fn transmittance(&self, ray: &Ray, length_mm: f32) -> [f32; 3] {
+        match self {
+            WaterConfig::Clear(w) => w.transmittance(ray, length_mm),
+        }
+    }
+
+    #[inline]
+    fn downwelling(&self, depth_mm: f32) -> [f32; 3] {
+        match self {
+            WaterConfig::Clear(w) => w.downwelling(depth_mm),
+        }
+    }
+
+    fn across_pixels(&self, camera: &Camera, image: &mut RadianceImage) {
+        match self {
+            WaterConfig::Clear(w) => w.across_pixels(camera, image),
         }
     }
 }
@@ -280,7 +308,7 @@ mod tests {
         let custom: WaterConfig =
             serde_json::from_str(r#"{"kind": "clear", "veiling_light": [0.0, 0.0, 0.0]}"#).unwrap();
         let lighting = Lighting::default();
-        let open = custom.medium().open_water(&ray(Vector3::x()), &lighting);
+        let open = custom.open_water(&ray(Vector3::x()), &lighting);
         assert_eq!(open, [0.0; 3]);
         for bad in [
             r#"{"kind": "turbid"}"#,

@@ -35,6 +35,7 @@ pub mod marker;
 pub mod optim;
 pub mod refine;
 pub mod report;
+pub mod sequence;
 pub mod stats;
 pub mod vision;
 

@@ -14,7 +14,7 @@ use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
 use seadock_core::marker::MarkerModel;
 use seadock_core::optim::{Budget, Progress, SearchSpace, Stop, Termination};
 use seadock_core::refine::{FrameEvidence, Refinement, Refiner};
-use seadock_sim::{ClearWater, RenderOptions, Renderer, Station, StereoPair};
+use seadock_sim::{RenderOptions, Renderer, SceneConfig, StereoPair};
 
 fn pose(x: f64, y: f64, z: f64, yaw: f64) -> MarkerPose {
     MarkerPose::from_parts(Vector3::new(x, y, z), rotation_from_rpy_deg(3.0, -4.0, yaw))
@@ -24,8 +24,7 @@ fn render(truth: &MarkerPose, seed: u64) -> StereoPair {
     Renderer::new(
         StereoRig::paper(),
         MarkerModel::default(),
-        Station::default(),
-        ClearWater::default(),
+        &SceneConfig::default(),
     )
     .render(truth, &RenderOptions::default(), seed)
 }
@@ -154,8 +153,7 @@ fn a_refined_pose_is_kept_only_when_eq1_agrees_and_then_seeds_the_next_frame() {
     let empty = Renderer::new(
         StereoRig::paper(),
         MarkerModel::default(),
-        Station::default(),
-        ClearWater::default(),
+        &SceneConfig::default(),
     )
     .render(
         &truth,

@@ -13,7 +13,7 @@ use seadock_core::vision::{StereoFrame, Vision};
 use seadock_lab::plot::{Panel, Rgb, Series, sample_pattern_png};
 use seadock_sim::{ClearWater, RenderOptions, Renderer, Station};
 
-fn main() -> seadock_core::Result<()> {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out = std::env::args()
         .nth(1)
         .unwrap_or_else(|| "docs/sample-pattern.png".into());

@@ -10,7 +10,7 @@ use seadock_core::{Error, Result};
 use seadock_lab::generations::{FIG8_POPULATIONS, measure};
 use seadock_lab::plot::generations_png;
 use seadock_lab::sweep::{self, BudgetMode, RunOptions, Shard, SweepConfig, read_budget};
-use seadock_lab::{FPS, TankScene};
+use seadock_lab::{Error as LabError, FPS, TankScene};
 
 use super::args::positive;
 
@@ -45,20 +45,6 @@ pub struct GenerationsArgs {
 }
 
 pub fn generations(args: &GenerationsArgs) -> Result<()> {
-    if args.populations.is_empty()
-        || args
-            .populations
-            .iter()
-            .any(|&p| !(2..=100_000).contains(&p))
-    {
-        return Err(Error::parameter(
-            "--populations",
-            "give populations in 2..=100000",
-        ));
-    }
-    if args.periods == 0 {
-        return Err(Error::parameter("--periods", "must be at least 1"));
-    }
     let scene = TankScene::default();
     let frames = scene.frames(8, args.seed, &[]);
     let progress = bar(args.populations.len(), "measuring {pos}/{len} populations");
@@ -71,10 +57,11 @@ pub fn generations(args: &GenerationsArgs) -> Result<()> {
         period,
         args.seed,
         || progress.inc(1),
-    )?;
+    )
+    .map_err(lab_error("generations"))?;
     progress.finish_and_clear();
     if let Some(path) = &args.plot {
-        generations_png(path, &rows)?;
+        generations_png(path, &rows).map_err(lab_error("--plot"))?;
     }
     if args.json {
         println!(
@@ -198,7 +185,7 @@ pub struct SweepRunArgs {
 
 pub fn sweep(args: &SweepArgs) -> Result<()> {
     if let Some(SweepCommand::Merge(m)) = &args.command {
-        sweep::merge(&m.shards, &m.out)?;
+        sweep::merge(&m.shards, &m.out).map_err(lab_error("sweep merge"))?;
         eprintln!(
             "seadock: merged {} shards into {}",
             m.shards.len(),
@@ -233,7 +220,9 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
     if let Some(m) = &a.mutation_rates {
         config.mutation_rates = m.clone();
     }
-    config.validate()?;
+    config
+        .validate()
+        .map_err(|e| lab_error("sweep")(e.into()))?;
     let native_budget = match (&a.native_budget, mode) {
         (Some(_), BudgetMode::Paper) => {
             return Err(Error::parameter(
@@ -241,7 +230,9 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
                 "goes with --budget native",
             ));
         }
-        (Some(path), BudgetMode::Native) => Some(read_budget(path)?),
+        (Some(path), BudgetMode::Native) => {
+            Some(read_budget(path).map_err(lab_error("--native-budget"))?)
+        }
         (None, _) => None,
     };
     let options = RunOptions {
@@ -254,7 +245,8 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
     sweep::run(&a.out, &config, &options, &|done, total| {
         progress.set_length(total as u64);
         progress.set_position(done as u64);
-    })?;
+    })
+    .map_err(lab_error("sweep"))?;
     progress.finish_and_clear();
     let what = match a.shard {
         Some(s) => format!("shard {s} of the sweep"),
@@ -268,6 +260,50 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
         1000.0 / FPS
     );
     Ok(())
+}
+
+/// The flag that sets a field of the experiments' configuration.
+fn flag(field: &str) -> Option<&'static str> {
+    Some(match field {
+        "populations" => "--populations",
+        "selection_rates" => "--selection-rates",
+        "mutation_rates" => "--mutation-rates",
+        "trials" => "--trials",
+        "horizon_s" => "--horizon-s",
+        "periods" => "--periods",
+        _ => return None,
+    })
+}
+
+/// Turns an experiment's error into the one line a user sees, naming the
+/// flag or the file; `context` (the command, or the flag that gave the file)
+/// leads the errors that name neither by themselves.
+pub(super) fn lab_error(context: &'static str) -> impl Fn(LabError) -> Error {
+    move |e| match e {
+        LabError::Core(e) => e,
+        LabError::Io { path, source } => Error::io(path, source),
+        LabError::Config(c) => Error::parameter(flag(c.field).unwrap_or(context), c.message),
+        LabError::SweepExists { dir } => Error::parameter(
+            "--out",
+            format!(
+                "{} already holds a sweep: add --resume, or choose another directory",
+                dir.display()
+            ),
+        ),
+        LabError::SettingsDiffer { manifest } => Error::parameter(
+            "--resume",
+            format!(
+                "{} was started with other settings; give the same ones",
+                manifest.display()
+            ),
+        ),
+        LabError::NoBudget { population } => Error::parameter(
+            "--native-budget",
+            format!("no generation count for population {population}"),
+        ),
+        LabError::NoShards => Error::parameter("SHARD_DIR", "give the shard directories to merge"),
+        other => Error::parameter(context, other.to_string()),
+    }
 }
 
 fn bar(len: usize, template: &str) -> ProgressBar {

@@ -161,7 +161,7 @@ pub fn run(args: &TrackArgs) -> Result<()> {
     progress.finish_and_clear();
     let truth = (!truths.is_empty()).then_some(truths.as_slice());
     if let Some(path) = &args.plot {
-        track_png(path, &records, truth)?;
+        track_png(path, &records, truth).map_err(super::experiment::lab_error("--plot"))?;
     }
     eprintln!("{}", summary(&records, truth));
     Ok(())

@@ -10,8 +10,8 @@ use super::sweep::{
     BudgetMode, Combination, PAPER_TABLE1, SweepConfig, TimingRecord, TrialRecord, best_of,
     combinations, paper_comparison, total_wall,
 };
+use crate::error::{Error, Result};
 use crate::plot::{Panel, Rgb, Series, panels_png};
-use seadock_core::error::{Error, Result};
 
 const PALETTE: [Rgb; 6] = [
     Rgb(31, 119, 180),

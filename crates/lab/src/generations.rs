@@ -6,13 +6,27 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 
 use super::TankScene;
-use seadock_core::stats::quantile;
+use crate::error::Result;
+use seadock_core::error::ConfigError;
 use seadock_core::estimator::{Budget, EstimatorConfig, PoseEstimator};
 use seadock_core::ga::GaParams;
+use seadock_core::stats::quantile;
 use seadock_core::vision::ScaledFrame;
 
 /// The populations of Fig. 8.
 pub const FIG8_POPULATIONS: [usize; 11] = [10, 20, 40, 60, 80, 100, 160, 240, 320, 400, 500];
+
+/// Checks that `populations` is not empty and that each lies in the range
+/// RM-GA accepts, 2..=100000; the error names the field `populations`.
+pub fn check_populations(populations: &[usize]) -> Result<(), ConfigError> {
+    if populations.is_empty() || populations.iter().any(|&p| !(2..=100_000).contains(&p)) {
+        return Err(ConfigError::new(
+            "populations",
+            "give populations in 2..=100000",
+        ));
+    }
+    Ok(())
+}
 
 /// The generations the paper's PC completed in 33 ms at `population`: Fig. 8
 /// falls as about 370 / population (37 at 10, 9 at 40, 1 from 360 on), and at
@@ -44,6 +58,9 @@ pub struct GenerationsRow {
 /// evolves until the period ends, as `seadock track` does (without the 1.5 ms
 /// of image preprocessing, done beforehand). Seeding and the coarse-to-fine
 /// acquisition are off: this is RM-GA on Eq. (1).
+///
+/// Fails on an empty or out-of-range `populations`, no `periods` or no
+/// `frames`, naming that field.
 pub fn measure(
     scene: &TankScene,
     frames: &[ScaledFrame],
@@ -52,7 +69,14 @@ pub fn measure(
     period: Duration,
     seed: u64,
     mut progress: impl FnMut(),
-) -> seadock_core::Result<Vec<GenerationsRow>> {
+) -> Result<Vec<GenerationsRow>> {
+    check_populations(populations)?;
+    if periods == 0 {
+        return Err(ConfigError::new("periods", "must be at least 1").into());
+    }
+    if frames.is_empty() {
+        return Err(ConfigError::new("frames", "give at least one prepared frame").into());
+    }
     let mut rows = Vec::with_capacity(populations.len());
     for &population in populations {
         let config = EstimatorConfig {

@@ -4,10 +4,13 @@
 //! Figs. 9–14, Tables 1–2).
 
 mod analysis;
+pub mod error;
 pub mod generations;
 pub mod plot;
 pub mod stats;
 pub mod sweep;
+
+pub use error::{Error, Result};
 
 use nalgebra::Vector3;
 use rayon::prelude::*;

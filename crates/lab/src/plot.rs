@@ -6,7 +6,7 @@ use std::sync::Once;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use seadock_core::error::{Error, Result};
+use crate::error::{Error, Result};
 use seadock_core::fitness::{Region, SamplePattern};
 use seadock_core::report::{FrameRecord, TruthRecord};
 
@@ -56,7 +56,10 @@ fn register_font() {
 }
 
 fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
-    Error::io(path, std::io::Error::other(e.to_string()))
+    Error::Plot {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
 }
 
 /// Draws panels on a grid of `rows` × `cols` into a PNG of `size` pixels.
@@ -91,8 +94,8 @@ fn png(
         draw(&root).map_err(|e| plot_error(path, e))?;
         root.present().map_err(|e| plot_error(path, e))?;
     }
-    let image =
-        image::RgbImage::from_raw(size.0, size.1, buffer).expect("buffer has the image's size");
+    let image = image::RgbImage::from_raw(size.0, size.1, buffer)
+        .ok_or_else(|| plot_error(path, "the canvas is not the image's size"))?;
     image.save(path).map_err(|e| plot_error(path, e))
 }
 

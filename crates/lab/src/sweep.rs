@@ -33,7 +33,9 @@ use serde::{Deserialize, Serialize};
 use super::generations::{measure, paper_generations};
 use super::stats::{Quartiles, mann_whitney_p, quartiles};
 use super::{FPS, TankScene};
-use seadock_core::error::{Error, Result, read_text, toml_error};
+use crate::error::{Error, Result};
+use crate::generations::check_populations;
+use seadock_core::error::{ConfigError, toml_error};
 use seadock_core::estimator::{
     Budget, COARSE_SCALES_PX, CONTROL_PERIOD, EstimatorConfig, GOOD_FITNESS, PoseEstimator,
 };
@@ -126,21 +128,13 @@ impl SweepConfig {
         (self.horizon_s * FPS).round() as usize
     }
 
-    /// Checks the ranges, naming the flag.
-    pub fn validate(&self) -> Result<()> {
-        let bad = |flag: &str, m: &str| Err(Error::parameter(flag, m.to_string()));
-        if self.populations.is_empty()
-            || self
-                .populations
-                .iter()
-                .any(|&p| !(2..=100_000).contains(&p))
-        {
-            return bad("--populations", "give populations in 2..=100000");
-        }
+    /// Checks the ranges, naming the field that is out of range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_populations(&self.populations)?;
         if self.selection_rates.is_empty()
             || self.selection_rates.iter().any(|&s| !(s > 0.0 && s <= 1.0))
         {
-            return bad("--selection-rates", "give rates in (0, 1]");
+            return Err(ConfigError::new("selection_rates", "give rates in (0, 1]"));
         }
         if self.mutation_rates.is_empty()
             || self
@@ -148,13 +142,16 @@ impl SweepConfig {
                 .iter()
                 .any(|&m| !(0.0..=1.0).contains(&m))
         {
-            return bad("--mutation-rates", "give rates in [0, 1]");
+            return Err(ConfigError::new("mutation_rates", "give rates in [0, 1]"));
         }
         if self.trials == 0 {
-            return bad("--trials", "must be at least 1");
+            return Err(ConfigError::new("trials", "must be at least 1"));
         }
         if !(self.horizon_s.is_finite() && self.horizon_s > 0.0 && self.frames() >= 1) {
-            return bad("--horizon-s", "must be at least one frame (1/30 s)");
+            return Err(ConfigError::new(
+                "horizon_s",
+                "must be at least one frame (1/30 s)",
+            ));
         }
         Ok(())
     }
@@ -169,16 +166,21 @@ pub struct Shard {
     pub count: u32,
 }
 
+/// A shard that is not `K/N` with `1 <= K <= N`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("expected K/N with 1 <= K <= N, as 2/8")]
+pub struct ParseShardError;
+
 impl std::str::FromStr for Shard {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        let (k, n) = s.split_once('/').ok_or("expected K/N, as 2/8")?;
+    type Err = ParseShardError;
+    fn from_str(s: &str) -> std::result::Result<Self, ParseShardError> {
+        let (k, n) = s.split_once('/').ok_or(ParseShardError)?;
         let (index, count) = (k.trim().parse::<u32>(), n.trim().parse::<u32>());
         match (index, count) {
             (Ok(index), Ok(count)) if count >= 1 && (1..=count).contains(&index) => {
                 Ok(Shard { index, count })
             }
-            _ => Err("expected K/N with 1 <= K <= N".into()),
+            _ => Err(ParseShardError),
         }
     }
 }
@@ -483,11 +485,26 @@ fn write_atomic(path: &Path, text: &str) -> Result<()> {
     std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
 }
 
+fn read_text(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|e| Error::io(path, e))
+}
+
 fn read_manifest(dir: &Path) -> Result<Manifest> {
     let path = dir.join("sweep.toml");
     let text = read_text(&path)?;
-    toml::from_str(&text)
-        .map_err(|e| Error::parameter(path.display().to_string(), toml_error(&text, &e)))
+    toml::from_str(&text).map_err(|e| Error::Manifest {
+        message: toml_error(&text, &e),
+        path,
+    })
+}
+
+fn write_manifest(dir: &Path, manifest: &Manifest) -> Result<()> {
+    let path = dir.join("sweep.toml");
+    let text = toml::to_string(manifest).map_err(|e| Error::Manifest {
+        path: path.clone(),
+        message: e.to_string(),
+    })?;
+    write_atomic(&path, &text)
 }
 
 /// Generations per frame for each population, as `budget.csv` holds them.
@@ -516,11 +533,10 @@ pub fn read_budget(path: &Path) -> Result<BudgetTable> {
             .and_then(|(p, g)| Some((p.trim().parse().ok()?, g.trim().parse().ok()?)));
         let (p, g) = parsed
             .filter(|&(_, g): &(usize, u64)| g >= 1)
-            .ok_or_else(|| {
-                Error::parameter(
-                    path.display().to_string(),
-                    format!("line {}: expected population,generations", i + 1),
-                )
+            .ok_or_else(|| Error::Csv {
+                path: path.to_path_buf(),
+                line: Some(i as u64 + 1),
+                message: "expected population,generations".into(),
             })?;
         table.insert(p, g);
     }
@@ -569,26 +585,17 @@ pub fn run(
     let manifest_path = dir.join("sweep.toml");
     if manifest_path.exists() {
         if !options.resume {
-            return Err(Error::parameter(
-                "--out",
-                format!(
-                    "{} already holds a sweep: add --resume, or choose another directory",
-                    dir.display()
-                ),
-            ));
+            return Err(Error::SweepExists {
+                dir: dir.to_path_buf(),
+            });
         }
         if read_manifest(dir)? != manifest {
-            return Err(Error::parameter(
-                "--resume",
-                format!(
-                    "{} was started with other settings; give the same ones",
-                    manifest_path.display()
-                ),
-            ));
+            return Err(Error::SettingsDiffer {
+                manifest: manifest_path,
+            });
         }
     } else {
-        let text = toml::to_string(&manifest).expect("a manifest always serialises");
-        write_atomic(&manifest_path, &text)?;
+        write_manifest(dir, &manifest)?;
     }
     let scene = TankScene::default();
     let scales = config.coarse_scales();
@@ -703,11 +710,8 @@ fn budget_for(
             }
         }
     };
-    if let Some(p) = config.populations.iter().find(|p| !table.contains_key(p)) {
-        return Err(Error::parameter(
-            "--native-budget",
-            format!("no generation count for population {p}"),
-        ));
+    if let Some(&population) = config.populations.iter().find(|p| !table.contains_key(p)) {
+        return Err(Error::NoBudget { population });
     }
     Ok(table)
 }
@@ -755,61 +759,50 @@ fn finish(
 /// Joins the shard directories of one sweep into `out`, as one run would have
 /// written it: every trial must be present exactly once.
 pub fn merge(shard_dirs: &[PathBuf], out: &Path) -> Result<()> {
-    let first = shard_dirs
-        .first()
-        .ok_or_else(|| Error::parameter("SHARD_DIR", "give the shard directories to merge"))?;
+    let first = shard_dirs.first().ok_or(Error::NoShards)?;
     let config = read_manifest(first)?.config;
     let budget_path = |d: &Path| d.join("budget.csv");
     let budget = read_budget(&budget_path(first))?;
     let (mut trials, mut timings) = (Vec::new(), Vec::new());
+    let mut seen = HashSet::new();
     for dir in shard_dirs {
         let manifest = read_manifest(dir)?;
         if manifest.config != config {
-            return Err(Error::parameter(
-                dir.display().to_string(),
-                "belongs to another sweep (sweep.toml differs)",
-            ));
+            return Err(Error::OtherSweep { dir: dir.clone() });
         }
         if read_budget(&budget_path(dir))? != budget {
-            return Err(Error::parameter(
-                dir.display().to_string(),
-                "ran with another budget (budget.csv differs)",
-            ));
+            return Err(Error::OtherBudget { dir: dir.clone() });
         }
-        trials.extend(read_rows(&dir.join("trials.csv"), TrialRecord::from_csv)?);
+        let rows = read_rows(&dir.join("trials.csv"), TrialRecord::from_csv)?;
+        for r in &rows {
+            if !seen.insert(r.key()) {
+                return Err(Error::DuplicateTrial {
+                    dir: dir.clone(),
+                    population: r.population,
+                    selection_rate: r.selection_rate,
+                    mutation_rate: r.mutation_rate,
+                    trial: r.trial,
+                });
+            }
+        }
+        trials.extend(rows);
         timings.extend(read_rows(&dir.join("timings.csv"), TimingRecord::from_csv)?);
     }
     let specs = trial_specs(&config);
-    let mut seen = HashSet::new();
-    for r in &trials {
-        if !seen.insert(r.key()) {
-            return Err(Error::parameter(
-                "SHARD_DIR",
-                format!(
-                    "trial {} of {}/{}/{} appears twice",
-                    r.trial, r.population, r.selection_rate, r.mutation_rate
-                ),
-            ));
-        }
-    }
     if let Some(missing) = specs.iter().find(|s| !seen.contains(&s.key())) {
-        return Err(Error::parameter(
-            "SHARD_DIR",
-            format!(
-                "trial {} of population {}, selection {}, mutation {} is missing (a shard not given or not finished)",
-                missing.trial, missing.population, missing.selection_rate, missing.mutation_rate
-            ),
-        ));
+        return Err(Error::MissingTrial {
+            population: missing.population,
+            selection_rate: missing.selection_rate,
+            mutation_rate: missing.mutation_rate,
+            trial: missing.trial,
+        });
     }
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let manifest = Manifest {
         config: config.clone(),
         shard: None,
     };
-    write_atomic(
-        &out.join("sweep.toml"),
-        &toml::to_string(&manifest).expect("a manifest always serialises"),
-    )?;
+    write_manifest(out, &manifest)?;
     write_budget(out, &budget)?;
     finish(out, &config, true, &mut trials, &mut timings)
 }

@@ -3,8 +3,8 @@
 //! and the sweep over population, selection and mutation rate (section 5.3,
 //! Figs. 9–14, Tables 1–2).
 
-mod analysis;
 pub mod error;
+mod files;
 pub mod generations;
 pub mod plot;
 pub mod stats;

@@ -7,8 +7,7 @@ use std::time::Duration;
 use clap::{Args, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use seadock_core::{Error, Result};
-use seadock_lab::generations::{FIG8_POPULATIONS, measure};
-use seadock_lab::plot::generations_png;
+use seadock_lab::generations::{FIG8_POPULATIONS, fig8_png, measure};
 use seadock_lab::sweep::{self, BudgetMode, RunOptions, Shard, SweepConfig, read_budget};
 use seadock_lab::{Error as LabError, FPS, TankScene};
 
@@ -61,7 +60,7 @@ pub fn generations(args: &GenerationsArgs) -> Result<()> {
     .map_err(lab_error("generations"))?;
     progress.finish_and_clear();
     if let Some(path) = &args.plot {
-        generations_png(path, &rows).map_err(lab_error("--plot"))?;
+        fig8_png(path, &rows).map_err(lab_error("--plot"))?;
     }
     if args.json {
         println!(

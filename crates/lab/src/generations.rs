@@ -1,12 +1,16 @@
 //! How many RM-GA generations one control period holds, against population
-//! size (section 5.2, Fig. 8), measured on this machine.
+//! size (section 5.2), measured on this machine, and its figure (Fig. 8).
 
+use std::path::Path;
 use std::time::Duration;
 
+use plotters::coord::Shift;
+use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::TankScene;
 use crate::error::Result;
+use crate::plot::{DrawResult, png};
 use seadock_core::error::ConfigError;
 use seadock_core::estimator::{Budget, EstimatorConfig, PoseEstimator};
 use seadock_core::ga::GaParams;
@@ -110,6 +114,74 @@ pub fn measure(
         progress();
     }
     Ok(rows)
+}
+
+/// Fig. 8: generations per control period against population, this machine's
+/// median with its 10–90 % spread beside the paper's, on a logarithmic axis.
+pub fn fig8_png(path: &Path, rows: &[GenerationsRow]) -> Result<()> {
+    png(path, (1000, 600), |root| draw_generations(root, rows))
+}
+
+fn draw_generations(
+    area: &DrawingArea<BitMapBackend, Shift>,
+    rows: &[GenerationsRow],
+) -> DrawResult {
+    let max_p = rows.iter().map(|r| r.population).max().unwrap_or(500) as f64 * 1.05;
+    let max_g = rows.iter().map(|r| r.generations_p90).fold(40.0, f64::max) * 2.0;
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            "generations per 33 ms control period (Fig. 8)",
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..max_p, (0.5..max_g).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("population")
+        .y_desc("generations")
+        .label_style(("sans-serif", 14))
+        .draw()?;
+    let ours = RGBColor(31, 119, 180);
+    let paper = RGBColor(214, 39, 40);
+    let line = |f: fn(&GenerationsRow) -> f64| -> Vec<(f64, f64)> {
+        rows.iter()
+            .map(|r| (r.population as f64, f(r).max(0.5)))
+            .collect()
+    };
+    chart
+        .draw_series(LineSeries::new(
+            line(|r| r.generations_median),
+            ours.stroke_width(3),
+        ))?
+        .label("seadock, median")
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], ours.stroke_width(3)));
+    for f in [
+        (|r: &GenerationsRow| r.generations_p10) as fn(&_) -> f64,
+        |r| r.generations_p90,
+    ] {
+        chart.draw_series(LineSeries::new(line(f), ours.mix(0.5).stroke_width(1)))?;
+    }
+    chart.draw_series(
+        line(|r| r.generations_median)
+            .into_iter()
+            .map(|p| Circle::new(p, 4, ours.filled())),
+    )?;
+    chart
+        .draw_series(LineSeries::new(
+            line(|r| r.paper as f64),
+            paper.stroke_width(3),
+        ))?
+        .label("paper (i7-3517UE), ≈ 370 / population")
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], paper.stroke_width(3)));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()?;
+    Ok(())
 }
 
 #[cfg(test)]

@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 use super::config::Manifest;
 use super::plan::trial_specs;
 use super::run::finish;
-use super::store::{TimingRecord, TrialRecord, budget_path, read_budget, read_rows, write_budget};
+use super::store::{
+    TimingRecord, TrialRecord, budget_path, read_budget, read_records, write_budget,
+};
 use crate::error::{Error, Result};
 
 /// Joins the shard directories of one sweep into `out`, as one run would have
@@ -27,7 +29,7 @@ pub fn merge(shard_dirs: &[PathBuf], out: &Path) -> Result<()> {
         if read_budget(&budget_path(dir))? != budget {
             return Err(Error::OtherBudget { dir: dir.clone() });
         }
-        let rows: Vec<TrialRecord> = read_rows(dir)?;
+        let rows: Vec<TrialRecord> = read_records(dir)?;
         if let Some(r) = rows.iter().find(|r| !seen.insert(r.id)) {
             return Err(Error::DuplicateTrial {
                 dir: dir.clone(),
@@ -38,7 +40,7 @@ pub fn merge(shard_dirs: &[PathBuf], out: &Path) -> Result<()> {
             });
         }
         trials.extend(rows);
-        timings.extend(read_rows::<TimingRecord>(dir)?);
+        timings.extend(read_records::<TimingRecord>(dir)?);
     }
     if let Some(missing) = trial_specs(&config).iter().find(|s| !seen.contains(&s.id)) {
         return Err(Error::MissingTrial {

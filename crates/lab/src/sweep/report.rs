@@ -6,6 +6,8 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use serde::Serialize;
+
 use super::analysis::{
     Combination, PAPER_TABLE1, best_of, combinations, optimum, paper_comparison, total_wall,
 };
@@ -13,6 +15,143 @@ use super::config::{BudgetMode, SweepConfig};
 use super::figures::figures;
 use super::store::{TimingRecord, TrialRecord};
 use crate::error::{Error, Result};
+use crate::files::{CsvRow, fields, write_csv};
+
+/// A row of `combinations.csv`: a combination's trials and quartiles.
+#[derive(Serialize)]
+struct CombinationRow {
+    population: usize,
+    #[serde(serialize_with = "fields::shortest")]
+    selection_rate: f64,
+    #[serde(serialize_with = "fields::shortest")]
+    mutation_rate: f64,
+    trials: usize,
+    not_converged: usize,
+    #[serde(serialize_with = "fields::fixed6")]
+    median_s: f64,
+    #[serde(serialize_with = "fields::fixed6")]
+    q1_s: f64,
+    #[serde(serialize_with = "fields::fixed6")]
+    q3_s: f64,
+}
+
+impl From<&Combination> for CombinationRow {
+    fn from(c: &Combination) -> Self {
+        CombinationRow {
+            population: c.population,
+            selection_rate: c.selection_rate,
+            mutation_rate: c.mutation_rate,
+            trials: c.trials,
+            not_converged: c.not_converged,
+            median_s: c.seconds.median,
+            q1_s: c.seconds.q1,
+            q3_s: c.seconds.q3,
+        }
+    }
+}
+
+impl CsvRow for CombinationRow {
+    const HEADER: &'static [&'static str] = &[
+        "population",
+        "selection_rate",
+        "mutation_rate",
+        "trials",
+        "not_converged",
+        "median_s",
+        "q1_s",
+        "q3_s",
+    ];
+}
+
+/// A row of `table2.csv`, and the leading columns of `table1.csv`: the
+/// fastest combination (of a population, or of all).
+#[derive(Serialize)]
+struct BestRow {
+    population: usize,
+    #[serde(serialize_with = "fields::shortest")]
+    selection_rate: f64,
+    #[serde(serialize_with = "fields::shortest")]
+    mutation_rate: f64,
+    #[serde(serialize_with = "fields::fixed6")]
+    median_s: f64,
+    #[serde(serialize_with = "fields::fixed6")]
+    q1_s: f64,
+    #[serde(serialize_with = "fields::fixed6")]
+    q3_s: f64,
+    not_converged: usize,
+    trials: usize,
+}
+
+impl From<&Combination> for BestRow {
+    fn from(c: &Combination) -> Self {
+        BestRow {
+            population: c.population,
+            selection_rate: c.selection_rate,
+            mutation_rate: c.mutation_rate,
+            median_s: c.seconds.median,
+            q1_s: c.seconds.q1,
+            q3_s: c.seconds.q3,
+            not_converged: c.not_converged,
+            trials: c.trials,
+        }
+    }
+}
+
+const BEST_HEADER: [&str; 8] = [
+    "population",
+    "selection_rate",
+    "mutation_rate",
+    "median_s",
+    "q1_s",
+    "q3_s",
+    "not_converged",
+    "trials",
+];
+
+impl CsvRow for BestRow {
+    const HEADER: &'static [&'static str] = &BEST_HEADER;
+}
+
+/// The trailing columns of `table1.csv`: the paper's combination for the
+/// population as it fared here, with the Mann–Whitney p-value against the
+/// fastest (empty where the paper has no such row).
+#[derive(Serialize)]
+struct PaperColumns {
+    #[serde(serialize_with = "fields::opt_shortest")]
+    paper_selection_rate: Option<f64>,
+    #[serde(serialize_with = "fields::opt_shortest")]
+    paper_mutation_rate: Option<f64>,
+    #[serde(serialize_with = "fields::opt_shortest")]
+    paper_s: Option<f64>,
+    #[serde(serialize_with = "fields::opt_fixed6")]
+    paper_combination_median_s: Option<f64>,
+    paper_combination_not_converged: Option<usize>,
+    #[serde(serialize_with = "fields::opt_fixed4")]
+    mann_whitney_p: Option<f64>,
+}
+
+/// A row of `table1.csv`: a population's fastest combination, then the
+/// paper's.
+type Table1Row = (BestRow, PaperColumns);
+
+impl CsvRow for Table1Row {
+    const HEADER: &'static [&'static str] = &[
+        BEST_HEADER[0],
+        BEST_HEADER[1],
+        BEST_HEADER[2],
+        BEST_HEADER[3],
+        BEST_HEADER[4],
+        BEST_HEADER[5],
+        BEST_HEADER[6],
+        BEST_HEADER[7],
+        "paper_selection_rate",
+        "paper_mutation_rate",
+        "paper_s",
+        "paper_combination_median_s",
+        "paper_combination_not_converged",
+        "mann_whitney_p",
+    ];
+}
 
 /// Seconds for a table: three decimals, or "never" past the horizon.
 fn seconds(s: f64) -> String {
@@ -21,27 +160,6 @@ fn seconds(s: f64) -> String {
     } else {
         "never".into()
     }
-}
-
-/// The quartiles of a combination's seconds to converge as CSV fields
-/// `median,q1,q3`.
-fn quartile_fields(c: &Combination) -> String {
-    let q = c.seconds;
-    format!("{:.6},{:.6},{:.6}", q.median, q.q1, q.q3)
-}
-
-/// The leading fields of `table1.csv` and `table2.csv`:
-/// `population,selection_rate,mutation_rate,median_s,q1_s,q3_s,not_converged,trials`.
-fn combination_fields(c: &Combination) -> String {
-    format!(
-        "{},{},{},{},{},{}",
-        c.population,
-        c.selection_rate,
-        c.mutation_rate,
-        quartile_fields(c),
-        c.not_converged,
-        c.trials
-    )
 }
 
 /// "median [q1, q3]" of a combination's seconds to converge.
@@ -64,61 +182,34 @@ pub fn write(
     timings: &[TimingRecord],
 ) -> Result<()> {
     let combos = combinations(config, trials, timings);
+    let rows: Vec<CombinationRow> = combos.iter().map(CombinationRow::from).collect();
+    write_csv(&dir.join("combinations.csv"), &rows)?;
+    let table1: Vec<Table1Row> = config
+        .populations
+        .iter()
+        .filter_map(|&p| {
+            let best = best_of(&combos, p)?;
+            let paper = paper_comparison(&combos, p);
+            let paper = PaperColumns {
+                paper_selection_rate: paper.map(|(c, ..)| c.selection_rate),
+                paper_mutation_rate: paper.map(|(c, ..)| c.mutation_rate),
+                paper_s: paper.map(|(_, s, _)| s),
+                paper_combination_median_s: paper.map(|(c, ..)| c.seconds.median),
+                paper_combination_not_converged: paper.map(|(c, ..)| c.not_converged),
+                mann_whitney_p: paper.and_then(|(.., p)| p),
+            };
+            Some((BestRow::from(best), paper))
+        })
+        .collect();
+    write_csv(&dir.join("table1.csv"), &table1)?;
+    let optimum = optimum(&combos);
+    let table2: Vec<BestRow> = optimum.into_iter().map(BestRow::from).collect();
+    write_csv(&dir.join("table2.csv"), &table2)?;
+
     let save = |name: &str, text: String| {
         let path = dir.join(name);
         std::fs::write(&path, text).map_err(|e| Error::io(&path, e))
     };
-    let mut csv = String::from(
-        "population,selection_rate,mutation_rate,trials,not_converged,median_s,q1_s,q3_s\n",
-    );
-    for c in &combos {
-        let _ = writeln!(
-            csv,
-            "{},{},{},{},{},{}",
-            c.population,
-            c.selection_rate,
-            c.mutation_rate,
-            c.trials,
-            c.not_converged,
-            quartile_fields(c)
-        );
-    }
-    save("combinations.csv", csv)?;
-
-    let mut table1 = String::from(
-        "population,selection_rate,mutation_rate,median_s,q1_s,q3_s,not_converged,trials,paper_selection_rate,paper_mutation_rate,paper_s,paper_combination_median_s,paper_combination_not_converged,mann_whitney_p\n",
-    );
-    for &p in &config.populations {
-        let Some(best) = best_of(&combos, p) else {
-            continue;
-        };
-        let _ = write!(table1, "{}", combination_fields(best));
-        match (
-            PAPER_TABLE1.iter().find(|r| r.0 == p),
-            paper_comparison(&combos, p),
-        ) {
-            (Some((_, s, m, t)), Some((theirs, _, pv))) => {
-                let pv = pv.map_or(String::new(), |v| format!("{v:.4}"));
-                let _ = writeln!(
-                    table1,
-                    ",{s},{m},{t},{:.6},{},{pv}",
-                    theirs.seconds.median, theirs.not_converged
-                );
-            }
-            _ => table1.push_str(",,,,,,\n"),
-        }
-    }
-    save("table1.csv", table1)?;
-
-    let optimum = optimum(&combos);
-    let mut table2 = String::from(
-        "population,selection_rate,mutation_rate,median_s,q1_s,q3_s,not_converged,trials\n",
-    );
-    if let Some(o) = optimum {
-        let _ = writeln!(table2, "{}", combination_fields(o));
-    }
-    save("table2.csv", table2)?;
-
     let figures = figures(dir, config, &combos)?;
     save(
         "report.md",
@@ -255,4 +346,41 @@ fn markdown(
         );
     }
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::files::tests::assert_header;
+    use crate::stats::Quartiles;
+
+    #[test]
+    fn table_headers_name_their_columns() {
+        let c = Combination {
+            population: 40,
+            selection_rate: 0.6,
+            mutation_rate: 0.1,
+            trials: 2,
+            not_converged: 1,
+            seconds: Quartiles {
+                q1: 0.5,
+                median: 0.5,
+                q3: f64::INFINITY,
+            },
+            samples: vec![0.5, f64::INFINITY],
+            wall_ms_median: None,
+            median_curve: vec![0.6],
+        };
+        assert_header(&CombinationRow::from(&c));
+        assert_header(&BestRow::from(&c));
+        let paper = PaperColumns {
+            paper_selection_rate: Some(0.6),
+            paper_mutation_rate: Some(0.1),
+            paper_s: Some(0.125),
+            paper_combination_median_s: Some(0.5),
+            paper_combination_not_converged: Some(1),
+            mann_whitney_p: None,
+        };
+        assert_header(&(BestRow::from(&c), paper));
+    }
 }

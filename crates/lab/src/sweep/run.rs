@@ -15,8 +15,8 @@ use super::config::{BudgetMode, Manifest, Shard, SweepConfig};
 use super::plan::{TrialId, TrialSpec, shard_specs};
 use super::report;
 use super::store::{
-    Appender, BudgetTable, TimingRecord, TrialRecord, budget_path, read_budget, read_rows,
-    sort_canonical, write_budget, write_rows,
+    Appender, BudgetTable, TimingRecord, TrialRecord, budget_path, read_budget, read_records,
+    sort_canonical, write_budget, write_records,
 };
 use crate::TankScene;
 use crate::error::{Error, Result};
@@ -124,15 +124,19 @@ pub fn run(
     write_budget(dir, &budget)?;
 
     let specs = shard_specs(config, options.shard);
-    // Keep the complete rows already written, drop a torn last line, continue.
-    let mut done_trials: Vec<TrialRecord> = read_rows(dir)?;
-    let mut done_timings: Vec<TimingRecord> = read_rows(dir)?;
+    // Keep the trials already done (a complete row in both files), drop a
+    // torn last line, continue.
+    let mut done_trials: Vec<TrialRecord> = read_records(dir)?;
+    let mut done_timings: Vec<TimingRecord> = read_records(dir)?;
     let wanted: HashSet<TrialId> = specs.iter().map(|s| s.id).collect();
-    done_trials.retain(|r| wanted.contains(&r.id) && r.curve.len() == config.frames());
+    let timed: HashSet<TrialId> = done_timings.iter().map(|t| t.id).collect();
+    done_trials.retain(|r| {
+        wanted.contains(&r.id) && timed.contains(&r.id) && r.curve.len() == config.frames()
+    });
     let done: HashSet<TrialId> = done_trials.iter().map(|r| r.id).collect();
     done_timings.retain(|t| done.contains(&t.id));
-    write_rows(dir, &done_trials)?;
-    write_rows(dir, &done_timings)?;
+    write_records(dir, &done_trials)?;
+    write_records(dir, &done_timings)?;
 
     let todo: Vec<&TrialSpec> = specs.iter().filter(|s| !done.contains(&s.id)).collect();
     let sinks = Mutex::new((
@@ -160,8 +164,8 @@ pub fn run(
     })?;
     drop(sinks);
 
-    let trials = read_rows(dir)?;
-    let timings = read_rows(dir)?;
+    let trials = read_records(dir)?;
+    let timings = read_records(dir)?;
     finish(dir, config, options.shard.is_none(), trials, timings)
 }
 
@@ -176,8 +180,8 @@ pub(crate) fn finish(
 ) -> Result<()> {
     sort_canonical(config, &mut trials);
     sort_canonical(config, &mut timings);
-    write_rows(dir, &trials)?;
-    write_rows(dir, &timings)?;
+    write_records(dir, &trials)?;
+    write_records(dir, &timings)?;
     if analyse {
         report::write(dir, config, &trials, &timings)?;
     }

@@ -5,19 +5,21 @@
 //! all are done the files are rewritten in canonical order.
 
 use std::collections::{BTreeMap, HashMap};
-use std::fmt::Write as _;
-use std::fs::File;
-use std::io::Write as _;
+use std::num::NonZeroU64;
 use std::path::{Path, PathBuf};
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
 
 use super::config::SweepConfig;
 use super::plan::{TrialId, trial_specs};
 use crate::FPS;
-use crate::error::{Error, Result};
-use crate::files::{read_text, write_atomic};
+use crate::error::Result;
+use crate::files::{CsvAppender, CsvRow, fields, read_csv, write_csv};
 
 /// The deterministic outcome of one trial (a row of `trials.csv`).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(into = "TrialRow", from = "TrialRow")]
 pub struct TrialRecord {
     /// The trial.
     pub id: TrialId,
@@ -34,14 +36,83 @@ pub struct TrialRecord {
 impl TrialRecord {
     /// Seconds of video until convergence (a frame every 1/30 s); infinite
     /// when the trial never converged.
+    ///
+    /// ```
+    /// use seadock_lab::sweep::{TrialId, TrialRecord};
+    /// let id = TrialId { population: 40, selection_rate: 0.6, mutation_rate: 0.1, trial: 0 };
+    /// let r = TrialRecord { id, seed: 1, generations_per_frame: 9, frames_to_converge: Some(6), curve: vec![0.7; 6] };
+    /// assert_eq!(r.seconds_to_converge(), 0.2);
+    /// let never = TrialRecord { frames_to_converge: None, ..r };
+    /// assert_eq!(never.seconds_to_converge(), f64::INFINITY);
+    /// ```
     pub fn seconds_to_converge(&self) -> f64 {
         self.frames_to_converge
             .map_or(f64::INFINITY, |f| f as f64 / FPS)
     }
 }
 
+/// A row of `trials.csv` as written: the record, its trial's fields spelled
+/// out, and three columns derived for the reader (whether it converged, in
+/// how many simulated seconds, the final fitness), ignored on reading.
+#[derive(Serialize, Deserialize)]
+struct TrialRow {
+    population: usize,
+    #[serde(serialize_with = "fields::shortest")]
+    selection_rate: f64,
+    #[serde(serialize_with = "fields::shortest")]
+    mutation_rate: f64,
+    trial: u32,
+    seed: u64,
+    generations_per_frame: u64,
+    converged: bool,
+    frames_to_converge: Option<u32>,
+    #[serde(serialize_with = "fields::opt_fixed6")]
+    sim_s_to_converge: Option<f64>,
+    #[serde(serialize_with = "fields::fixed6")]
+    final_fitness: f64,
+    #[serde(with = "fields::series4")]
+    curve: Vec<f64>,
+}
+
+impl From<TrialRecord> for TrialRow {
+    fn from(r: TrialRecord) -> Self {
+        let id = r.id;
+        TrialRow {
+            population: id.population,
+            selection_rate: id.selection_rate,
+            mutation_rate: id.mutation_rate,
+            trial: id.trial,
+            seed: r.seed,
+            generations_per_frame: r.generations_per_frame,
+            converged: r.frames_to_converge.is_some(),
+            frames_to_converge: r.frames_to_converge,
+            sim_s_to_converge: r.frames_to_converge.map(|f| f as f64 / FPS),
+            final_fitness: r.curve.last().copied().unwrap_or(f64::NAN),
+            curve: r.curve,
+        }
+    }
+}
+
+impl From<TrialRow> for TrialRecord {
+    fn from(r: TrialRow) -> Self {
+        TrialRecord {
+            id: TrialId {
+                population: r.population,
+                selection_rate: r.selection_rate,
+                mutation_rate: r.mutation_rate,
+                trial: r.trial,
+            },
+            seed: r.seed,
+            generations_per_frame: r.generations_per_frame,
+            frames_to_converge: r.frames_to_converge,
+            curve: r.curve,
+        }
+    }
+}
+
 /// The wall-clock side of one trial (a row of `timings.csv`).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(into = "TimingRow", from = "TimingRow")]
 pub struct TimingRecord {
     /// The trial.
     pub id: TrialId,
@@ -53,187 +124,155 @@ pub struct TimingRecord {
     pub evaluations: u64,
 }
 
-/// A row of one of the record files.
-pub(crate) trait Row: Sized {
-    /// The file's header line.
-    const HEADER: &'static str;
+/// A row of `timings.csv` as written, times to the microsecond.
+#[derive(Serialize, Deserialize)]
+struct TimingRow {
+    population: usize,
+    #[serde(serialize_with = "fields::shortest")]
+    selection_rate: f64,
+    #[serde(serialize_with = "fields::shortest")]
+    mutation_rate: f64,
+    trial: u32,
+    #[serde(serialize_with = "fields::opt_fixed3")]
+    wall_ms_to_converge: Option<f64>,
+    #[serde(serialize_with = "fields::fixed3")]
+    wall_ms_total: f64,
+    evaluations: u64,
+}
+
+impl From<TimingRecord> for TimingRow {
+    fn from(t: TimingRecord) -> Self {
+        TimingRow {
+            population: t.id.population,
+            selection_rate: t.id.selection_rate,
+            mutation_rate: t.id.mutation_rate,
+            trial: t.id.trial,
+            wall_ms_to_converge: t.wall_ms_to_converge,
+            wall_ms_total: t.wall_ms_total,
+            evaluations: t.evaluations,
+        }
+    }
+}
+
+impl From<TimingRow> for TimingRecord {
+    fn from(t: TimingRow) -> Self {
+        TimingRecord {
+            id: TrialId {
+                population: t.population,
+                selection_rate: t.selection_rate,
+                mutation_rate: t.mutation_rate,
+                trial: t.trial,
+            },
+            wall_ms_to_converge: t.wall_ms_to_converge,
+            wall_ms_total: t.wall_ms_total,
+            evaluations: t.evaluations,
+        }
+    }
+}
+
+impl CsvRow for TrialRecord {
+    const HEADER: &'static [&'static str] = &[
+        "population",
+        "selection_rate",
+        "mutation_rate",
+        "trial",
+        "seed",
+        "generations_per_frame",
+        "converged",
+        "frames_to_converge",
+        "sim_s_to_converge",
+        "final_fitness",
+        "curve",
+    ];
+}
+
+impl CsvRow for TimingRecord {
+    const HEADER: &'static [&'static str] = &[
+        "population",
+        "selection_rate",
+        "mutation_rate",
+        "trial",
+        "wall_ms_to_converge",
+        "wall_ms_total",
+        "evaluations",
+    ];
+}
+
+/// A per-trial record kept in a file of the sweep directory.
+pub(crate) trait Record: CsvRow + DeserializeOwned + Clone {
     /// The file's name in the sweep directory.
     const FILE: &'static str;
-    /// The trial the row is about.
+    /// The trial the record is about.
     fn id(&self) -> TrialId;
-    /// The row as a CSV line, without its newline.
-    fn to_csv(&self) -> String;
-    /// The row of a CSV line, or `None` when it is malformed.
-    fn from_csv(line: &str) -> Option<Self>;
 }
 
-fn parse_id(f: &[&str]) -> Option<TrialId> {
-    Some(TrialId {
-        population: f[0].parse().ok()?,
-        selection_rate: f[1].parse().ok()?,
-        mutation_rate: f[2].parse().ok()?,
-        trial: f[3].parse().ok()?,
-    })
-}
-
-fn id_fields(id: &TrialId) -> String {
-    format!(
-        "{},{},{},{}",
-        id.population, id.selection_rate, id.mutation_rate, id.trial
-    )
-}
-
-impl Row for TrialRecord {
-    const HEADER: &'static str = "population,selection_rate,mutation_rate,trial,seed,generations_per_frame,converged,frames_to_converge,sim_s_to_converge,final_fitness,curve";
+impl Record for TrialRecord {
     const FILE: &'static str = "trials.csv";
-
     fn id(&self) -> TrialId {
         self.id
     }
-
-    fn to_csv(&self) -> String {
-        let frames = self
-            .frames_to_converge
-            .map_or(String::new(), |f| f.to_string());
-        let seconds = self
-            .frames_to_converge
-            .map_or(String::new(), |f| format!("{:.6}", f as f64 / FPS));
-        let curve: Vec<String> = self.curve.iter().map(|f| format!("{f:.4}")).collect();
-        format!(
-            "{},{},{},{},{frames},{seconds},{:.6},{}",
-            id_fields(&self.id),
-            self.seed,
-            self.generations_per_frame,
-            self.frames_to_converge.is_some(),
-            self.curve.last().copied().unwrap_or(f64::NAN),
-            curve.join(";")
-        )
-    }
-
-    fn from_csv(line: &str) -> Option<Self> {
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 11 {
-            return None;
-        }
-        Some(TrialRecord {
-            id: parse_id(&f)?,
-            seed: f[4].parse().ok()?,
-            generations_per_frame: f[5].parse().ok()?,
-            frames_to_converge: if f[7].is_empty() {
-                None
-            } else {
-                Some(f[7].parse().ok()?)
-            },
-            curve: f[10]
-                .split(';')
-                .map(|v| v.parse().ok())
-                .collect::<Option<Vec<f64>>>()?,
-        })
-    }
 }
 
-impl Row for TimingRecord {
-    const HEADER: &'static str = "population,selection_rate,mutation_rate,trial,wall_ms_to_converge,wall_ms_total,evaluations";
+impl Record for TimingRecord {
     const FILE: &'static str = "timings.csv";
-
     fn id(&self) -> TrialId {
         self.id
     }
-
-    fn to_csv(&self) -> String {
-        let to = self
-            .wall_ms_to_converge
-            .map_or(String::new(), |m| format!("{m:.3}"));
-        format!(
-            "{},{to},{:.3},{}",
-            id_fields(&self.id),
-            self.wall_ms_total,
-            self.evaluations
-        )
-    }
-
-    fn from_csv(line: &str) -> Option<Self> {
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 7 {
-            return None;
-        }
-        Some(TimingRecord {
-            id: parse_id(&f)?,
-            wall_ms_to_converge: if f[4].is_empty() {
-                None
-            } else {
-                Some(f[4].parse().ok()?)
-            },
-            wall_ms_total: f[5].parse().ok()?,
-            evaluations: f[6].parse().ok()?,
-        })
-    }
 }
 
-/// Writes `rows` as the file of their kind in `dir`, replacing it.
-pub(crate) fn write_rows<T: Row>(dir: &Path, rows: &[T]) -> Result<()> {
-    let mut text = String::from(T::HEADER);
-    text.push('\n');
-    for row in rows {
-        text.push_str(&row.to_csv());
-        text.push('\n');
-    }
-    write_atomic(&dir.join(T::FILE), text)
+/// Writes `records` as the file of their kind in `dir`, replacing it.
+pub(crate) fn write_records<T: Record>(dir: &Path, records: &[T]) -> Result<()> {
+    write_csv(&dir.join(T::FILE), records)
 }
 
-/// Reads the complete rows of the file of their kind in `dir` (none when it
-/// does not exist): a last line without its newline was torn by an
-/// interruption and is dropped.
-pub(crate) fn read_rows<T: Row>(dir: &Path) -> Result<Vec<T>> {
+/// Reads the complete records of the file of their kind in `dir` (none when
+/// it does not exist), dropping a torn last line.
+pub(crate) fn read_records<T: Record>(dir: &Path) -> Result<Vec<T>> {
     let path = dir.join(T::FILE);
     if !path.exists() {
         return Ok(Vec::new());
     }
-    let text = read_text(&path)?;
-    let complete = match text.rfind('\n') {
-        Some(end) => &text[..end],
-        None => "",
-    };
-    Ok(complete.lines().skip(1).filter_map(T::from_csv).collect())
+    read_csv(&path, true)
 }
 
-/// Sorts `rows` into the canonical order of `config`'s trials.
-pub(crate) fn sort_canonical<T: Row>(config: &SweepConfig, rows: &mut [T]) {
+/// Sorts `records` into the canonical order of `config`'s trials.
+pub(crate) fn sort_canonical<T: Record>(config: &SweepConfig, records: &mut [T]) {
     let order: HashMap<TrialId, usize> = trial_specs(config)
         .iter()
         .map(|s| (s.id, s.index))
         .collect();
-    rows.sort_by_key(|r| order.get(&r.id()).copied().unwrap_or(usize::MAX));
+    records.sort_by_key(|r| order.get(&r.id()).copied().unwrap_or(usize::MAX));
 }
 
-/// Appends rows to a record file as trials finish, flushing each, so that an
-/// interruption loses at most the row being written.
-pub(crate) struct Appender {
-    path: PathBuf,
-    file: File,
-}
+/// Appends the records of one kind to their file in a sweep directory as
+/// trials finish.
+pub(crate) struct Appender(CsvAppender);
 
 impl Appender {
     /// Opens the file of kind `T` in `dir`, which must exist, for appending.
-    pub(crate) fn open<T: Row>(dir: &Path) -> Result<Self> {
-        let path = dir.join(T::FILE);
-        let file = std::fs::OpenOptions::new()
-            .append(true)
-            .open(&path)
-            .map_err(|e| Error::io(&path, e))?;
-        Ok(Appender { path, file })
+    pub(crate) fn open<T: Record>(dir: &Path) -> Result<Self> {
+        CsvAppender::open(&dir.join(T::FILE)).map(Appender)
     }
 
-    /// Appends one row and flushes it.
-    pub(crate) fn append<T: Row>(&mut self, row: &T) -> Result<()> {
-        writeln!(self.file, "{}", row.to_csv())
-            .and_then(|_| self.file.flush())
-            .map_err(|e| Error::io(&self.path, e))
+    /// Appends one record and flushes it.
+    pub(crate) fn append<T: Record>(&mut self, record: &T) -> Result<()> {
+        self.0.append(record)
     }
 }
 
 /// Generations per frame for each population, as `budget.csv` holds them.
 pub type BudgetTable = BTreeMap<usize, u64>;
+
+/// A row of `budget.csv`: a frame always gets a generation.
+#[derive(Serialize, Deserialize)]
+struct BudgetRow {
+    population: usize,
+    generations_per_frame: NonZeroU64,
+}
+
+impl CsvRow for BudgetRow {
+    const HEADER: &'static [&'static str] = &["population", "generations_per_frame"];
+}
 
 /// The `budget.csv` of a sweep directory.
 pub(crate) fn budget_path(dir: &Path) -> PathBuf {
@@ -242,45 +281,48 @@ pub(crate) fn budget_path(dir: &Path) -> PathBuf {
 
 /// Writes `budget` as the `budget.csv` of `dir`.
 pub(crate) fn write_budget(dir: &Path, budget: &BudgetTable) -> Result<()> {
-    let mut text = String::from("population,generations_per_frame\n");
-    for (p, g) in budget {
-        let _ = writeln!(text, "{p},{g}");
-    }
-    write_atomic(&budget_path(dir), text)
+    let rows: Vec<BudgetRow> = budget
+        .iter()
+        .filter_map(|(&population, &g)| {
+            Some(BudgetRow {
+                population,
+                generations_per_frame: NonZeroU64::new(g)?,
+            })
+        })
+        .collect();
+    write_csv(&budget_path(dir), &rows)
 }
 
-/// Reads a `budget.csv` (to share a native budget between shards).
+/// Reads a `budget.csv` (to share a native budget between shards): the
+/// header `population,generations_per_frame`, then a row per population with
+/// at least one generation.
+///
+/// ```
+/// let dir = tempfile::tempdir()?;
+/// let path = dir.path().join("budget.csv");
+/// std::fs::write(&path, "population,generations_per_frame\n10,37\n40,9\n")?;
+/// let budget = seadock_lab::sweep::read_budget(&path)?;
+/// assert_eq!(budget[&40], 9);
+/// std::fs::write(&path, "population,generations_per_frame\n10,0\n")?;
+/// let e = seadock_lab::sweep::read_budget(&path).unwrap_err().to_string();
+/// assert!(e.contains("budget.csv: line 2: "), "{e}");
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn read_budget(path: &Path) -> Result<BudgetTable> {
-    let text = read_text(path)?;
-    let mut table = BudgetTable::new();
-    for (i, line) in text
-        .lines()
-        .enumerate()
-        .skip(1)
-        .filter(|(_, l)| !l.trim().is_empty())
-    {
-        let parsed = line
-            .split_once(',')
-            .and_then(|(p, g)| Some((p.trim().parse().ok()?, g.trim().parse().ok()?)));
-        let (p, g) = parsed
-            .filter(|&(_, g): &(usize, u64)| g >= 1)
-            .ok_or_else(|| Error::Csv {
-                path: path.to_path_buf(),
-                line: Some(i as u64 + 1),
-                message: "expected population,generations".into(),
-            })?;
-        table.insert(p, g);
-    }
-    Ok(table)
+    let rows: Vec<BudgetRow> = read_csv(path, false)?;
+    Ok(rows
+        .into_iter()
+        .map(|r| (r.population, r.generations_per_frame.get()))
+        .collect())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::files::tests::assert_header;
 
-    #[test]
-    fn rows_round_trip_through_csv() {
-        let r = TrialRecord {
+    fn record() -> TrialRecord {
+        TrialRecord {
             id: TrialId {
                 population: 40,
                 selection_rate: 0.6,
@@ -291,17 +333,62 @@ mod tests {
             generations_per_frame: 9,
             frames_to_converge: Some(4),
             curve: vec![0.1, 0.35, 0.5, 0.61],
-        };
-        assert_eq!(TrialRecord::from_csv(&r.to_csv()), Some(r.clone()));
+        }
+    }
+
+    #[test]
+    fn records_round_trip_through_their_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let r = record();
         let never = TrialRecord {
             frames_to_converge: None,
-            ..r
+            id: TrialId { trial: 8, ..r.id },
+            ..r.clone()
         };
-        assert_eq!(TrialRecord::from_csv(&never.to_csv()), Some(never));
+        assert_header(&r);
+        write_records(dir.path(), &[r.clone(), never.clone()]).unwrap();
+        let text = std::fs::read_to_string(dir.path().join("trials.csv")).unwrap();
         assert_eq!(
-            TrialRecord::from_csv("40,0.6,0.05,7,1"),
-            None,
-            "a torn line is dropped"
+            text.lines().nth(1),
+            Some("40,0.6,0.05,7,123456789,9,true,4,0.133333,0.610000,0.1000;0.3500;0.5000;0.6100")
         );
+        assert_eq!(
+            text.lines().nth(2),
+            Some("40,0.6,0.05,8,123456789,9,false,,,0.610000,0.1000;0.3500;0.5000;0.6100")
+        );
+        assert_eq!(
+            read_records::<TrialRecord>(dir.path()).unwrap(),
+            [r.clone(), never]
+        );
+
+        let t = TimingRecord {
+            id: r.id,
+            wall_ms_to_converge: None,
+            wall_ms_total: 12.5,
+            evaluations: 400,
+        };
+        assert_header(&t);
+        write_records(dir.path(), std::slice::from_ref(&t)).unwrap();
+        assert_eq!(read_records::<TimingRecord>(dir.path()).unwrap(), [t]);
+    }
+
+    #[test]
+    fn budgets_round_trip_and_name_a_bad_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let budget: BudgetTable = [(10, 37), (40, 9)].into();
+        assert_header(&BudgetRow {
+            population: 10,
+            generations_per_frame: NonZeroU64::MIN,
+        });
+        write_budget(dir.path(), &budget).unwrap();
+        let path = budget_path(dir.path());
+        assert_eq!(
+            std::fs::read_to_string(&path).unwrap(),
+            "population,generations_per_frame\n10,37\n40,9\n"
+        );
+        assert_eq!(read_budget(&path).unwrap(), budget);
+        std::fs::write(&path, "population,generations_per_frame\n10,37\n40,nine\n").unwrap();
+        let e = read_budget(&path).unwrap_err().to_string();
+        assert!(e.contains("budget.csv: line 3: "), "{e}");
     }
 }

@@ -180,9 +180,11 @@ impl<W: Write> RecordSink for JsonLines<W> {
     }
 }
 
-/// CSV with a header naming every column, ball columns by the balls' names.
+/// CSV with a header naming every column, ball columns by the balls' names
+/// (`red_x_mm`, …), written by the csv crate: a name with a comma or a quote
+/// is quoted as CSV requires. Numbers are written as Rust prints them.
 pub struct Csv<W: Write> {
-    out: W,
+    out: csv::Writer<W>,
     name: String,
     header_written: bool,
 }
@@ -191,44 +193,54 @@ impl<W: Write> Csv<W> {
     /// A sink on `out`; `name` names it in errors.
     pub fn new(out: W, name: impl Into<String>) -> Self {
         Csv {
-            out,
+            out: csv::WriterBuilder::new()
+                .has_headers(false)
+                .from_writer(out),
             name: name.into(),
             header_written: false,
         }
+    }
+
+    /// The header of a track whose balls are those of `e`.
+    fn header(e: &EstimateRecord) -> Vec<String> {
+        const POSE: [&str; 11] = [
+            "frame", "t_s", "detected", "fitness", "x_mm", "y_mm", "z_mm", "qw", "qx", "qy", "qz",
+        ];
+        let mut columns: Vec<String> = POSE.map(String::from).to_vec();
+        for b in &e.balls {
+            columns.extend(["x", "y", "z"].map(|axis| format!("{}_{axis}_mm", b.name)));
+        }
+        columns.extend(["generations", "evaluations", "elapsed_ms"].map(String::from));
+        columns
     }
 }
 
 impl<W: Write> RecordSink for Csv<W> {
     fn write(&mut self, r: &FrameRecord) -> Result<()> {
         let e = &r.estimate;
-        let mut text = String::new();
+        let io = |e: csv::Error| Error::io(&self.name, e.into());
         if !self.header_written {
-            text.push_str("frame,t_s,detected,fitness,x_mm,y_mm,z_mm,qw,qx,qy,qz");
-            for b in &e.balls {
-                let n = &b.name;
-                text.push_str(&format!(",{n}_x_mm,{n}_y_mm,{n}_z_mm"));
-            }
-            text.push_str(",generations,evaluations,elapsed_ms\n");
+            self.out.write_record(Self::header(e)).map_err(io)?;
             self.header_written = true;
         }
-        let [x, y, z] = e.pose.position_mm;
-        let [qw, qx, qy, qz] = e.pose.quaternion_wxyz;
-        text.push_str(&format!(
-            "{},{},{},{},{x},{y},{z},{qw},{qx},{qy},{qz}",
-            r.frame, r.t_s, e.detected, e.fitness
-        ));
+        let mut row = vec![
+            r.frame.to_string(),
+            r.t_s.to_string(),
+            e.detected.to_string(),
+            e.fitness.to_string(),
+        ];
+        row.extend(e.pose.position_mm.iter().map(f64::to_string));
+        row.extend(e.pose.quaternion_wxyz.iter().map(f64::to_string));
         for b in &e.balls {
-            let [bx, by, bz] = b.center_mm;
-            text.push_str(&format!(",{bx},{by},{bz}"));
+            row.extend(b.center_mm.iter().map(f64::to_string));
         }
-        text.push_str(&format!(
-            ",{},{},{}\n",
-            e.generations, e.evaluations, e.elapsed_ms
-        ));
-        self.out
-            .write_all(text.as_bytes())
-            .and_then(|_| self.out.flush())
-            .map_err(|e| Error::io(&self.name, e))
+        row.extend([
+            e.generations.to_string(),
+            e.evaluations.to_string(),
+            e.elapsed_ms.to_string(),
+        ]);
+        self.out.write_record(&row).map_err(io)?;
+        self.out.flush().map_err(|e| Error::io(&self.name, e))
     }
 }
 
@@ -308,7 +320,33 @@ mod tests {
         let text = String::from_utf8(buf).unwrap();
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines.len(), 3);
-        assert!(lines[0].contains("red_x_mm"));
-        assert_eq!(lines[0].split(',').count(), lines[1].split(',').count());
+        assert_eq!(
+            lines[0],
+            "frame,t_s,detected,fitness,x_mm,y_mm,z_mm,qw,qx,qy,qz,red_x_mm,red_y_mm,red_z_mm,generations,evaluations,elapsed_ms"
+        );
+        assert_eq!(
+            lines[1],
+            "3,0.1,true,0.876543,0,0,0,1,0,0,0,1,2,3,10,400,1.234"
+        );
+        assert_eq!(lines[1], lines[2]);
+    }
+
+    #[test]
+    fn csv_quotes_a_ball_name_that_needs_it() {
+        let mut r = record();
+        r.estimate.balls[0].name = "big, \"red\"".into();
+        let mut buf = Vec::new();
+        Csv::new(&mut buf, "mem").write(&r).unwrap();
+        let text = String::from_utf8(buf).unwrap();
+        assert!(
+            text.contains(r#","big, ""red""_x_mm","#),
+            "the name is quoted, its quotes doubled: {text}"
+        );
+        let mut reader = csv::Reader::from_reader(text.as_bytes());
+        let header = reader.headers().unwrap().clone();
+        let row = reader.records().next().unwrap().unwrap();
+        assert_eq!(header.len(), row.len());
+        assert_eq!(&header[11], "big, \"red\"_x_mm");
+        assert_eq!(&row[11], "1");
     }
 }

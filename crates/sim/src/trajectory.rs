@@ -6,6 +6,7 @@ use std::path::Path;
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::RngExt;
 use rand_pcg::Pcg64Mcg;
+use serde::Deserialize;
 
 use seadock_core::camera::{Side, StereoRig};
 use seadock_core::error::{Error, Result, read_text};
@@ -87,48 +88,100 @@ impl Trajectory {
         }
     }
 
-    /// Reads keyframes from CSV with the header [`TRAJECTORY_CSV_HEADER`].
+    /// Reads keyframes from CSV with the header [`TRAJECTORY_CSV_HEADER`]
+    /// (fields may be padded with spaces; blank lines and lines starting
+    /// with `#` are skipped), times increasing. Errors name the file and line.
     pub fn load_csv(path: &Path) -> Result<Self> {
         let text = read_text(path)?;
-        let err = |line: usize, m: String| Error::Trajectory {
+        let err = |line: u64, m: &str| Error::Trajectory {
             path: path.to_path_buf(),
             message: format!("line {line}: {m}"),
         };
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
-        match lines.next() {
-            Some((_, header)) if header.replace(' ', "") == TRAJECTORY_CSV_HEADER => {}
-            Some((i, _)) => {
+        let mut reader = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .comment(Some(b'#'))
+            .trim(csv::Trim::All)
+            .flexible(true)
+            .from_reader(text.as_bytes());
+        let line_of = |r: &csv::StringRecord| r.position().map_or(1, csv::Position::line);
+        let mut records = reader.records().filter(|r| {
+            // A line of spaces is a record of one empty field: blank too.
+            !matches!(r, Ok(r) if r.iter().all(str::is_empty))
+        });
+        let mut next = || {
+            records.next().map(|r| {
+                r.map_err(|e| {
+                    let line = e.position().map_or(1, csv::Position::line);
+                    err(line, &e.to_string())
+                })
+            })
+        };
+        match next().transpose()? {
+            Some(h) if h.iter().eq(TRAJECTORY_CSV_HEADER.split(',')) => {}
+            Some(h) => {
                 return Err(err(
-                    i + 1,
-                    format!("expected the header {TRAJECTORY_CSV_HEADER}"),
+                    line_of(&h),
+                    &format!("expected the header {TRAJECTORY_CSV_HEADER}"),
                 ));
             }
-            None => return Err(err(1, "empty file".into())),
+            None => return Err(err(1, "empty file")),
         }
         let mut keys: Vec<Keyframe> = Vec::new();
-        for (i, line) in lines {
-            let values = line
-                .split(',')
-                .map(|v| v.trim().parse::<f64>().ok().filter(|x| x.is_finite()))
-                .collect::<Option<Vec<f64>>>()
-                .filter(|v| v.len() == 7)
-                .ok_or_else(|| err(i + 1, "expected 7 finite numbers".into()))?;
-            if keys.last().is_some_and(|k| values[0] <= k.t_s) {
-                return Err(err(i + 1, "times must increase".into()));
+        while let Some(record) = next().transpose()? {
+            let line = line_of(&record);
+            let row: KeyframeRow = Some(&record)
+                .filter(|r| r.len() == 7)
+                .and_then(|r| r.deserialize(None).ok())
+                .filter(KeyframeRow::is_finite)
+                .ok_or_else(|| err(line, "expected 7 finite numbers"))?;
+            if keys.last().is_some_and(|k| row.t_s <= k.t_s) {
+                return Err(err(line, "times must increase"));
             }
-            keys.push(Keyframe {
-                t_s: values[0],
-                position_mm: [values[1], values[2], values[3]],
-                rpy_deg: [values[4], values[5], values[6]],
-            });
+            keys.push(row.into());
         }
         if keys.is_empty() {
-            return Err(err(2, "no keyframes".into()));
+            return Err(err(2, "no keyframes"));
         }
         Ok(Trajectory::Keyframes(keys))
+    }
+}
+
+/// A row of a trajectory CSV file, its columns in the order of
+/// [`TRAJECTORY_CSV_HEADER`].
+#[derive(Debug, Deserialize)]
+struct KeyframeRow {
+    t_s: f64,
+    x_mm: f64,
+    y_mm: f64,
+    z_mm: f64,
+    roll_deg: f64,
+    pitch_deg: f64,
+    yaw_deg: f64,
+}
+
+impl KeyframeRow {
+    fn is_finite(&self) -> bool {
+        [
+            self.t_s,
+            self.x_mm,
+            self.y_mm,
+            self.z_mm,
+            self.roll_deg,
+            self.pitch_deg,
+            self.yaw_deg,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
+    }
+}
+
+impl From<KeyframeRow> for Keyframe {
+    fn from(r: KeyframeRow) -> Self {
+        Keyframe {
+            t_s: r.t_s,
+            position_mm: [r.x_mm, r.y_mm, r.z_mm],
+            rpy_deg: [r.roll_deg, r.pitch_deg, r.yaw_deg],
+        }
     }
 }
 
@@ -279,6 +332,58 @@ mod tests {
         .unwrap();
         let msg = Trajectory::load_csv(&bad).unwrap_err().to_string();
         assert!(msg.contains("b.csv") && msg.contains("line 3"), "{msg}");
+        // Comments, blank lines and padding are allowed; lines keep their numbers.
+        let padded = dir.path().join("p.csv");
+        let header = TRAJECTORY_CSV_HEADER.replace(',', ", ");
+        std::fs::write(
+            &padded,
+            format!("# approach\n\n{header}\n 0, 600,0,0,0,0,0\n   \n# hold\n1,500,0,0,0,0,0\n0.5,1,2,3,4,5,6\n"),
+        )
+        .unwrap();
+        let msg = Trajectory::load_csv(&padded).unwrap_err().to_string();
+        assert!(msg.ends_with("p.csv: line 8: times must increase"), "{msg}");
+        for (name, text, expected) in [
+            ("e.csv", "# nothing\n".to_string(), "line 1: empty file"),
+            ("h.csv", "t,x\n".to_string(), "line 1: expected the header"),
+            (
+                "n.csv",
+                format!("{TRAJECTORY_CSV_HEADER}\n"),
+                "line 2: no keyframes",
+            ),
+            (
+                "s.csv",
+                format!("{TRAJECTORY_CSV_HEADER}\n0,1,2\n"),
+                "line 2: expected 7 finite numbers",
+            ),
+            (
+                "i.csv",
+                format!("{TRAJECTORY_CSV_HEADER}\n0,1,2,3,4,5,inf\n"),
+                "line 2: expected 7 finite numbers",
+            ),
+        ] {
+            let path = dir.path().join(name);
+            std::fs::write(&path, text).unwrap();
+            let msg = Trajectory::load_csv(&path).unwrap_err().to_string();
+            assert!(msg.contains(name) && msg.contains(expected), "{msg}");
+        }
+        let keys = Trajectory::Keyframes(vec![
+            Keyframe {
+                t_s: 0.0,
+                position_mm: [600.0, 0.0, 0.0],
+                rpy_deg: [0.0; 3],
+            },
+            Keyframe {
+                t_s: 1.0,
+                position_mm: [500.0, 0.0, 0.0],
+                rpy_deg: [0.0; 3],
+            },
+        ]);
+        std::fs::write(
+            &padded,
+            format!("{header}\n\n0, 600,0,0,0,0,0\n# hold\n1,500,0,0,0,0,0\n"),
+        )
+        .unwrap();
+        assert_eq!(Trajectory::load_csv(&padded).unwrap(), keys);
     }
 
     #[test]

@@ -90,6 +90,35 @@ pub struct RunOptions {
 
 /// Runs (or resumes) a sweep into `dir`, calling `progress(done, total)` as
 /// trials finish; writes the analysis unless it is a shard.
+///
+/// A directory that already holds a sweep is refused unless
+/// `options.resume`, and then only with the settings it started with.
+///
+/// ```
+/// use seadock_lab::sweep::{BudgetMode, RunOptions, SweepConfig, run};
+/// use seadock_lab::Error;
+/// // One combination, two trials of three frames.
+/// let config = SweepConfig {
+///     populations: vec![10],
+///     selection_rates: vec![0.6],
+///     mutation_rates: vec![0.1],
+///     trials: 2,
+///     horizon_s: 0.1,
+///     ..SweepConfig::quick(BudgetMode::Paper)
+/// };
+/// let dir = tempfile::tempdir()?;
+/// run(dir.path(), &config, &RunOptions::default(), &|_, _| {})?;
+/// let trials = std::fs::read_to_string(dir.path().join("trials.csv"))?;
+/// assert_eq!(trials.lines().count(), 1 + 2, "a header and a row per trial");
+/// assert!(dir.path().join("report.md").exists());
+///
+/// let again = run(dir.path(), &config, &RunOptions::default(), &|_, _| {});
+/// assert!(matches!(again, Err(Error::SweepExists { .. })));
+/// let resumed = RunOptions { resume: true, ..RunOptions::default() };
+/// run(dir.path(), &config, &resumed, &|_, _| {})?;
+/// assert_eq!(std::fs::read_to_string(dir.path().join("trials.csv"))?, trials);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn run(
     dir: &Path,
     config: &SweepConfig,
@@ -97,6 +126,10 @@ pub fn run(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<()> {
     config.validate()?;
+    // A given budget is checked before anything is written.
+    if let Some(given) = &options.native_budget {
+        covers(config, given)?;
+    }
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let manifest = Manifest {
         config: config.clone(),
@@ -230,8 +263,14 @@ fn budget_for(
             }
         }
     };
-    if let Some(&population) = config.populations.iter().find(|p| !table.contains_key(p)) {
-        return Err(Error::NoBudget { population });
-    }
+    covers(config, &table)?;
     Ok(table)
+}
+
+/// Checks that `table` has a generation count for every population.
+fn covers(config: &SweepConfig, table: &BudgetTable) -> Result<()> {
+    match config.populations.iter().find(|p| !table.contains_key(p)) {
+        Some(&population) => Err(Error::NoBudget { population }),
+        None => Ok(()),
+    }
 }

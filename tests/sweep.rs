@@ -144,3 +144,75 @@ fn a_resumed_sweep_equals_an_uninterrupted_one() {
     assert_eq!(other.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&other.stderr).contains("--resume"));
 }
+
+#[test]
+fn bad_settings_and_files_are_refused_by_flag_or_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = out.to_str().unwrap();
+    let budget = dir.path().join("bad-budget.csv");
+    std::fs::write(&budget, "population,generations_per_frame\n10,many\n").unwrap();
+    let short = dir.path().join("short-budget.csv");
+    std::fs::write(&short, "population,generations_per_frame\n10,37\n").unwrap();
+    let not_a_sweep = dir.path().join("not-a-sweep");
+    std::fs::create_dir(&not_a_sweep).unwrap();
+    let cases: [(Vec<&str>, &[&str]); 8] = [
+        (vec!["sweep", "--out", o, "--trials", "0"], &["--trials"]),
+        (
+            vec!["sweep", "--out", o, "--populations", "10,1"],
+            &["--populations"],
+        ),
+        (
+            vec!["sweep", "--out", o, "--selection-rates", "0"],
+            &["--selection-rates"],
+        ),
+        (
+            vec!["sweep", "--out", o, "--mutation-rates", "1.5"],
+            &["--mutation-rates"],
+        ),
+        (
+            vec!["sweep", "--out", o, "--shard", "4/3"],
+            &["--shard", "K/N"],
+        ),
+        (
+            vec![
+                "sweep",
+                "--out",
+                o,
+                "--budget",
+                "native",
+                "--native-budget",
+                budget.to_str().unwrap(),
+            ],
+            &["bad-budget.csv: line 2: "],
+        ),
+        (
+            vec![
+                "sweep",
+                "--out",
+                o,
+                "--budget",
+                "native",
+                "--populations",
+                "10,40",
+                "--native-budget",
+                short.to_str().unwrap(),
+            ],
+            &["--native-budget", "population 40"],
+        ),
+        (
+            vec!["sweep", "merge", not_a_sweep.to_str().unwrap(), "--out", o],
+            &["not-a-sweep", "sweep.toml"],
+        ),
+    ];
+    for (args, expected) in cases {
+        let run = seadock(&args);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{args:?}: {stderr}");
+        assert_eq!(stderr.trim().lines().count(), 1, "{args:?}: {stderr}");
+        for e in expected {
+            assert!(stderr.contains(e), "{args:?}: {stderr}");
+        }
+    }
+    assert!(!out.exists(), "nothing was written");
+}

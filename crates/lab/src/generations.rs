@@ -22,6 +22,13 @@ pub const FIG8_POPULATIONS: [usize; 11] = [10, 20, 40, 60, 80, 100, 160, 240, 32
 
 /// Checks that `populations` is not empty and that each lies in the range
 /// RM-GA accepts, 2..=100000; the error names the field `populations`.
+///
+/// ```
+/// use seadock_lab::generations::check_populations;
+/// assert!(check_populations(&[10, 40]).is_ok());
+/// assert_eq!(check_populations(&[10, 1]).unwrap_err().field, "populations");
+/// assert!(check_populations(&[]).is_err());
+/// ```
 pub fn check_populations(populations: &[usize]) -> Result<(), ConfigError> {
     if populations.is_empty() || populations.iter().any(|&p| !(2..=100_000).contains(&p)) {
         return Err(ConfigError::new(
@@ -35,6 +42,13 @@ pub fn check_populations(populations: &[usize]) -> Result<(), ConfigError> {
 /// The generations the paper's PC completed in 33 ms at `population`: Fig. 8
 /// falls as about 370 / population (37 at 10, 9 at 40, 1 from 360 on), and at
 /// least one generation always ran.
+///
+/// ```
+/// use seadock_lab::generations::paper_generations;
+/// assert_eq!(paper_generations(10), 37);
+/// assert_eq!(paper_generations(40), 9);
+/// assert_eq!(paper_generations(500), 1);
+/// ```
 pub fn paper_generations(population: usize) -> u64 {
     ((370.0 / population as f64).round() as u64).max(1)
 }

@@ -67,6 +67,21 @@ fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
 }
 
 /// Draws panels on a grid of `rows` × `cols` into a PNG of `size` pixels.
+///
+/// ```
+/// use seadock_lab::plot::{Panel, Rgb, Series, panels_png};
+/// let panel = Panel {
+///     title: "a line",
+///     x_label: "x",
+///     y_label: "y",
+///     series: vec![Series { label: "y = 2x", points: vec![(0.0, 0.0), (1.0, 2.0)], color: Rgb(31, 119, 180) }],
+/// };
+/// let dir = tempfile::tempdir()?;
+/// let path = dir.path().join("line.png");
+/// panels_png(&path, (400, 300), 1, 1, &[panel])?;
+/// assert_eq!(image::image_dimensions(&path)?, (400, 300));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn panels_png(
     path: &Path,
     size: (u32, u32),

@@ -15,6 +15,13 @@ pub struct Quartiles {
 }
 
 /// The quartiles of `values` (infinite when more than that share did not converge).
+///
+/// ```
+/// use seadock_lab::stats::quartiles;
+/// let q = quartiles(&[0.2, 0.1, f64::INFINITY, 0.3]).unwrap();
+/// assert_eq!((q.q1, q.median, q.q3), (0.1, 0.2, 0.3));
+/// assert_eq!(quartiles(&[]), None);
+/// ```
 pub fn quartiles(values: &[f64]) -> Option<Quartiles> {
     Some(Quartiles {
         q1: quantile(values, 0.25)?,
@@ -27,6 +34,15 @@ pub fn quartiles(values: &[f64]) -> Option<Quartiles> {
 /// from the same distribution (normal approximation with tie correction;
 /// non-converged trials tie with each other and rank above all others).
 /// `None` when either set is empty or all values tie.
+///
+/// ```
+/// use seadock_lab::stats::mann_whitney_p;
+/// let fast = [0.1, 0.12, 0.15, 0.11, 0.13, 0.14, 0.1, 0.12];
+/// let slow = [0.3, 0.25, f64::INFINITY, 0.28, 0.35, 0.4, 0.27, f64::INFINITY];
+/// assert!(mann_whitney_p(&fast, &slow).unwrap() < 0.01);
+/// assert!(mann_whitney_p(&fast, &fast).unwrap() > 0.9);
+/// assert_eq!(mann_whitney_p(&[f64::INFINITY; 4], &[f64::INFINITY; 4]), None);
+/// ```
 pub fn mann_whitney_p(a: &[f64], b: &[f64]) -> Option<f64> {
     let (n1, n2) = (a.len() as f64, b.len() as f64);
     if a.is_empty() || b.is_empty() {

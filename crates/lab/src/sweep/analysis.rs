@@ -85,6 +85,36 @@ fn by_rank(a: &&Combination, b: &&Combination) -> Ordering {
 }
 
 /// The statistics of every combination present in `trials`, in canonical order.
+///
+/// ```
+/// use seadock_lab::sweep::{BudgetMode, SweepConfig, TrialId, TrialRecord, best_of, combinations};
+/// let config = SweepConfig {
+///     populations: vec![10],
+///     selection_rates: vec![0.4, 0.8],
+///     mutation_rates: vec![0.1],
+///     ..SweepConfig::quick(BudgetMode::Paper)
+/// };
+/// // Selection 0.4 converges at frames 3 and 5; 0.8 once at frame 3, once never.
+/// let record = |selection_rate, trial, frames: Option<u32>| TrialRecord {
+///     id: TrialId { population: 10, selection_rate, mutation_rate: 0.1, trial },
+///     seed: 0,
+///     generations_per_frame: 37,
+///     frames_to_converge: frames,
+///     curve: vec![0.5, 0.7],
+/// };
+/// let trials = [
+///     record(0.4, 0, Some(3)),
+///     record(0.4, 1, Some(5)),
+///     record(0.8, 0, Some(3)),
+///     record(0.8, 1, None),
+/// ];
+/// let combos = combinations(&config, &trials, &[]);
+/// assert_eq!(combos.len(), 2);
+/// assert_eq!((combos[0].seconds.median, combos[0].not_converged), (0.1, 0));
+/// assert_eq!((combos[1].seconds.q3, combos[1].not_converged), (f64::INFINITY, 1));
+/// // Same median (0.1 s): fewer non-converged trials win.
+/// assert_eq!(best_of(&combos, 10).unwrap().selection_rate, 0.4);
+/// ```
 pub fn combinations(
     config: &SweepConfig,
     trials: &[TrialRecord],

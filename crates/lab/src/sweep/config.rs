@@ -90,6 +90,18 @@ impl SweepConfig {
     }
 
     /// Checks the ranges, naming the field that is out of range.
+    ///
+    /// ```
+    /// use seadock_lab::sweep::{BudgetMode, SweepConfig};
+    /// let mut config = SweepConfig::quick(BudgetMode::Paper);
+    /// assert!(config.validate().is_ok());
+    /// assert_eq!(config.frames(), 30);
+    /// config.trials = 0;
+    /// assert_eq!(config.validate().unwrap_err().field, "trials");
+    /// config.trials = 1;
+    /// config.horizon_s = 0.01;
+    /// assert_eq!(config.validate().unwrap_err().field, "horizon_s");
+    /// ```
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_populations(&self.populations)?;
         if self.selection_rates.is_empty()
@@ -130,6 +142,15 @@ pub struct Shard {
 
 impl Shard {
     /// Whether the trial at canonical index `index` belongs to this share.
+    ///
+    /// ```
+    /// use seadock_lab::sweep::Shard;
+    /// let shard: Shard = "2/3".parse()?;
+    /// assert_eq!(shard, Shard { index: 2, count: 3 });
+    /// assert!(shard.contains(1) && shard.contains(4) && !shard.contains(2));
+    /// assert!("4/3".parse::<Shard>().is_err());
+    /// # Ok::<(), seadock_lab::sweep::ParseShardError>(())
+    /// ```
     pub fn contains(&self, index: usize) -> bool {
         index % self.count as usize == self.index as usize - 1
     }

@@ -16,6 +16,35 @@ use crate::error::{Error, Result};
 /// Joins the shard directories of one sweep into `out`, as one run would have
 /// written it: the shards must share their configuration and budget, and
 /// every trial must be present exactly once.
+///
+/// ```
+/// use seadock_lab::sweep::{BudgetMode, RunOptions, Shard, SweepConfig, merge, run};
+/// use seadock_lab::Error;
+/// let config = SweepConfig {
+///     populations: vec![10],
+///     selection_rates: vec![0.6],
+///     mutation_rates: vec![0.1],
+///     trials: 3,
+///     horizon_s: 0.1,
+///     ..SweepConfig::quick(BudgetMode::Paper)
+/// };
+/// let dir = tempfile::tempdir()?;
+/// let shards: Vec<_> = (1..=2).map(|k| dir.path().join(format!("shard{k}"))).collect();
+/// for (k, shard_dir) in (1..=2).zip(&shards) {
+///     let options = RunOptions { shard: Some(Shard { index: k, count: 2 }), ..RunOptions::default() };
+///     run(shard_dir, &config, &options, &|_, _| {})?;
+/// }
+/// let whole = dir.path().join("whole");
+/// run(&whole, &config, &RunOptions::default(), &|_, _| {})?;
+/// let merged = dir.path().join("merged");
+/// merge(&shards, &merged)?;
+/// let trials = |d: &std::path::Path| std::fs::read_to_string(d.join("trials.csv"));
+/// assert_eq!(trials(&merged)?, trials(&whole)?);
+///
+/// let half = merge(&shards[..1], &dir.path().join("half"));
+/// assert!(matches!(half, Err(Error::MissingTrial { trial: 1, .. })));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn merge(shard_dirs: &[PathBuf], out: &Path) -> Result<()> {
     let first = shard_dirs.first().ok_or(Error::NoShards)?;
     let config = Manifest::read(first)?.config;

@@ -68,6 +68,16 @@ pub struct TrialSpec {
 /// Every trial of a configuration, in canonical order (population, selection
 /// rate, mutation rate, trial). A trial's seed depends on the sweep's seed
 /// and on the trial's place in the grid, not on how many trials there are.
+///
+/// ```
+/// use seadock_lab::sweep::{BudgetMode, SweepConfig, trial_specs};
+/// let config = SweepConfig::quick(BudgetMode::Paper);
+/// let specs = trial_specs(&config);
+/// assert_eq!(specs.len(), 5 * 4 * 3 * 2);
+/// assert_eq!((specs[1].id.population, specs[1].id.trial), (10, 1));
+/// assert!(specs.iter().enumerate().all(|(i, s)| s.index == i));
+/// assert_ne!(specs[0].seed, specs[1].seed);
+/// ```
 pub fn trial_specs(config: &SweepConfig) -> Vec<TrialSpec> {
     let mut specs = Vec::new();
     for &population in &config.populations {
@@ -97,6 +107,14 @@ pub fn trial_specs(config: &SweepConfig) -> Vec<TrialSpec> {
 }
 
 /// The trials a run executes: all of them, or those of one shard.
+///
+/// ```
+/// use seadock_lab::sweep::{BudgetMode, Shard, SweepConfig, shard_specs};
+/// let config = SweepConfig::quick(BudgetMode::Paper);
+/// let second = shard_specs(&config, Some(Shard { index: 2, count: 8 }));
+/// assert_eq!(second.len(), 120 / 8);
+/// assert!(second.iter().all(|s| s.index % 8 == 1));
+/// ```
 pub fn shard_specs(config: &SweepConfig, shard: Option<Shard>) -> Vec<TrialSpec> {
     trial_specs(config)
         .into_iter()

@@ -175,7 +175,7 @@ fn spread(c: &Combination) -> String {
 
 /// Writes `combinations.csv`, `table1.csv`, `table2.csv`, the figures and
 /// `report.md` into `dir`.
-pub fn write(
+pub(crate) fn write(
     dir: &Path,
     config: &SweepConfig,
     trials: &[TrialRecord],

@@ -75,23 +75,13 @@ pub fn mann_whitney_p(a: &[f64], b: &[f64]) -> Option<f64> {
         return None;
     }
     let z = (u - n1 * n2 / 2.0).abs() / variance.sqrt();
-    Some((2.0 * (1.0 - standard_normal_cdf(z))).clamp(0.0, 1.0))
+    Some((2.0 * standard_normal_cdf(-z)).clamp(0.0, 1.0))
 }
 
-/// Φ(z), by the Abramowitz–Stegun 7.1.26 approximation of erf (error < 1.5e-7).
+/// Φ(z), the standard normal distribution function, through libm's erfc
+/// (accurate in the tails, where 1 − erf would cancel).
 fn standard_normal_cdf(z: f64) -> f64 {
-    let x = z.abs() / std::f64::consts::SQRT_2;
-    let t = 1.0 / (1.0 + 0.327_591_1 * x);
-    let poly = t
-        * (0.254_829_592
-            + t * (-0.284_496_736
-                + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
-    let erf = 1.0 - poly * (-x * x).exp();
-    if z >= 0.0 {
-        0.5 * (1.0 + erf)
-    } else {
-        0.5 * (1.0 - erf)
-    }
+    0.5 * libm::erfc(-z / std::f64::consts::SQRT_2)
 }
 
 #[cfg(test)]
@@ -123,6 +113,9 @@ mod tests {
     #[test]
     fn normal_cdf_matches_tables() {
         assert!((standard_normal_cdf(1.959964) - 0.975).abs() < 1e-6);
-        assert!((standard_normal_cdf(0.0) - 0.5).abs() < 1e-9);
+        assert!((standard_normal_cdf(-1.959964) - 0.025).abs() < 1e-6);
+        assert!((standard_normal_cdf(0.0) - 0.5).abs() < 1e-15);
+        // Deep in the lower tail, where 1 - erf(x) would round to nothing.
+        assert!((standard_normal_cdf(-9.0) / 1.128_588e-19 - 1.0).abs() < 1e-5);
     }
 }

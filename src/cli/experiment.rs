@@ -275,8 +275,9 @@ fn flag(field: &str) -> Option<&'static str> {
 }
 
 /// Turns an experiment's error into the one line a user sees, naming the
-/// flag or the file; `context` (the command, or the flag that gave the file)
-/// leads the errors that name neither by themselves.
+/// flag or the file: settings and the errors a flag can fix name the flag;
+/// the others, which name their file or directory themselves, are led by
+/// `context` (the command, or the flag that gave the file).
 pub(super) fn lab_error(context: &'static str) -> impl Fn(LabError) -> Error {
     move |e| match e {
         LabError::Core(e) => e,

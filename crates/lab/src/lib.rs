@@ -2,6 +2,15 @@
 //! section 5.1, the generations RM-GA completes per control period (Fig. 8)
 //! and the sweep over population, selection and mutation rate (section 5.3,
 //! Figs. 9–14, Tables 1–2).
+//!
+//! The modules, each using only those before it: [`error`] (the
+//! experiments' [`Error`], naming the directory, file or field), [`stats`]
+//! (quartiles with non-converged trials, Mann–Whitney), [`plot`] (the
+//! generic drawing helpers and the figures of the core's records),
+//! [`generations`] (Fig. 8 and its measurement) and [`sweep`] (section 5.3
+//! from configuration to report); [`TankScene`] and [`FPS`], here at the
+//! root, are what the last two share. The experiments' figures live beside
+//! their data.
 
 pub mod error;
 mod files;

@@ -14,8 +14,8 @@ use super::analysis::{
 use super::config::{BudgetMode, SweepConfig};
 use super::figures::figures;
 use super::store::{TimingRecord, TrialRecord};
-use crate::error::{Error, Result};
-use crate::files::{CsvRow, fields, write_csv};
+use crate::error::Result;
+use crate::files::{CsvRow, fields, write_atomic, write_csv};
 
 /// A row of `combinations.csv`: a combination's trials and quartiles.
 #[derive(Serialize)]
@@ -206,13 +206,9 @@ pub(crate) fn write(
     let table2: Vec<BestRow> = optimum.into_iter().map(BestRow::from).collect();
     write_csv(&dir.join("table2.csv"), &table2)?;
 
-    let save = |name: &str, text: String| {
-        let path = dir.join(name);
-        std::fs::write(&path, text).map_err(|e| Error::io(&path, e))
-    };
     let figures = figures(dir, config, &combos)?;
-    save(
-        "report.md",
+    write_atomic(
+        &dir.join("report.md"),
         markdown(config, trials, &combos, optimum, timings, &figures),
     )
 }

@@ -15,6 +15,13 @@ pub struct Quartiles {
 }
 
 /// The quartiles of `values` (infinite when more than that share did not converge).
+///
+/// ```
+/// use seadock_lab::stats::quartiles;
+/// let q = quartiles(&[0.2, 0.1, f64::INFINITY, 0.3]).unwrap();
+/// assert_eq!((q.q1, q.median, q.q3), (0.1, 0.2, 0.3));
+/// assert_eq!(quartiles(&[]), None);
+/// ```
 pub fn quartiles(values: &[f64]) -> Option<Quartiles> {
     Some(Quartiles {
         q1: quantile(values, 0.25)?,
@@ -27,6 +34,15 @@ pub fn quartiles(values: &[f64]) -> Option<Quartiles> {
 /// from the same distribution (normal approximation with tie correction;
 /// non-converged trials tie with each other and rank above all others).
 /// `None` when either set is empty or all values tie.
+///
+/// ```
+/// use seadock_lab::stats::mann_whitney_p;
+/// let fast = [0.1, 0.12, 0.15, 0.11, 0.13, 0.14, 0.1, 0.12];
+/// let slow = [0.3, 0.25, f64::INFINITY, 0.28, 0.35, 0.4, 0.27, f64::INFINITY];
+/// assert!(mann_whitney_p(&fast, &slow).unwrap() < 0.01);
+/// assert!(mann_whitney_p(&fast, &fast).unwrap() > 0.9);
+/// assert_eq!(mann_whitney_p(&[f64::INFINITY; 4], &[f64::INFINITY; 4]), None);
+/// ```
 pub fn mann_whitney_p(a: &[f64], b: &[f64]) -> Option<f64> {
     let (n1, n2) = (a.len() as f64, b.len() as f64);
     if a.is_empty() || b.is_empty() {
@@ -59,23 +75,13 @@ pub fn mann_whitney_p(a: &[f64], b: &[f64]) -> Option<f64> {
         return None;
     }
     let z = (u - n1 * n2 / 2.0).abs() / variance.sqrt();
-    Some((2.0 * (1.0 - standard_normal_cdf(z))).clamp(0.0, 1.0))
+    Some((2.0 * standard_normal_cdf(-z)).clamp(0.0, 1.0))
 }
 
-/// Φ(z), by the Abramowitz–Stegun 7.1.26 approximation of erf (error < 1.5e-7).
+/// Φ(z), the standard normal distribution function, through libm's erfc
+/// (accurate in the tails, where 1 − erf would cancel).
 fn standard_normal_cdf(z: f64) -> f64 {
-    let x = z.abs() / std::f64::consts::SQRT_2;
-    let t = 1.0 / (1.0 + 0.327_591_1 * x);
-    let poly = t
-        * (0.254_829_592
-            + t * (-0.284_496_736
-                + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
-    let erf = 1.0 - poly * (-x * x).exp();
-    if z >= 0.0 {
-        0.5 * (1.0 + erf)
-    } else {
-        0.5 * (1.0 - erf)
-    }
+    0.5 * libm::erfc(-z / std::f64::consts::SQRT_2)
 }
 
 #[cfg(test)]
@@ -107,6 +113,9 @@ mod tests {
     #[test]
     fn normal_cdf_matches_tables() {
         assert!((standard_normal_cdf(1.959964) - 0.975).abs() < 1e-6);
-        assert!((standard_normal_cdf(0.0) - 0.5).abs() < 1e-9);
+        assert!((standard_normal_cdf(-1.959964) - 0.025).abs() < 1e-6);
+        assert!((standard_normal_cdf(0.0) - 0.5).abs() < 1e-15);
+        // Deep in the lower tail, where 1 - erf(x) would round to nothing.
+        assert!((standard_normal_cdf(-9.0) / 1.128_588e-19 - 1.0).abs() < 1e-5);
     }
 }

@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
+use super::errors::Result;
 use clap::{Args, ValueEnum};
-use seadock_core::Result;
 use seadock_core::acquisition::AcquisitionConfig;
 use seadock_core::camera::{StereoRig, load_calibration};
 use seadock_core::estimator::{DETECTION_THRESHOLD, EstimatorConfig, PoseEstimator};

@@ -1,10 +1,64 @@
-//! Library errors as the one line the user sees. The library names a bad
-//! configuration value by its field path (`ga.population`); here it is named
-//! by the flag that sets it (`--population`). Every other error already names
-//! its file and is printed as it is.
+//! The command line's errors and the one line the user sees of each. The
+//! library names a bad configuration value by its field path
+//! (`ga.population`); here it is named by the flag that sets it
+//! (`--population`). Every other library error already names its file and is
+//! printed as it is; what only the command line checks (a flag's value the
+//! library never sees) is a [`CliError::Flag`].
+
+use std::fmt;
 
 use seadock_core::Error;
 use seadock_core::error::{CalibrationError, CalibrationProblem, ConfigError};
+
+/// What stops a command.
+#[derive(Debug)]
+pub enum CliError {
+    /// An error of the library.
+    Library(Error),
+    /// A flag's value that the command line itself refuses.
+    Flag {
+        /// The flag, `--frames`.
+        flag: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl CliError {
+    /// A bad value of `flag`.
+    pub fn flag(flag: impl Into<String>, message: impl Into<String>) -> Self {
+        CliError::Flag {
+            flag: flag.into(),
+            message: message.into(),
+        }
+    }
+}
+
+impl From<Error> for CliError {
+    fn from(e: Error) -> Self {
+        CliError::Library(e)
+    }
+}
+
+impl From<ConfigError> for CliError {
+    fn from(e: ConfigError) -> Self {
+        CliError::Library(e.into())
+    }
+}
+
+impl fmt::Display for CliError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            CliError::Library(e) => f.write_str(&message(e)),
+            CliError::Flag { flag, message } => {
+                write!(f, "{flag}: {}", message.replace(['\r', '\n'], " "))
+            }
+        }
+    }
+}
+
+/// A result whose error is a [`CliError`].
+pub type Result<T, E = CliError> = std::result::Result<T, E>;
 
 /// The flag that sets each configuration field, by the field's path in the
 /// library's configuration (see [`ConfigError::field`]).
@@ -23,10 +77,20 @@ const FLAGS: &[(&str, &str)] = &[
     ("budget.iterations", "--generations"),
     ("budget.wall_clock", "--budget-ms"),
     ("budget.patience", "--patience"),
+    // render and track
+    ("fps", "--fps"),
+    ("trajectory", "--trajectory"),
+    // generations and sweep
+    ("populations", "--populations"),
+    ("selection_rates", "--selection-rates"),
+    ("mutation_rates", "--mutation-rates"),
+    ("trials", "--trials"),
+    ("horizon_s", "--horizon-s"),
+    ("periods", "--periods"),
 ];
 
 /// The flag that sets configuration field `field`, if a flag does.
-fn flag(field: &str) -> Option<&'static str> {
+pub fn flag(field: &str) -> Option<&'static str> {
     FLAGS
         .iter()
         .find(|(f, _)| *f == field)
@@ -35,7 +99,7 @@ fn flag(field: &str) -> Option<&'static str> {
 
 /// `error` as one line for stderr, naming the flag where a flag gave the
 /// bad value and the file otherwise.
-pub fn message(error: &Error) -> String {
+fn message(error: &Error) -> String {
     let line = match error {
         Error::Config(ConfigError { field, message }) => {
             format!("{}: {message}", flag(field).unwrap_or(field))
@@ -79,16 +143,14 @@ mod tests {
     }
 
     #[test]
-    fn every_flag_of_the_table_is_a_flag_of_estimate() {
+    fn every_flag_of_the_table_is_a_flag_of_a_command() {
         let cli = super::super::Cli::command();
-        let estimate = cli
-            .find_subcommand("estimate")
-            .expect("an estimate command");
         for (field, flag) in FLAGS {
             let long = flag.trim_start_matches("--");
             assert!(
-                estimate.get_arguments().any(|a| a.get_long() == Some(long)),
-                "{field} maps to {flag}, which estimate does not take"
+                cli.get_subcommands()
+                    .any(|c| c.get_arguments().any(|a| a.get_long() == Some(long))),
+                "{field} maps to {flag}, which no command takes"
             );
         }
     }

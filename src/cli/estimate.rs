@@ -2,8 +2,8 @@
 
 use std::path::PathBuf;
 
+use super::errors::Result;
 use clap::Args;
-use seadock_core::Result;
 use seadock_core::camera::Side;
 use seadock_core::optim::Termination;
 use seadock_core::report::EstimateRecord;

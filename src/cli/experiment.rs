@@ -6,7 +6,9 @@ use std::time::Duration;
 
 use clap::{Args, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use seadock_core::{Error, Result};
+use seadock_core::Error;
+
+use super::errors::{CliError, Result};
 use seadock_lab::generations::{FIG8_POPULATIONS, fig8_png, measure};
 use seadock_lab::sweep::{self, BudgetMode, RunOptions, Shard, SweepConfig, read_budget};
 use seadock_lab::{Error as LabError, FPS, TankScene};
@@ -224,7 +226,7 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
         .map_err(|e| lab_error("sweep")(e.into()))?;
     let native_budget = match (&a.native_budget, mode) {
         (Some(_), BudgetMode::Paper) => {
-            return Err(Error::parameter(
+            return Err(CliError::flag(
                 "--native-budget",
                 "goes with --budget native",
             ));
@@ -261,48 +263,37 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
     Ok(())
 }
 
-/// The flag that sets a field of the experiments' configuration.
-fn flag(field: &str) -> Option<&'static str> {
-    Some(match field {
-        "populations" => "--populations",
-        "selection_rates" => "--selection-rates",
-        "mutation_rates" => "--mutation-rates",
-        "trials" => "--trials",
-        "horizon_s" => "--horizon-s",
-        "periods" => "--periods",
-        _ => return None,
-    })
-}
-
 /// Turns an experiment's error into the one line a user sees, naming the
 /// flag or the file: settings and the errors a flag can fix name the flag;
 /// the others, which name their file or directory themselves, are led by
 /// `context` (the command, or the flag that gave the file).
-pub(super) fn lab_error(context: &'static str) -> impl Fn(LabError) -> Error {
+pub(super) fn lab_error(context: &'static str) -> impl Fn(LabError) -> CliError {
     move |e| match e {
-        LabError::Core(e) => e,
-        LabError::Io { path, source } => Error::io(path, source),
-        LabError::Config(c) => Error::parameter(flag(c.field).unwrap_or(context), c.message),
-        LabError::SweepExists { dir } => Error::parameter(
+        LabError::Core(e) => e.into(),
+        LabError::Io { path, source } => Error::io(path, source).into(),
+        LabError::Config(c) => {
+            CliError::flag(super::errors::flag(c.field).unwrap_or(context), c.message)
+        }
+        LabError::SweepExists { dir } => CliError::flag(
             "--out",
             format!(
                 "{} already holds a sweep: add --resume, or choose another directory",
                 dir.display()
             ),
         ),
-        LabError::SettingsDiffer { manifest } => Error::parameter(
+        LabError::SettingsDiffer { manifest } => CliError::flag(
             "--resume",
             format!(
                 "{} was started with other settings; give the same ones",
                 manifest.display()
             ),
         ),
-        LabError::NoBudget { population } => Error::parameter(
+        LabError::NoBudget { population } => CliError::flag(
             "--native-budget",
             format!("no generation count for population {population}"),
         ),
-        LabError::NoShards => Error::parameter("SHARD_DIR", "give the shard directories to merge"),
-        other => Error::parameter(context, other.to_string()),
+        LabError::NoShards => CliError::flag("sweep merge", "give the shard directories to merge"),
+        other => CliError::flag(context, other.to_string()),
     }
 }
 

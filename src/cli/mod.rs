@@ -60,7 +60,7 @@ pub fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("seadock: {}", errors::message(&e));
+            eprintln!("seadock: {e}");
             ExitCode::from(2)
         }
     }

@@ -5,8 +5,9 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use seadock_core::error::ConfigError;
-use seadock_core::{Error, Result};
+use seadock_core::Error;
+
+use super::errors::{CliError, Result};
 use seadock_sim::dataset::{DatasetError, write_dataset};
 use seadock_sim::{
     Keyframe, Motion, PoseSampler, RenderOptions, RenderedSequence, Renderer, SceneConfig,
@@ -67,9 +68,7 @@ pub struct RenderArgs {
 
 pub fn run(args: &RenderArgs) -> Result<()> {
     let (rig, marker) = args.rig.load()?;
-    let frames = motion(args)?
-        .frames(args.fps, args.seed, &rig, &marker)
-        .map_err(config_error)?;
+    let frames = motion(args)?.frames(args.fps, args.seed, &rig, &marker)?;
     let n = frames.len();
     let renderer = Renderer::new(rig, marker, &SceneConfig::default());
     let options = RenderOptions {
@@ -103,8 +102,8 @@ fn motion(args: &RenderArgs) -> Result<Motion> {
         });
     }
     if let Some(n) = args.random {
-        let count = NonZeroUsize::new(n)
-            .ok_or_else(|| Error::parameter("--random", "must be at least 1"))?;
+        let count =
+            NonZeroUsize::new(n).ok_or_else(|| CliError::flag("--random", "must be at least 1"))?;
         return Ok(Motion::Random {
             count,
             sampler: PoseSampler::default(),
@@ -115,20 +114,10 @@ fn motion(args: &RenderArgs) -> Result<Motion> {
         Some(file) => Trajectory::load_csv(Path::new(file))?,
     };
     let frames = match args.frames {
-        Some(0) => return Err(Error::parameter("--frames", "must be at least 1")),
+        Some(0) => return Err(CliError::flag("--frames", "must be at least 1")),
         n => n.and_then(NonZeroUsize::new),
     };
     Ok(Motion::Trajectory { trajectory, frames })
-}
-
-/// A frame plan's setting, named by its flag.
-fn config_error(e: ConfigError) -> Error {
-    let flag = match e.field {
-        "fps" => "--fps",
-        "trajectory" => "--trajectory",
-        other => other,
-    };
-    Error::parameter(flag, e.message)
 }
 
 /// A dataset in `dir` that could not be written, named by its file.

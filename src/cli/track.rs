@@ -1,11 +1,14 @@
 //! `seadock track`: the marker through a stereo sequence, one JSON line (or
 //! CSV row) per frame.
 
+use std::io::ErrorKind;
 use std::num::NonZeroUsize;
 use std::path::{Path, PathBuf};
 
+use super::errors::{CliError, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use seadock_core::Error;
 use seadock_core::camera::Side;
 use seadock_core::estimator::CONTROL_PERIOD;
 use seadock_core::report::summary::TrackSummary;
@@ -13,7 +16,6 @@ use seadock_core::report::{
     EstimateRecord, FrameRecord, JsonLines, RecordSink, TruthRecord, file_sink,
 };
 use seadock_core::sequence::{ImageSource, SequenceError, SequenceFrame, StereoSequence};
-use seadock_core::{Error, Result};
 use seadock_lab::plot::track_png;
 use seadock_sim::{Motion, RenderOptions, RenderedSequence, Renderer, SceneConfig, Trajectory};
 
@@ -68,7 +70,7 @@ pub fn run(args: &TrackArgs) -> Result<()> {
     // The frames borrow the sequence or the renderer they come from.
     let (sequence, renderer);
     let options = RenderOptions::default();
-    let frames: Box<dyn ExactSizeIterator<Item = Result<SequenceFrame>>> =
+    let frames: Box<dyn ExactSizeIterator<Item = seadock_core::Result<SequenceFrame>>> =
         match (&args.left, &args.right) {
             (Some(l), Some(r)) => {
                 let (left, right) = (image_source("--left", l)?, image_source("--right", r)?);
@@ -78,7 +80,7 @@ pub fn run(args: &TrackArgs) -> Result<()> {
             }
             _ => {
                 let frames = NonZeroUsize::new(args.frames)
-                    .ok_or_else(|| Error::parameter("--frames", "must be at least 1"))?;
+                    .ok_or_else(|| CliError::flag("--frames", "must be at least 1"))?;
                 // The approach lasts 3 s; longer runs replay its end.
                 let approach = Motion::Trajectory {
                     trajectory: Trajectory::Approach,
@@ -86,7 +88,7 @@ pub fn run(args: &TrackArgs) -> Result<()> {
                 };
                 let planned = approach
                     .frames(args.fps, args.search.seed, &rig, &marker)
-                    .map_err(|e| Error::parameter("--fps", e.message))?;
+                    .map_err(|e| CliError::flag("--fps", e.message))?;
                 renderer = Renderer::new(rig.clone(), marker.clone(), &SceneConfig::default());
                 Box::new(
                     RenderedSequence::new(&renderer, planned, options, args.search.seed).map(Ok),
@@ -94,7 +96,13 @@ pub fn run(args: &TrackArgs) -> Result<()> {
             }
         };
     let mut sink: Box<dyn RecordSink> = match &args.out {
-        Some(path) => file_sink(path)?,
+        Some(path) => file_sink(path).map_err(|e| match e {
+            // An extension that names no record format is the flag's fault.
+            Error::Io { ref source, .. } if source.kind() == ErrorKind::InvalidInput => {
+                CliError::flag("--out", e.to_string())
+            }
+            e => e.into(),
+        })?,
         None => Box::new(JsonLines::new(std::io::stdout().lock(), "<stdout>")),
     };
     let mut estimator = args.search.estimator(rig.clone(), marker.clone())?;
@@ -145,7 +153,7 @@ fn check_png_path(flag: &str, path: &Path) -> Result<()> {
     if png {
         Ok(())
     } else {
-        Err(Error::parameter(
+        Err(CliError::flag(
             flag,
             format!("{}: give a .png file", path.display()),
         ))
@@ -155,10 +163,7 @@ fn check_png_path(flag: &str, path: &Path) -> Result<()> {
 /// One camera's images as `flag` gives them: a directory, or a glob that is
 /// expanded here (the library takes the paths).
 fn image_source(flag: &str, src: &str) -> Result<ImageSource> {
-    let err = |message: String| Error::Sequence {
-        name: flag.to_string(),
-        message,
-    };
+    let err = |message: String| CliError::flag(flag, message);
     if Path::new(src).is_dir() {
         Ok(ImageSource::Directory(src.into()))
     } else if src.contains(['*', '?', '[']) {
@@ -171,7 +176,7 @@ fn image_source(flag: &str, src: &str) -> Result<ImageSource> {
 
 /// A sequence error named by the flag of the side it is about, `left` and
 /// `right` being what the flags said.
-fn sequence_error(e: SequenceError, left: &str, right: &str) -> Error {
+fn sequence_error(e: SequenceError, left: &str, right: &str) -> CliError {
     let flag = |side| match side {
         Side::Left => ("--left", left),
         Side::Right => ("--right", right),
@@ -190,8 +195,5 @@ fn sequence_error(e: SequenceError, left: &str, right: &str) -> Error {
         }
         SequenceError::Config(c) => ("--fps", c.message),
     };
-    Error::Sequence {
-        name: name.into(),
-        message,
-    }
+    CliError::flag(name, message)
 }

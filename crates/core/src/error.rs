@@ -54,24 +54,10 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
-    /// An image sequence is unusable (empty, or left and right disagree).
-    #[error("{name}: {message}")]
-    Sequence {
-        /// The flag or path that gave the sequence.
-        name: String,
-        /// What is wrong.
-        message: String,
-    },
-    /// A parameter named as the command line names it. Superseded by
-    /// [`Error::Config`], which names the field instead; kept only while the
-    /// GA and the estimator still validate their settings this way.
-    #[error("{name}: {message}")]
-    Parameter {
-        /// The parameter, spelled as the command line spells it (`--population`).
-        name: String,
-        /// What is wrong.
-        message: String,
-    },
+    /// An image sequence is unusable (a side without images, or sides of
+    /// different lengths).
+    #[error(transparent)]
+    Sequence(#[from] crate::sequence::SequenceError),
 }
 
 impl Error {
@@ -80,15 +66,6 @@ impl Error {
         Error::Io {
             path: path.as_ref().to_path_buf(),
             source,
-        }
-    }
-
-    /// A bad parameter, named as the command line names it; see
-    /// [`Error::Parameter`].
-    pub fn parameter(name: impl Into<String>, message: impl Into<String>) -> Self {
-        Error::Parameter {
-            name: name.into(),
-            message: message.into(),
         }
     }
 }

@@ -260,9 +260,12 @@ pub fn file_sink(path: &Path) -> Result<Box<dyn RecordSink>> {
             std::io::BufWriter::new(open()?),
             name,
         ))),
-        _ => Err(Error::parameter(
-            "--out",
-            format!("{name}: give a .jsonl or .csv file"),
+        _ => Err(Error::io(
+            path,
+            std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "records are written as .jsonl or .csv, by the file's extension",
+            ),
         )),
     }
 }

@@ -41,7 +41,10 @@ pub struct Blob {
 pub struct Seeder {
     rig: StereoRig,
     model_points: Vec<Point<Marker>>,
-    visited: Vec<u8>,
+    /// Per pixel, the search that last visited it: a new search needs no
+    /// clearing, only a new stamp.
+    visited: Vec<u32>,
+    stamp: u32,
     stack: Vec<u32>,
 }
 
@@ -52,6 +55,7 @@ impl Seeder {
             rig: rig.clone(),
             model_points: marker.balls().iter().map(|b| b.center).collect(),
             visited: Vec::new(),
+            stamp: 0,
             stack: Vec::new(),
         }
     }
@@ -61,14 +65,19 @@ impl Seeder {
     pub fn largest_blob(&mut self, map: &HueClassMap, bit: u32) -> Option<Blob> {
         let (w, h) = (map.width() as usize, map.height() as usize);
         let data = map.data();
-        self.visited.clear();
-        self.visited.resize(data.len(), 0);
+        if self.visited.len() != data.len() || self.stamp == u32::MAX {
+            self.visited.clear();
+            self.visited.resize(data.len(), 0);
+            self.stamp = 0;
+        }
+        self.stamp += 1;
+        let stamp = self.stamp;
         let mut best: Option<Blob> = None;
         for start in 0..data.len() {
-            if data[start] >> bit & 1 == 0 || self.visited[start] != 0 {
+            if data[start] >> bit & 1 == 0 || self.visited[start] == stamp {
                 continue;
             }
-            self.visited[start] = 1;
+            self.visited[start] = stamp;
             self.stack.clear();
             self.stack.push(start as u32);
             let (mut area, mut su, mut sv) = (0usize, 0.0f64, 0.0f64);
@@ -85,8 +94,8 @@ impl Seeder {
                             continue;
                         }
                         let j = ny as usize * w + nx as usize;
-                        if data[j] >> bit & 1 == 1 && self.visited[j] == 0 {
-                            self.visited[j] = 1;
+                        if data[j] >> bit & 1 == 1 && self.visited[j] != stamp {
+                            self.visited[j] = stamp;
                             self.stack.push(j as u32);
                         }
                     }

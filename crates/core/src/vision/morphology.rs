@@ -38,12 +38,29 @@ impl HueClassMap {
 /// of a line, and the column pass ORs whole rows at a time. Every pass is a
 /// straight loop over contiguous bytes that the compiler vectorises.
 fn square_dilation(pixels: &mut [u8], width: usize, r: usize) {
+    // Each line is padded with r zeros on either side. The two buffers are
+    // the thread's, kept between calls: a frame's three scales would
+    // otherwise fault in a megabyte of fresh pages each.
+    thread_local! {
+        static SCRATCH: std::cell::RefCell<(Vec<u8>, Vec<u8>)> = const {
+            std::cell::RefCell::new((Vec::new(), Vec::new()))
+        };
+    }
+    SCRATCH.with_borrow_mut(|(a, b)| {
+        let len = (width.max(pixels.len() / width) + 2 * r) * width;
+        if a.len() < len {
+            a.resize(len, 0);
+            b.resize(len, 0);
+        }
+        dilate_with(pixels, width, r, a, b);
+    });
+}
+
+/// [`square_dilation`] with its scratch buffers.
+fn dilate_with(pixels: &mut [u8], width: usize, r: usize, a: &mut [u8], b: &mut [u8]) {
     let height = pixels.len() / width;
     let window = 2 * r + 1;
     let p = 1usize << window.ilog2();
-    // Each line is padded with r zeros on either side.
-    let mut a = vec![0u8; (width.max(height) + 2 * r) * width.max(1)];
-    let mut b = a.clone();
     for row in pixels.chunks_exact_mut(width) {
         let n = width + 2 * r;
         let (line, other) = (&mut a[..n], &mut b[..n]);

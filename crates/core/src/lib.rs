@@ -40,3 +40,8 @@ pub mod stats;
 pub mod vision;
 
 pub use error::{Error, Result};
+
+/// The README's Rust examples, compiled with the doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+struct ReadmeDoctests;

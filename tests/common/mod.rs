@@ -69,9 +69,7 @@ pub fn angle_deg(a: &serde_json::Value, b: &serde_json::Value) -> f64 {
     (2.0 * dot.acos()).to_degrees()
 }
 
-/// The `p`-quantile (0..1) of `v`.
+/// The `p`-quantile (0..=1) of `v`: the library's one definition.
 pub fn quantile(v: &[f64], p: f64) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(|a, b| a.total_cmp(b));
-    s[((s.len() - 1) as f64 * p).round() as usize]
+    seadock_core::stats::quantile(v, p).expect("values to summarise")
 }

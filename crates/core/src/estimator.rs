@@ -261,10 +261,16 @@ impl<S: Solver> Core<S> {
         start: Instant,
     ) -> Estimate {
         let spend = Spend::start(budget, &self.solver, start);
+        self.schedule.skip_flooded(frame);
         self.rescore(frame);
-        if self.schedule.is_fine() && self.solver.best().fitness < self.threshold {
-            // The marker is lost: search again from the coarsest scale.
-            if self.schedule.lost() {
+        if self.schedule.is_fine()
+            && self.solver.best().fitness < self.threshold
+            && self.schedule.lost()
+        {
+            // The marker is lost: search again from the coarsest scale that
+            // does not flood (unless all do: the search is on Eq. (1) already).
+            self.schedule.skip_flooded(frame);
+            if !self.schedule.is_fine() {
                 self.rescore(frame);
             }
         }
@@ -294,7 +300,9 @@ impl<S: Solver> Core<S> {
                     },
                 );
             if stop == Stop::Target && self.schedule.promote() {
-                // Good enough at this scale: continue at the next finer one.
+                // Good enough at this scale: continue at the next finer one
+                // that does not flood.
+                self.schedule.skip_flooded(frame);
                 self.rescore(frame);
                 continue;
             }

@@ -7,7 +7,7 @@ use std::sync::{Arc, Mutex};
 
 use nalgebra::Vector3;
 use seadock_core::acquisition::AcquisitionConfig;
-use seadock_core::camera::StereoRig;
+use seadock_core::camera::{Side, StereoRig};
 use seadock_core::estimator::{Estimate, EstimatorConfig, PoseEstimator};
 use seadock_core::ga::{GaParams, RmGa};
 use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
@@ -227,4 +227,70 @@ fn a_prepared_still_pair_is_searched_as_a_fresh_one_and_patience_stops_it() {
         )
     );
     assert!(position_error_mm(&fresh, &truth) < 5.0, "{fresh:?}");
+}
+
+/// Paints everything but a panel around the marker's balls (the balls'
+/// bounding box grown by `margin_px`) in the colour of blue open water that
+/// falls inside the blue ball's hue window (hue ≈ 215°, saturation 0.7): the
+/// station seen against open water.
+fn surround_with_water(pair: &mut StereoPair, truth: &MarkerPose, margin_px: f64) {
+    let rig = StereoRig::paper();
+    let marker = MarkerModel::default();
+    for (side, image) in [(Side::Left, &mut pair.left), (Side::Right, &mut pair.right)] {
+        let camera = rig.camera(side);
+        let to_camera = rig.camera_from_vehicle(side) * *truth;
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for ball in marker.balls() {
+            let c = to_camera.apply(&ball.center);
+            let px = camera.project(&c).unwrap();
+            let r = camera.intrinsics().fx * ball.radius_mm() / c.mm().z + margin_px;
+            lo = [lo[0].min(px.u - r), lo[1].min(px.v - r)];
+            hi = [hi[0].max(px.u + r), hi[1].max(px.v + r)];
+        }
+        for (x, y, p) in image.enumerate_pixels_mut() {
+            let (u, v) = (x as f64, y as f64);
+            if u < lo[0] || u > hi[0] || v < lo[1] || v > hi[1] {
+                *p = image::Rgb([46, 91, 153]);
+            }
+        }
+    }
+}
+
+#[test]
+fn coarse_scales_that_flood_are_skipped_so_coarse_to_fine_is_never_worse_than_eq1_alone() {
+    let truth = pose(560.0, 20.0, 60.0, 10.0);
+    let mut pair = render(&truth, 6);
+    surround_with_water(&mut pair, &truth, 40.0);
+    let run = |acquisition: AcquisitionConfig| {
+        let e = estimator(acquisition, 3)
+            .track(&pair.left, &pair.right, Budget::Iterations(300))
+            .unwrap();
+        (e.pose.translation_mm(), e.fitness, e.evaluations)
+    };
+    // RM-GA alone (no seeding), so the schedule decides where it searches.
+    let c2f = AcquisitionConfig {
+        seeding: false,
+        ..AcquisitionConfig::default()
+    };
+    let eq1_alone = AcquisitionConfig {
+        coarse_scales_px: Vec::new(),
+        ..c2f.clone()
+    };
+    let no_skipping = AcquisitionConfig {
+        flood_share: 1.0,
+        ..c2f.clone()
+    };
+    // Open water in the blue ball's colour covers most of both images, so
+    // every coarse scale floods: the search is Eq. (1)'s alone, gene for gene.
+    assert_eq!(run(c2f.clone()), run(eq1_alone));
+    // Without skipping it stays at the coarsest scale, where the blue ball
+    // scores nothing and the promotion fitness is out of reach.
+    let stuck = run(no_skipping);
+    assert_ne!(stuck, run(c2f.clone()));
+    // On a scene without a flood nothing is skipped.
+    let clear = render(&truth, 6);
+    let e = estimator(c2f, 3)
+        .track(&clear.left, &clear.right, Budget::Iterations(300))
+        .unwrap();
+    assert!(e.detected && position_error_mm(&e, &truth) < 10.0, "{e:?}");
 }

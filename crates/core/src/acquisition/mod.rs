@@ -35,6 +35,12 @@ pub const COARSE_SCALES_PX: [u32; 3] = [64, 24, 8];
 /// finer one.
 pub const PROMOTION_FITNESS: f64 = 0.8;
 
+/// The share of an image above which one class at a coarse scale is taken
+/// for a flood (open water in a ball's colour, a large object of it) and the
+/// scale is skipped. A 40 mm ball at 350 mm dilated by 64 px covers an
+/// eighth of a 640×480 image.
+pub const FLOOD_SHARE: f64 = 0.3;
+
 /// How the estimator acquires the marker.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AcquisitionConfig {
@@ -48,17 +54,23 @@ pub struct AcquisitionConfig {
     /// Whether a frame on which the fitness at the finest scale is below the
     /// detection threshold sends the search back to the coarsest scale.
     pub reacquire: bool,
+    /// A coarse scale on which one class covers more than this share of
+    /// either image is skipped: there it would match everywhere, and the
+    /// search would settle on the flood instead of the marker.
+    pub flood_share: f64,
 }
 
 impl Default for AcquisitionConfig {
     /// seadock's: seeding, the scales of [`COARSE_SCALES_PX`], promotion at
-    /// [`PROMOTION_FITNESS`], re-acquisition on.
+    /// [`PROMOTION_FITNESS`], re-acquisition on, flooded scales skipped at
+    /// [`FLOOD_SHARE`].
     fn default() -> Self {
         AcquisitionConfig {
             seeding: true,
             coarse_scales_px: COARSE_SCALES_PX.to_vec(),
             promotion_fitness: PROMOTION_FITNESS,
             reacquire: true,
+            flood_share: FLOOD_SHARE,
         }
     }
 }
@@ -79,6 +91,12 @@ impl AcquisitionConfig {
             return Err(ConfigError::new(
                 "acquisition.promotion_fitness",
                 format!("must be in [-1, 1], got {}", self.promotion_fitness),
+            ));
+        }
+        if !(self.flood_share.is_finite() && self.flood_share > 0.0 && self.flood_share <= 1.0) {
+            return Err(ConfigError::new(
+                "acquisition.flood_share",
+                format!("must be in (0, 1], got {}", self.flood_share),
             ));
         }
         if self.coarse_scales_px.contains(&0) {
@@ -112,28 +130,46 @@ pub struct CoarseToFine {
     level: usize,
     promotion_fitness: f64,
     reacquire: bool,
+    flood_share: f64,
 }
 
 impl CoarseToFine {
     /// A schedule over the dilation radii `scales_px`, coarsest first, that
     /// starts at the coarsest and moves finer at `promotion_fitness`;
     /// `reacquire`: whether [`CoarseToFine::lost`] goes back to the coarsest.
+    /// Scales flood above [`FLOOD_SHARE`].
     pub fn new(scales_px: &[u32], promotion_fitness: f64, reacquire: bool) -> Self {
         CoarseToFine {
             scales: scales_px.to_vec(),
             level: 0,
             promotion_fitness,
             reacquire,
+            flood_share: FLOOD_SHARE,
         }
     }
 
     /// The schedule of a configuration.
     pub fn from_config(config: &AcquisitionConfig) -> Self {
-        Self::new(
-            &config.coarse_scales_px,
-            config.promotion_fitness,
-            config.reacquire,
-        )
+        CoarseToFine {
+            flood_share: config.flood_share,
+            ..Self::new(
+                &config.coarse_scales_px,
+                config.promotion_fitness,
+                config.reacquire,
+            )
+        }
+    }
+
+    /// Moves past every coarse scale, from the current one on, at which one
+    /// class floods either image of `frame`; whether it moved. With every
+    /// coarse scale flooded the search is on Eq. (1) alone, as without the
+    /// schedule: coarse to fine never makes the search worse than that.
+    pub fn skip_flooded(&mut self, frame: &PreparedFrame) -> bool {
+        let mut moved = false;
+        while !self.is_fine() && frame.largest_class_share(self.dilation_px()) > self.flood_share {
+            moved |= self.promote();
+        }
+        moved
     }
 
     /// The fitness at which the search at the current scale is done and
@@ -183,6 +219,8 @@ impl CoarseToFine {
 pub struct PreparedFrame {
     scaled: ScaledFrame,
     hypothesis: OnceLock<Option<MarkerPose>>,
+    /// Per coarse scale, the largest share of an image one class covers.
+    class_shares: Vec<(u32, OnceLock<f64>)>,
 }
 
 impl PreparedFrame {
@@ -191,6 +229,7 @@ impl PreparedFrame {
         PreparedFrame {
             scaled: ScaledFrame::new(frame, dilations_px),
             hypothesis: OnceLock::new(),
+            class_shares: dilations_px.iter().map(|&d| (d, OnceLock::new())).collect(),
         }
     }
 
@@ -213,6 +252,21 @@ impl PreparedFrame {
         }
     }
 
+    /// The largest share of either image that one class covers at the scale
+    /// of dilation `dilation_px`, found on the first call for that scale.
+    pub fn largest_class_share(&self, dilation_px: u32) -> f64 {
+        let share = || {
+            let maps = self.scaled.at(dilation_px);
+            maps.left
+                .largest_class_share()
+                .max(maps.right.largest_class_share())
+        };
+        match self.class_shares.iter().find(|(d, _)| *d == dilation_px) {
+            Some((_, cell)) => *cell.get_or_init(share),
+            None => share(),
+        }
+    }
+
     /// The seeder's hypothesis for this frame, found on the first call.
     pub fn hypothesis(&self, seeder: &mut Seeder) -> Option<MarkerPose> {
         *self
@@ -224,6 +278,9 @@ impl PreparedFrame {
     /// is forgotten.
     pub(crate) fn refill(&mut self) -> &mut ScaledFrame {
         self.hypothesis = OnceLock::new();
+        for (_, cell) in &mut self.class_shares {
+            cell.take();
+        }
         &mut self.scaled
     }
 }
@@ -253,6 +310,35 @@ mod tests {
         assert!(off.is_fine());
         let mut paper = CoarseToFine::new(&[], PROMOTION_FITNESS, true);
         assert!(paper.is_fine() && !paper.lost() && paper.dilation_px() == 0);
+    }
+
+    /// A 64×48 frame with ball `bit` on the first `rows` rows of the left map.
+    fn frame_with_rows(bit: u32, rows: usize) -> PreparedFrame {
+        use crate::vision::HueClassMap;
+        let mut data = vec![0u8; 64 * 48];
+        data[..64 * rows].fill(1 << bit);
+        let left = HueClassMap::from_data(64, 48, data).unwrap();
+        let right = HueClassMap::new(64, 48);
+        PreparedFrame::new(StereoFrame { left, right }, &[8, 2])
+    }
+
+    #[test]
+    fn flooded_scales_are_skipped_and_others_kept() {
+        // Four rows of 48: 8 % at Eq. (1), 8 / 48 after dilating by 2 px,
+        // a quarter after 8 px: under the flood share.
+        let small = frame_with_rows(2, 4);
+        let mut c2f = CoarseToFine::new(&[8, 2], PROMOTION_FITNESS, true);
+        assert!(!c2f.skip_flooded(&small));
+        assert_eq!(c2f.dilation_px(), 8);
+        // Twelve rows: a quarter at 2 px (kept), 20 / 48 at 8 px (skipped).
+        let half = frame_with_rows(2, 12);
+        assert!(half.largest_class_share(8) > FLOOD_SHARE);
+        assert!(c2f.skip_flooded(&half));
+        assert_eq!(c2f.dilation_px(), 2);
+        // Thirty rows flood every scale: Eq. (1) alone.
+        let flood = frame_with_rows(0, 30);
+        assert!(c2f.skip_flooded(&flood));
+        assert!(c2f.is_fine());
     }
 
     #[test]

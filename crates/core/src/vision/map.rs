@@ -75,6 +75,18 @@ impl HueClassMap {
     pub fn count(&self, bit: usize) -> usize {
         self.data().iter().filter(|&&c| c >> bit & 1 == 1).count()
     }
+
+    /// The largest share of the image that any one class covers, in [0, 1].
+    pub fn largest_class_share(&self) -> f64 {
+        let mut counts = [0usize; 8];
+        for &c in self.data() {
+            for (bit, n) in counts.iter_mut().enumerate() {
+                *n += (c >> bit & 1) as usize;
+            }
+        }
+        let pixels = (self.width as usize * self.height as usize).max(1);
+        counts.into_iter().max().unwrap_or(0) as f64 / pixels as f64
+    }
 }
 
 /// Both cameras' hue-class maps of one stereo frame, in ideal pinhole geometry.

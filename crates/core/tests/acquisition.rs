@@ -1,9 +1,10 @@
 //! Seeding on rendered images: the blobs of a rendered pair give a pose within
-//! millimetres, and a pair without the marker gives none.
+//! millimetres, a pair without the marker gives none, and a distractor in a
+//! ball's colour or open water in it does not take the ball's place.
 
 use nalgebra::Vector3;
 use seadock_core::acquisition::Seeder;
-use seadock_core::camera::StereoRig;
+use seadock_core::camera::{Side, StereoRig};
 use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
 use seadock_core::marker::MarkerModel;
 use seadock_core::vision::{StereoFrame, Vision};
@@ -43,4 +44,89 @@ fn rendered_blobs_give_a_pose_within_millimetres() {
         .prepare(&empty.left, &empty.right, &mut frame)
         .unwrap();
     assert!(Seeder::new(&rig, &marker).hypothesis(&frame).is_none());
+}
+
+/// The pose of the first test: 550 mm ahead, rolled, pitched and yawed.
+fn oblique() -> MarkerPose {
+    MarkerPose::from_parts(
+        Vector3::new(550.0, -40.0, 30.0),
+        rotation_from_rpy_deg(4.0, 6.0, -15.0),
+    )
+}
+
+/// The pair of the first test with `paint` applied to both images, prepared.
+fn prepared(paint: impl Fn(Side, &mut image::RgbImage)) -> (StereoFrame, MarkerPose) {
+    let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
+    let renderer = Renderer::new(rig.clone(), marker.clone(), &SceneConfig::default());
+    let truth = oblique();
+    let mut pair = renderer.render(&truth, &RenderOptions::default(), 3);
+    paint(Side::Left, &mut pair.left);
+    paint(Side::Right, &mut pair.right);
+    let mut frame = StereoFrame::for_rig(&rig);
+    Vision::new(&rig, &marker)
+        .prepare(&pair.left, &pair.right, &mut frame)
+        .unwrap();
+    (frame, truth)
+}
+
+/// Where ball `index` of the default marker images in camera `side`, and
+/// its apparent radius, pixels.
+fn ball_in_image(side: Side, truth: &MarkerPose, index: usize) -> (f64, f64, f64) {
+    let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
+    let ball = &marker.balls()[index];
+    let c = (rig.camera_from_vehicle(side) * *truth).apply(&ball.center);
+    let px = rig.camera(side).project(&c).unwrap();
+    (px.u, px.v, 600.0 * ball.radius_mm() / c.mm().z)
+}
+
+#[test]
+fn a_larger_red_float_beside_the_marker_does_not_take_the_red_ball_s_place() {
+    let truth_pose = oblique();
+    // A red disc 1.3 times the red ball's size, 70 px below it in both images:
+    // at the same disparity its rays meet, at the ball's depth, 60 mm away.
+    let (frame, truth) = prepared(|side, image| {
+        let (u, v, rho) = ball_in_image(side, &truth_pose, 0);
+        let (cu, cv, r) = (u, v + 70.0, 1.3 * rho);
+        for (x, y, p) in image.enumerate_pixels_mut() {
+            if (x as f64 - cu).powi(2) + (y as f64 - cv).powi(2) <= r * r {
+                *p = image::Rgb([210, 25, 20]);
+            }
+        }
+    });
+    let mut seeder = Seeder::new(&StereoRig::paper(), &MarkerModel::default());
+    let largest = seeder.blobs(&frame.left, 0, 1)[0];
+    let (u, v, _) = ball_in_image(Side::Left, &truth, 0);
+    assert!(
+        (largest.v - v).abs() > 50.0,
+        "the float is the largest red blob ({largest:?}), as the test means it to be"
+    );
+    let pose = seeder
+        .hypothesis(&frame)
+        .expect("the marker fits one combination");
+    assert!(
+        (pose.translation_mm() - truth.translation_mm()).norm() < 10.0,
+        "{pose:?}, ball at ({u}, {v})"
+    );
+}
+
+#[test]
+fn open_water_in_the_blue_ball_s_colour_is_a_flood_not_a_ball() {
+    let truth_pose = oblique();
+    // The top 40 % of both images in blue water inside the blue window.
+    let (frame, truth) = prepared(|side, image| {
+        let (_, v_blue, rho) = ball_in_image(side, &truth_pose, 2);
+        let rows = ((v_blue - 3.0 * rho) as u32).min(image.height() * 2 / 5);
+        for y in 0..rows {
+            for x in 0..image.width() {
+                image.put_pixel(x, y, image::Rgb([46, 91, 153]));
+            }
+        }
+    });
+    let pose = Seeder::new(&StereoRig::paper(), &MarkerModel::default())
+        .hypothesis(&frame)
+        .expect("the blue ball is the blob of a ball's size");
+    assert!(
+        (pose.translation_mm() - truth.translation_mm()).norm() < 10.0,
+        "{pose:?}"
+    );
 }

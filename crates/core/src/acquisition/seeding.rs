@@ -4,11 +4,15 @@
 //! is at most about two ball radii wide in each image, a small target in the
 //! search space of Table 2; from a random population RM-GA needs hundreds of
 //! generations to find it (see the README's measurements). seadock therefore
-//! proposes one candidate per frame while the search has no good fix: the
-//! largest blob of each ball's hue in each image is triangulated from its
-//! centroid, and the marker model is aligned to the triangulated centres
-//! (Kabsch). The candidate enters the population like any chromosome; the GA
-//! keeps it only if Eq. (1) scores it best, and refines it from there.
+//! proposes one candidate per frame: the blobs of each ball's hue in each
+//! image are paired across the cameras where their rays meet (the epipolar
+//! constraint) at a depth that fits their size, the pairs are triangulated
+//! from their centroids, and of the combinations of one pair per ball the one
+//! whose centres fit the marker's shape best is aligned to the model
+//! (Kabsch). A red float beside the marker, or open water in the blue
+//! ball's colour, is one more blob that fits no combination. The candidate
+//! enters the population like any chromosome; the GA keeps it only if Eq. (1)
+//! scores it best, and refines it from there.
 
 use nalgebra::{Matrix3, Point3, UnitQuaternion, Vector3};
 
@@ -24,6 +28,14 @@ const MAX_RAY_GAP_MM: f64 = 12.0;
 /// A hypothesis whose worst ball lies farther than this from its triangulated
 /// centre does not fit the marker's shape.
 const MAX_FIT_RESIDUAL_MM: f64 = 15.0;
+/// The blobs of one colour considered in each image, largest first.
+const BLOBS_PER_IMAGE: usize = 5;
+/// The left/right pairs of one ball considered, largest first.
+const PAIRS_PER_BALL: usize = 6;
+/// A blob's area against the disc a ball at the triangulated depth images
+/// to: below the first a speck of noise, above the second a flood. Loose, so
+/// that a ball cut by an occluder or shaded to half its disc still counts.
+const AREA_RATIO: (f64, f64) = (0.1, 4.0);
 
 /// A connected region of pixels of one ball's hue.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,6 +53,7 @@ pub struct Blob {
 pub struct Seeder {
     rig: StereoRig,
     model_points: Vec<Point<Marker>>,
+    radii_mm: Vec<f64>,
     /// Per pixel, the search that last visited it: a new search needs no
     /// clearing, only a new stamp.
     visited: Vec<u32>,
@@ -54,15 +67,16 @@ impl Seeder {
         Seeder {
             rig: rig.clone(),
             model_points: marker.balls().iter().map(|b| b.center).collect(),
+            radii_mm: marker.balls().iter().map(|b| b.radius_mm()).collect(),
             visited: Vec::new(),
             stamp: 0,
             stack: Vec::new(),
         }
     }
 
-    /// The largest 8-connected blob of ball `bit` in `map`, if any is big
-    /// enough to be a ball.
-    pub fn largest_blob(&mut self, map: &HueClassMap, bit: u32) -> Option<Blob> {
+    /// The `most` largest 8-connected blobs of ball `bit` in `map` that are
+    /// big enough to be a ball, largest first (equal areas in scan order).
+    pub fn blobs(&mut self, map: &HueClassMap, bit: u32, most: usize) -> Vec<Blob> {
         let (w, h) = (map.width() as usize, map.height() as usize);
         let data = map.data();
         if self.visited.len() != data.len() || self.stamp == u32::MAX {
@@ -72,7 +86,7 @@ impl Seeder {
         }
         self.stamp += 1;
         let stamp = self.stamp;
-        let mut best: Option<Blob> = None;
+        let mut found: Vec<Blob> = Vec::new();
         for start in 0..data.len() {
             if data[start] >> bit & 1 == 0 || self.visited[start] == stamp {
                 continue;
@@ -101,39 +115,112 @@ impl Seeder {
                     }
                 }
             }
-            if area >= MIN_BLOB_PX && best.is_none_or(|b| area > b.area) {
-                best = Some(Blob {
+            if area >= MIN_BLOB_PX {
+                found.push(Blob {
                     u: su / area as f64,
                     v: sv / area as f64,
                     area,
                 });
             }
         }
-        best
+        // Stable: equal areas keep their scan order.
+        found.sort_by_key(|b| std::cmp::Reverse(b.area));
+        found.truncate(most);
+        found
     }
 
-    /// The marker pose that best explains the largest blob of every ball in
-    /// both images, or `None` when a ball is missing from an image or the
-    /// blobs do not fit the marker's shape.
+    /// Each ball's candidate centres: its blobs paired across the cameras
+    /// where the rays meet at a depth that fits the blobs' sizes, the pairs
+    /// of largest blobs first.
+    fn candidates(&mut self, frame: &StereoFrame, bit: u32) -> Vec<Point<Vehicle>> {
+        let left = self.blobs(&frame.left, bit, BLOBS_PER_IMAGE);
+        let right = self.blobs(&frame.right, bit, BLOBS_PER_IMAGE);
+        let mut pairs: Vec<(usize, Point<Vehicle>)> = Vec::new();
+        for l in &left {
+            for r in &right {
+                if let Some(p) = self.triangulate(*l, *r)
+                    && self.fits_size(bit as usize, &p, l.area)
+                    && self.fits_size(bit as usize, &p, r.area)
+                {
+                    pairs.push((l.area + r.area, p));
+                }
+            }
+        }
+        pairs.sort_by_key(|p| std::cmp::Reverse(p.0));
+        pairs.truncate(PAIRS_PER_BALL);
+        pairs.into_iter().map(|(_, p)| p).collect()
+    }
+
+    /// Whether a blob of `area` pixels is the size ball `ball` images to at
+    /// the point `p` (by the left camera, the one with the reference depth).
+    fn fits_size(&self, ball: usize, p: &Point<Vehicle>, area: usize) -> bool {
+        let depth = self.rig.left_from_vehicle().apply(p).mm().z;
+        let k = self.rig.camera(Side::Left).intrinsics();
+        let rho = (k.fx * k.fy).sqrt() * self.radii_mm[ball] / depth;
+        let disc = std::f64::consts::PI * rho * rho;
+        let ratio = area as f64 / disc;
+        depth > 0.0 && (AREA_RATIO.0..=AREA_RATIO.1).contains(&ratio)
+    }
+
+    /// The marker pose that best explains the blobs of every ball in both
+    /// images: of the combinations of one candidate centre per ball whose
+    /// distances match the marker's, the one the model fits best. `None` when
+    /// a ball has no candidate or no combination fits the marker's shape.
     pub fn hypothesis(&mut self, frame: &StereoFrame) -> Option<MarkerPose> {
         let n = self.model_points.len();
         if n < 3 {
             return None;
         }
-        let mut measured = Vec::with_capacity(n);
+        let mut candidates = Vec::with_capacity(n);
         for bit in 0..n as u32 {
-            let left = self.largest_blob(&frame.left, bit)?;
-            let right = self.largest_blob(&frame.right, bit)?;
-            measured.push(self.triangulate(left, right)?);
+            let c = self.candidates(frame, bit);
+            if c.is_empty() {
+                return None;
+            }
+            candidates.push(c);
         }
-        let pose = kabsch(&self.model_points, &measured)?;
-        let worst = self
-            .model_points
-            .iter()
-            .zip(&measured)
-            .map(|(m, p)| pose.apply(m).distance(p))
-            .fold(0.0, f64::max);
-        (worst <= MAX_FIT_RESIDUAL_MM).then_some(pose)
+        let mut best: Option<(f64, MarkerPose)> = None;
+        let mut chosen = Vec::with_capacity(n);
+        self.combine(&candidates, &mut chosen, &mut best);
+        best.map(|(_, pose)| pose)
+    }
+
+    /// Extends `chosen` by a candidate of the next ball whose distances to
+    /// the chosen ones match the model's, and at full length keeps the
+    /// combination in `best` if the model fits it better (the first found
+    /// wins ties: the larger blobs).
+    fn combine(
+        &self,
+        candidates: &[Vec<Point<Vehicle>>],
+        chosen: &mut Vec<Point<Vehicle>>,
+        best: &mut Option<(f64, MarkerPose)>,
+    ) {
+        let k = chosen.len();
+        if k == candidates.len() {
+            if let Some(pose) = kabsch(&self.model_points, chosen) {
+                let worst = self
+                    .model_points
+                    .iter()
+                    .zip(chosen.iter())
+                    .map(|(m, p)| pose.apply(m).distance(p))
+                    .fold(0.0, f64::max);
+                if worst <= MAX_FIT_RESIDUAL_MM && best.is_none_or(|(w, _)| worst < w) {
+                    *best = Some((worst, pose));
+                }
+            }
+            return;
+        }
+        for p in &candidates[k] {
+            let fits = chosen.iter().enumerate().all(|(j, q)| {
+                let model = self.model_points[k].distance(&self.model_points[j]);
+                (p.distance(q) - model).abs() <= 2.0 * MAX_FIT_RESIDUAL_MM
+            });
+            if fits {
+                chosen.push(*p);
+                self.combine(candidates, chosen, best);
+                chosen.pop();
+            }
+        }
     }
 
     /// The point of Σ_H nearest to both cameras' rays through the blob centroids.

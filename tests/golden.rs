@@ -1,6 +1,9 @@
 //! Outputs that must not change unless a change says why: `render`,
 //! `estimate` and `track` with generation budgets, and `sweep --quick`, run
 //! through the binary and compared with the files in `tests/golden/`.
+//! `estimate` and `track` run with the paper's colour model
+//! (`--colour windows`), whose outputs are pinned since before the workspace
+//! split, and `estimate` once more with the default colour model.
 //!
 //! Wall-clock fields (`elapsed_ms`, the sweep's `timings.csv` and the timing
 //! column of its report) are left out; images are compared by a hash of their
@@ -130,7 +133,11 @@ fn render_estimate_and_track_outputs_are_unchanged() {
 
     let image = |set: &str, side: &str| format!("{set}/{side}/000000.png");
     let (l, r) = (image(&pair, "left"), image(&pair, "right"));
-    let estimates: [(&str, Vec<&str>); 4] = [
+    let estimates: [(&str, Vec<&str>); 5] = [
+        (
+            "estimate_relative_colour.jsonl",
+            vec!["--generations", "400"],
+        ),
         ("estimate_default.jsonl", vec!["--generations", "400"]),
         (
             "estimate_no_seeding.jsonl",
@@ -156,6 +163,9 @@ fn render_estimate_and_track_outputs_are_unchanged() {
         };
         let mut args = vec!["estimate", l.as_str(), r.as_str()];
         args.extend(flags);
+        if name != "estimate_relative_colour.jsonl" {
+            args.extend(["--colour", "windows"]);
+        }
         check(name, &without_timing_json(&seadock_ok(&args)));
     }
 
@@ -168,6 +178,8 @@ fn render_estimate_and_track_outputs_are_unchanged() {
         &right,
         "--generations",
         "150",
+        "--colour",
+        "windows",
     ]);
     check("track.jsonl", &without_timing_json(&track));
     let csv = d("track.csv");
@@ -180,6 +192,8 @@ fn render_estimate_and_track_outputs_are_unchanged() {
         "--generations",
         "150",
         "--no-seeding",
+        "--colour",
+        "windows",
         "--out",
         &csv,
     ]);

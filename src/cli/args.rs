@@ -12,6 +12,7 @@ use seadock_core::estimator::{DETECTION_THRESHOLD, EstimatorConfig, PoseEstimato
 use seadock_core::ga::{GaParams, GeneCoding, RmGa};
 use seadock_core::marker::MarkerModel;
 use seadock_core::optim::{Budget, Interval, SearchSpace};
+use seadock_core::vision::ColourModel;
 use seadock_sim::Keyframe;
 
 /// The rig and the marker.
@@ -42,6 +43,17 @@ impl RigArgs {
         };
         Ok((rig, marker))
     }
+}
+
+/// How pixels are told to show a ball's colour.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Colour {
+    /// The marker's hue windows on each pixel's colour relative to the local
+    /// background: any water (default)
+    Relative,
+    /// The marker's hue windows on each pixel's own colour: clear water, as
+    /// the paper
+    Windows,
 }
 
 /// How genes are coded.
@@ -108,6 +120,10 @@ pub struct SearchArgs {
     #[arg(long, allow_hyphen_values = true, default_value_t = DETECTION_THRESHOLD, value_parser = finite, value_name = "F")]
     pub threshold: f64,
 
+    /// How pixels are told to show a ball's colour
+    #[arg(long, value_enum, default_value_t = Colour::Relative)]
+    pub colour: Colour,
+
     /// Search with RM-GA alone, as the paper: no blob-triangulated candidate
     /// joins the population
     #[arg(long)]
@@ -149,6 +165,10 @@ impl SearchArgs {
         }
         let config = EstimatorConfig {
             threshold: self.threshold,
+            colour: match self.colour {
+                Colour::Relative => ColourModel::RelativeToBackground,
+                Colour::Windows => ColourModel::HueWindows,
+            },
             acquisition,
             ..EstimatorConfig::default()
         };

@@ -21,7 +21,7 @@ use crate::geometry::{LeftOptical, MarkerPose, Point, PoseParams};
 use crate::marker::MarkerModel;
 use crate::optim::{Budget, Executor, Observer, Solver, Spend, Stop, Termination};
 use crate::refine::{FrameEvidence, Refinement, RefinementPolicy, Refiner};
-use crate::vision::{StereoFrame, Vision};
+use crate::vision::{ColourModel, StereoFrame, Vision};
 
 /// The paper's detection threshold: below it the pose is not used (section 6.1.4).
 pub const DETECTION_THRESHOLD: f64 = 0.2;
@@ -61,6 +61,8 @@ pub struct EstimatorConfig {
     pub threshold: f64,
     /// The fitness's sample pattern.
     pub pattern: SamplePattern,
+    /// How pixels are told to show a ball's colour.
+    pub colour: ColourModel,
     /// How the marker is acquired and re-acquired.
     pub acquisition: AcquisitionConfig,
     /// When a refined pose is kept.
@@ -72,6 +74,7 @@ impl Default for EstimatorConfig {
         EstimatorConfig {
             threshold: DETECTION_THRESHOLD,
             pattern: SamplePattern::default(),
+            colour: ColourModel::default(),
             acquisition: AcquisitionConfig::default(),
             refinement: RefinementPolicy::default(),
         }
@@ -145,7 +148,7 @@ impl<S: Solver> PoseEstimator<S> {
         let acquisition = &config.acquisition;
         let scales = &acquisition.coarse_scales_px;
         Ok(PoseEstimator {
-            vision: Vision::new(&rig, &marker),
+            vision: Vision::with_colour(&rig, &marker, config.colour),
             frame: PreparedFrame::new(StereoFrame::for_rig(&rig), scales),
             core: Core {
                 model: FitnessModel::new(&rig, &marker, config.pattern),

@@ -14,6 +14,7 @@ use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
 use seadock_core::marker::MarkerModel;
 use seadock_core::optim::{Budget, Progress, SearchSpace, Stop, Termination};
 use seadock_core::refine::{FrameEvidence, Refinement, Refiner};
+use seadock_core::vision::ColourModel;
 use seadock_sim::{RenderOptions, Renderer, SceneConfig, StereoPair};
 
 fn pose(x: f64, y: f64, z: f64, yaw: f64) -> MarkerPose {
@@ -29,9 +30,13 @@ fn render(truth: &MarkerPose, seed: u64) -> StereoPair {
     .render(truth, &RenderOptions::default(), seed)
 }
 
+/// The estimator these tests exercise, by the clear-water hue windows: the
+/// mechanics tested here (re-acquisition, refinement, budgets, floods of a
+/// ball's colour) are the colour model's inputs, not its work.
 fn estimator(acquisition: AcquisitionConfig, seed: u64) -> PoseEstimator {
     let solver = RmGa::new(GaParams::default(), SearchSpace::default(), seed).unwrap();
     let config = EstimatorConfig {
+        colour: ColourModel::HueWindows,
         acquisition,
         ..EstimatorConfig::default()
     };

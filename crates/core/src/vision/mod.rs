@@ -13,7 +13,10 @@
 //!
 //! 1. `load`: [`load_image`] decodes a file, refusing it with the file named
 //!    when it cannot serve;
-//! 2. `classify`: [`HueClassifier`] turns RGB pixels into class bytes;
+//! 2. `classify`: [`HueClassifier`] turns RGB pixels into class bytes by the
+//!    marker's hue windows (clear water), or `adaptive`:
+//!    [`BackgroundClassifier`] by the same windows on each pixel's colour
+//!    relative to the local background (any water; see [`ColourModel`]);
 //! 3. `undistort`: a table per distorted camera moves each class byte to its
 //!    pixel in the ideal pinhole image;
 //! 4. `map`: the result, a [`HueClassMap`] per camera in a [`StereoFrame`];
@@ -44,6 +47,7 @@
 //! # Ok::<(), seadock_core::error::ImageError>(())
 //! ```
 
+mod adaptive;
 mod classify;
 mod load;
 mod map;
@@ -51,6 +55,7 @@ mod morphology;
 mod scale;
 mod undistort;
 
+pub use adaptive::BackgroundClassifier;
 pub use classify::{HueClassifier, rgb_to_hsv};
 pub use load::load_image;
 pub use map::{HueClassMap, StereoFrame};
@@ -63,26 +68,64 @@ use crate::error::{ImageError, ImageProblem, ImageSource};
 use crate::marker::MarkerModel;
 use undistort::UndistortMap;
 
+/// How pixels are told to show a ball's colour.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ColourModel {
+    /// The marker's hue windows on each pixel's own colour: the paper's,
+    /// for clear water.
+    HueWindows,
+    /// The same windows on each pixel's colour divided by the local
+    /// background's: a ball's contrast to the water, whatever its colour.
+    #[default]
+    RelativeToBackground,
+}
+
+/// The classifier of a [`ColourModel`].
+#[derive(Debug, Clone)]
+enum Classifier {
+    Hue(HueClassifier),
+    Background(BackgroundClassifier),
+}
+
+impl Classifier {
+    fn classify(&self, image: &RgbImage, out: &mut HueClassMap) {
+        match self {
+            Classifier::Hue(c) => c.classify(image, out),
+            Classifier::Background(c) => c.classify(image, out),
+        }
+    }
+}
+
 /// The per-frame preprocessing of one rig and marker: classify each image by
-/// hue and undo its lens distortion.
+/// colour and undo its lens distortion.
 #[derive(Debug, Clone)]
 pub struct Vision {
-    classifier: HueClassifier,
+    classifier: Classifier,
     sizes: [(u32, u32); 2],
     undistort: [Option<UndistortMap>; 2],
 }
 
 impl Vision {
-    /// The preprocessing for `rig` and `marker`; builds the undistortion tables
-    /// of distorted cameras once.
+    /// The preprocessing for `rig` and `marker` by the marker's hue windows;
+    /// builds the undistortion tables of distorted cameras once.
     pub fn new(rig: &StereoRig, marker: &MarkerModel) -> Self {
+        Self::with_colour(rig, marker, ColourModel::HueWindows)
+    }
+
+    /// The preprocessing for `rig` and `marker` by `colour`.
+    pub fn with_colour(rig: &StereoRig, marker: &MarkerModel, colour: ColourModel) -> Self {
         let table = |s| {
             let cam = rig.camera(s);
             (!cam.distortion().is_none()).then(|| UndistortMap::new(cam))
         };
         let size = |s: Side| (rig.camera(s).width(), rig.camera(s).height());
         Vision {
-            classifier: HueClassifier::new(marker),
+            classifier: match colour {
+                ColourModel::HueWindows => Classifier::Hue(HueClassifier::new(marker)),
+                ColourModel::RelativeToBackground => {
+                    Classifier::Background(BackgroundClassifier::new(marker))
+                }
+            },
             sizes: [size(Side::Left), size(Side::Right)],
             undistort: [table(Side::Left), table(Side::Right)],
         }

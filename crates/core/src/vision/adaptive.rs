@@ -1,0 +1,286 @@
+//! Classification relative to the water: each pixel's colour divided, channel
+//! by channel, by the local background's, before its hue is read.
+//!
+//! Fixed hue windows assume clear water. Through turbid or coloured water a
+//! ball's light is attenuated per channel and veiled by the water's own
+//! light, so its hue drifts toward the water's and its saturation falls (a
+//! red ball in coastal water keeps a saturation of about 0.1). What survives
+//! is its contrast to what surrounds it: the red ball is *redder than the
+//! water around it*, the blue ball bluer. Dividing by the local background
+//! (a white balance to the water's colour) turns that contrast back into a
+//! hue and a saturation, and the marker's hue windows apply again: the
+//! water, and a grey panel under any light, become grey.
+//!
+//! The background is the per-channel median of coarse cells (a quarter of
+//! the image's longer side), large enough that a ball at the closest range
+//! fills a small part of one, interpolated bilinearly between cell centres.
+//! A pixel then matches ball `b` when its corrected colour lies in `b`'s hue
+//! window, when it differs from the background by more than sensor noise,
+//! and when its corrected saturation stands out from the frame's: above
+//! [`NOISE_FACTOR`] times the median corrected saturation of the frame
+//! (mostly background, so a measure of its noise), and at least
+//! [`MIN_RELATIVE_SATURATION`], but never asking more than `b`'s own
+//! minimum saturation. Through murky water a ball keeps a corrected
+//! saturation of 0.2–0.3 where the clear-water windows ask 0.35.
+
+use image::RgbImage;
+
+use super::HueClassMap;
+use crate::marker::MarkerModel;
+
+/// Cells of the background grid along the image's longer side.
+const CELLS_ALONG_LONGER_SIDE: u32 = 4;
+/// The smallest difference from the background, in 8-bit levels of the
+/// channel that differs most, that is not sensor noise.
+const MIN_DIFFERENCE_LEVELS: f32 = 8.0;
+/// Added to both colours before dividing, in 8-bit levels, so that dark
+/// pixels (the hole, shadows) do not turn noise into hue.
+const DARK_OFFSET_LEVELS: f32 = 6.0;
+/// How far above the frame's median corrected saturation a ball's must lie.
+pub const NOISE_FACTOR: f32 = 4.0;
+/// The lowest corrected saturation that counts as a colour at all.
+pub const MIN_RELATIVE_SATURATION: f32 = 0.12;
+
+/// Classifies pixels by their colour relative to the local background.
+///
+/// ```
+/// use image::{Rgb, RgbImage};
+/// use seadock_core::marker::MarkerModel;
+/// use seadock_core::vision::{BackgroundClassifier, HueClassMap, HueClassifier};
+///
+/// // Green-brown harbour water, and a red ball seen through it: its pixels
+/// // are only a little redder than the water.
+/// let mut image = RgbImage::from_pixel(160, 120, Rgb([70, 110, 80]));
+/// for y in 50..70 {
+///     for x in 70..90 {
+///         image.put_pixel(x, y, Rgb([110, 105, 78]));
+///     }
+/// }
+/// let marker = MarkerModel::default();
+/// let mut fixed = HueClassMap::new(160, 120);
+/// HueClassifier::new(&marker).classify(&image, &mut fixed);
+/// assert_eq!(fixed.count(0), 0, "no red by the clear-water windows");
+/// let mut relative = HueClassMap::new(160, 120);
+/// BackgroundClassifier::new(&marker).classify(&image, &mut relative);
+/// assert_eq!(relative.count(0), 400, "red against the water");
+/// assert_eq!(relative.get(10, 10), 0, "the water itself is no ball");
+/// ```
+#[derive(Debug, Clone)]
+pub struct BackgroundClassifier {
+    windows: Vec<Window>,
+}
+
+/// A ball's hue window in corrected-colour terms.
+#[derive(Debug, Clone, Copy)]
+struct Window {
+    hue_deg: f32,
+    tolerance_deg: f32,
+    min_saturation: f32,
+}
+
+impl BackgroundClassifier {
+    /// The classifier for a marker: bit `b` is ball `b`'s hue window, read
+    /// on the colour relative to the background.
+    pub fn new(marker: &MarkerModel) -> Self {
+        BackgroundClassifier {
+            windows: marker
+                .balls()
+                .iter()
+                .map(|b| Window {
+                    hue_deg: b.hue.hue_deg as f32,
+                    tolerance_deg: b.hue.tolerance_deg as f32,
+                    min_saturation: b.hue.min_saturation as f32,
+                })
+                .collect(),
+        }
+    }
+
+    /// Classifies a whole image into `out` (which must have its size).
+    pub fn classify(&self, image: &RgbImage, out: &mut HueClassMap) {
+        debug_assert_eq!((image.width(), image.height()), (out.width, out.height));
+        let background = Background::of(image);
+        let (w, h) = (image.width() as usize, image.height() as usize);
+        let pixels = image.as_raw();
+        // First pass: every pixel's corrected hue and saturation, quantised
+        // (hue in 2° steps, saturation in 1/255), and the frame's histogram
+        // of saturations; 255 marks a pixel too close to the background.
+        let mut corrected = vec![(0u8, 255u8); w * h];
+        let mut histogram = [0u32; 256];
+        let mut row_background = vec![[0.0f32; 3]; w];
+        for y in 0..h {
+            background.row(y, &mut row_background);
+            let src = &pixels[y * w * 3..(y + 1) * w * 3];
+            let dst = &mut corrected[y * w..(y + 1) * w];
+            for ((d, px), bg) in dst.iter_mut().zip(src.chunks_exact(3)).zip(&row_background) {
+                if let Some((hue, saturation)) = relative_colour([px[0], px[1], px[2]], *bg) {
+                    let s = (saturation * 254.0).round() as u8;
+                    *d = ((hue / 2.0) as u8 % 180, s);
+                    histogram[s as usize] += 1;
+                } else {
+                    histogram[0] += 1;
+                }
+            }
+        }
+        let median = median_level(&histogram) as f32 / 254.0;
+        let floor = (NOISE_FACTOR * median).max(MIN_RELATIVE_SATURATION);
+        let thresholds: Vec<u8> = self
+            .windows
+            .iter()
+            .map(|w| (floor.min(w.min_saturation) * 254.0).round() as u8)
+            .collect();
+        // Second pass: the hue windows at those saturations.
+        for (d, &(hue2, s)) in out.data.iter_mut().zip(&corrected) {
+            *d = 0;
+            if s == 255 {
+                continue;
+            }
+            let hue = hue2 as f32 * 2.0 + 1.0;
+            for (bit, (w, &min)) in self.windows.iter().zip(&thresholds).enumerate() {
+                let diff = (hue - w.hue_deg).abs();
+                let matched = diff.min(360.0 - diff) <= w.tolerance_deg && s >= min;
+                *d |= (matched as u8) << bit;
+            }
+        }
+    }
+}
+
+/// The level below which half of the histogram's counts lie.
+fn median_level(histogram: &[u32; 256]) -> usize {
+    let total: u32 = histogram.iter().sum();
+    let mut seen = 0;
+    histogram
+        .iter()
+        .position(|&n| {
+            seen += n;
+            2 * seen >= total
+        })
+        .unwrap_or(0)
+}
+
+/// The hue (degrees) and saturation of colour `rgb` divided by the
+/// background colour `bg`, channel by channel; `None` when `rgb` is within
+/// sensor noise of the background or the ratio is grey.
+#[inline]
+fn relative_colour(rgb: [u8; 3], bg: [f32; 3]) -> Option<(f32, f32)> {
+    let c = rgb.map(f32::from);
+    let difference = (0..3).map(|k| (c[k] - bg[k]).abs()).fold(0.0, f32::max);
+    if difference < MIN_DIFFERENCE_LEVELS {
+        return None;
+    }
+    let [r, g, b]: [f32; 3] =
+        std::array::from_fn(|k| (c[k] + DARK_OFFSET_LEVELS) / (bg[k] + DARK_OFFSET_LEVELS));
+    let max = r.max(g).max(b);
+    let delta = max - r.min(g).min(b);
+    if delta <= 0.0 {
+        return None;
+    }
+    let sector = if max == r {
+        (g - b) / delta
+    } else if max == g {
+        (b - r) / delta + 2.0
+    } else {
+        (r - g) / delta + 4.0
+    };
+    Some(((60.0 * sector).rem_euclid(360.0), delta / max))
+}
+
+/// The per-channel median colour of coarse cells, interpolated between
+/// their centres.
+struct Background {
+    /// Cells across and down.
+    cells: (usize, usize),
+    /// Cell size, pixels.
+    cell_px: f32,
+    /// Median colour per cell, row by row.
+    medians: Vec<[f32; 3]>,
+}
+
+impl Background {
+    fn of(image: &RgbImage) -> Self {
+        let (w, h) = (image.width() as usize, image.height() as usize);
+        let cell = (w.max(h) as u32).div_ceil(CELLS_ALONG_LONGER_SIDE).max(1) as usize;
+        let cells = (w.div_ceil(cell), h.div_ceil(cell));
+        let mut histograms = vec![[[0u32; 256]; 3]; cells.0 * cells.1];
+        for (y, row) in image.as_raw().chunks_exact(w * 3).enumerate() {
+            for (x, px) in row.chunks_exact(3).enumerate() {
+                let hist = &mut histograms[(y / cell) * cells.0 + x / cell];
+                for k in 0..3 {
+                    hist[k][px[k] as usize] += 1;
+                }
+            }
+        }
+        let medians = histograms
+            .iter()
+            .map(|hist| std::array::from_fn(|k| median_level(&hist[k]) as f32))
+            .collect();
+        Background {
+            cells,
+            cell_px: cell as f32,
+            medians,
+        }
+    }
+
+    /// The background colour of every pixel of row `y`.
+    fn row(&self, y: usize, out: &mut [[f32; 3]]) {
+        let (cx, cy) = self.cells;
+        // Position in cell units, measured from the first cell's centre.
+        let grid = |p: usize, n: usize| {
+            let t = ((p as f32 + 0.5) / self.cell_px - 0.5).clamp(0.0, (n - 1) as f32);
+            let i = (t as usize).min(n.saturating_sub(2));
+            (i, t - i as f32)
+        };
+        let (j, fy) = grid(y, cy);
+        let j1 = (j + 1).min(cy - 1);
+        for (x, bg) in out.iter_mut().enumerate() {
+            let (i, fx) = grid(x, cx);
+            let i1 = (i + 1).min(cx - 1);
+            let at = |i: usize, j: usize| self.medians[j * cx + i];
+            let (a, b, c, d) = (at(i, j), at(i1, j), at(i, j1), at(i1, j1));
+            *bg = std::array::from_fn(|k| {
+                let top = a[k] + (b[k] - a[k]) * fx;
+                let bottom = c[k] + (d[k] - c[k]) * fx;
+                top + (bottom - top) * fy
+            });
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::Rgb;
+
+    #[test]
+    fn the_background_follows_a_gradient_and_ignores_a_small_object() {
+        // Water brightening from left to right, with a dark object.
+        let mut image = RgbImage::from_fn(320, 240, |x, _| Rgb([20, 60 + (x / 4) as u8, 90]));
+        for y in 100..120 {
+            for x in 150..170 {
+                image.put_pixel(x, y, Rgb([0, 0, 0]));
+            }
+        }
+        let background = Background::of(&image);
+        let mut row = vec![[0.0; 3]; 320];
+        background.row(110, &mut row);
+        for x in [40usize, 160, 280] {
+            let want = 60.0 + (x / 4) as f32;
+            assert!((row[x][1] - want).abs() < 6.0, "x {x}: {:?}", row[x]);
+            assert_eq!(row[x][2], 90.0);
+        }
+    }
+
+    #[test]
+    fn water_and_grey_have_no_relative_colour_and_each_ball_colour_its_own_hue() {
+        let water = [40.0, 120.0, 150.0];
+        assert_eq!(relative_colour([40, 120, 150], water), None);
+        assert_eq!(relative_colour([44, 118, 152], water), None, "noise");
+        let hue = |rgb| relative_colour(rgb, water).unwrap().0;
+        assert!(hue([90, 110, 120]) < 20.0, "redder");
+        assert!((hue([30, 170, 130]) - 120.0).abs() < 20.0, "greener");
+        assert!((hue([30, 95, 190]) - 240.0).abs() < 20.0, "bluer");
+        let grey = [120.0, 120.0, 120.0];
+        let (h, s) = relative_colour([200, 30, 30], grey).unwrap();
+        assert!(!(20.0..=340.0).contains(&h) && s > 0.8);
+        assert_eq!(relative_colour([100, 100, 100], grey), None, "a shadow");
+    }
+}

@@ -25,6 +25,7 @@
 //! writes the records of `INTERFACE.md` (JSON lines, CSV).
 
 pub mod acquisition;
+pub mod baseline;
 pub mod camera;
 pub mod error;
 pub mod estimator;

@@ -7,10 +7,12 @@ use std::time::Duration;
 use super::errors::Result;
 use clap::{Args, ValueEnum};
 use seadock_core::acquisition::AcquisitionConfig;
+use seadock_core::baseline::{BlobConfig, BlobEstimator};
 use seadock_core::camera::{StereoRig, load_calibration};
 use seadock_core::estimator::{DETECTION_THRESHOLD, EstimatorConfig, PoseEstimator};
 use seadock_core::ga::{GaParams, GeneCoding, RmGa};
 use seadock_core::marker::MarkerModel;
+use seadock_core::method::PoseMethod;
 use seadock_core::optim::{Budget, Interval, SearchSpace};
 use seadock_sim::Keyframe;
 
@@ -53,9 +55,31 @@ pub enum Coding {
     Binary,
 }
 
-/// RM-GA's parameters, search space and seeding.
+/// Which estimator runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Method {
+    /// The paper's RM-GA on Eq. (1) (default)
+    Rmga,
+    /// The classical baseline: colour blobs, stereo triangulation, rigid fit
+    Blob,
+}
+
+impl Method {
+    /// The `"method"` field of its records: absent for the default, so that
+    /// RM-GA's records stay as they always were.
+    pub fn recorded(self, method: &dyn PoseMethod) -> Option<String> {
+        (self != Method::Rmga).then(|| method.name().to_string())
+    }
+}
+
+/// The method, RM-GA's parameters, search space and seeding.
 #[derive(Debug, Args)]
 pub struct SearchArgs {
+    /// The estimator: RM-GA, or the blob baseline (which ignores the GA's
+    /// flags and the budget)
+    #[arg(long, value_enum, default_value_t = Method::Rmga)]
+    pub method: Method,
+
     /// Seed of every random stream (GA, rendered noise)
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -120,6 +144,20 @@ pub struct SearchArgs {
 }
 
 impl SearchArgs {
+    /// The estimator `--method` names, for `rig` and `marker`.
+    pub fn pose_method(&self, rig: StereoRig, marker: MarkerModel) -> Result<Box<dyn PoseMethod>> {
+        Ok(match self.method {
+            Method::Rmga => Box::new(self.estimator(rig, marker)?),
+            Method::Blob => {
+                let config = BlobConfig {
+                    threshold: self.threshold,
+                    ..BlobConfig::default()
+                };
+                Box::new(BlobEstimator::new(rig, marker, config)?)
+            }
+        })
+    }
+
     /// The RM-GA estimator these flags describe, for `rig` and `marker`.
     pub fn estimator(&self, rig: StereoRig, marker: MarkerModel) -> Result<PoseEstimator> {
         let ga = GaParams {

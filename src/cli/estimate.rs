@@ -49,14 +49,17 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
     let size = |s: Side| Some((rig.camera(s).width(), rig.camera(s).height()));
     let left = load_image(&args.left, size(Side::Left))?;
     let right = load_image(&args.right, size(Side::Right))?;
-    let mut estimator = args.search.estimator(rig, marker)?;
+    let mut estimator = args.search.pose_method(rig, marker)?;
     let termination = Termination {
         patience: (args.patience > 0).then_some(args.patience),
         ..Termination::default()
     };
-    let estimate = estimator.estimate_still(&left, &right, budget, termination)?;
-    let json =
-        serde_json::to_string(&EstimateRecord::from(&estimate)).expect("records always serialise");
+    let estimate = estimator.estimate(&left, &right, budget, termination)?;
+    let record = EstimateRecord {
+        method: args.search.method.recorded(estimator.as_ref()),
+        ..EstimateRecord::from(&estimate)
+    };
+    let json = serde_json::to_string(&record).expect("records always serialise");
     println!("{json}");
     Ok(())
 }

@@ -105,7 +105,8 @@ pub fn run(args: &TrackArgs) -> Result<()> {
         })?,
         None => Box::new(JsonLines::new(std::io::stdout().lock(), "<stdout>")),
     };
-    let mut estimator = args.search.estimator(rig.clone(), marker.clone())?;
+    let mut estimator = args.search.pose_method(rig.clone(), marker.clone())?;
+    let method = args.search.method.recorded(estimator.as_ref());
     let progress = ProgressBar::new(frames.len() as u64).with_style(
         ProgressStyle::with_template(
             "{spinner} tracking [{bar:30}] {pos}/{len} frames, {per_sec}, eta {eta}",
@@ -131,7 +132,10 @@ pub fn run(args: &TrackArgs) -> Result<()> {
         let record = FrameRecord {
             frame: frame.index,
             t_s: (frame.t_s * 1e6).round() / 1e6,
-            estimate: EstimateRecord::from(&estimate),
+            estimate: EstimateRecord {
+                method: method.clone(),
+                ..EstimateRecord::from(&estimate)
+            },
         };
         sink.write(&record)?;
         records.push(record);

@@ -33,6 +33,7 @@ pub mod fitness;
 pub mod ga;
 pub mod geometry;
 pub mod marker;
+pub mod method;
 pub mod optim;
 pub mod refine;
 pub mod report;

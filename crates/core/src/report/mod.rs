@@ -66,6 +66,10 @@ pub struct EstimateRecord {
     pub evaluations: u64,
     /// Estimation time after the images were decoded, milliseconds.
     pub elapsed_ms: f64,
+    /// The method that estimated the pose (`"blob"`); absent for the
+    /// default, RM-GA, whose records stay as they always were.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub method: Option<String>,
 }
 
 impl From<&Estimate> for EstimateRecord {
@@ -78,6 +82,7 @@ impl From<&Estimate> for EstimateRecord {
             generations: e.generations,
             evaluations: e.evaluations,
             elapsed_ms: round(e.elapsed.as_secs_f64() * 1000.0, 3),
+            method: None,
         }
     }
 }

@@ -77,6 +77,7 @@ pub struct ErrorSummary {
 ///         generations: 100,
 ///         evaluations: 4000,
 ///         elapsed_ms: 1.0,
+///         method: None,
 ///     },
 /// };
 /// let records = [record(0, 0.1), record(1, 0.9), record(2, 0.8), record(3, 0.95)];
@@ -184,6 +185,7 @@ mod tests {
                 generations: 10 * frame as u64,
                 evaluations: 400,
                 elapsed_ms: 1.0,
+                method: None,
             },
         }
     }

@@ -25,6 +25,7 @@
 //! writes the records of `INTERFACE.md` (JSON lines, CSV).
 
 pub mod acquisition;
+pub mod baseline;
 pub mod camera;
 pub mod error;
 pub mod estimator;
@@ -32,6 +33,7 @@ pub mod fitness;
 pub mod ga;
 pub mod geometry;
 pub mod marker;
+pub mod method;
 pub mod optim;
 pub mod refine;
 pub mod report;

@@ -167,11 +167,20 @@ impl SearchArgs {
             Method::Blob => {
                 let config = BlobConfig {
                     threshold: self.threshold,
+                    colour: self.colour_model(),
                     ..BlobConfig::default()
                 };
                 Box::new(BlobEstimator::new(rig, marker, config)?)
             }
         })
+    }
+
+    /// The colour model `--colour` names.
+    fn colour_model(&self) -> ColourModel {
+        match self.colour {
+            Colour::Relative => ColourModel::RelativeToBackground,
+            Colour::Windows => ColourModel::HueWindows,
+        }
     }
 
     /// The RM-GA estimator these flags describe, for `rig` and `marker`.
@@ -203,10 +212,7 @@ impl SearchArgs {
         }
         let config = EstimatorConfig {
             threshold: self.threshold,
-            colour: match self.colour {
-                Colour::Relative => ColourModel::RelativeToBackground,
-                Colour::Windows => ColourModel::HueWindows,
-            },
+            colour: self.colour_model(),
             acquisition,
             ..EstimatorConfig::default()
         };

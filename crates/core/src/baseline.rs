@@ -48,7 +48,7 @@ use crate::geometry::{Marker, MarkerPose, Point, PoseParams, Vehicle};
 use crate::marker::MarkerModel;
 use crate::optim::Stop;
 use crate::refine::Refinement;
-use crate::vision::{HueClassMap, StereoFrame, Vision};
+use crate::vision::{ColourModel, HueClassMap, StereoFrame, Vision};
 
 /// Settings of the baseline; [`BlobConfig::default`] is what `--method blob`
 /// runs.
@@ -56,6 +56,8 @@ use crate::vision::{HueClassMap, StereoFrame, Vision};
 pub struct BlobConfig {
     /// Detection threshold on Eq. (1) at the reported pose.
     pub threshold: f64,
+    /// How pixels are told to show a ball's colour.
+    pub colour: ColourModel,
     /// Components smaller than this many pixels are noise.
     pub min_area_px: usize,
     /// Smallest share of its bounding box a component must fill (a disc fills
@@ -85,6 +87,7 @@ impl Default for BlobConfig {
     fn default() -> Self {
         BlobConfig {
             threshold: DETECTION_THRESHOLD,
+            colour: ColourModel::default(),
             min_area_px: 12,
             min_fill: 0.35,
             max_aspect: 3.0,
@@ -242,7 +245,7 @@ impl BlobEstimator {
         config.validate()?;
         Ok(BlobEstimator {
             model: FitnessModel::new(&rig, &marker, SamplePattern::default()),
-            vision: Vision::new(&rig, &marker),
+            vision: Vision::with_colour(&rig, &marker, config.colour),
             frame: StereoFrame::for_rig(&rig),
             model_points: marker.balls().iter().map(|b| b.center).collect(),
             labels: Labeller::default(),

@@ -15,7 +15,7 @@ mod lighting;
 mod render;
 mod scene;
 mod trajectory;
-mod water;
+pub mod water;
 
 pub use frames::{Motion, PlannedFrame, RenderedSequence};
 
@@ -23,4 +23,7 @@ pub use lighting::{Daylight, Lamp, Lighting};
 pub use render::{RenderOptions, Renderer, StereoPair};
 pub use scene::{SceneConfig, Station};
 pub use trajectory::{Keyframe, PoseSampler, TRAJECTORY_CSV_HEADER, Trajectory, fully_visible};
-pub use water::{ClearWater, Medium, PathOptics, Radiance, RadianceImage, Ray, WaterConfig};
+pub use water::{
+    ClearWater, JerlovType, Medium, PathOptics, PhysicalWater, Radiance, RadianceImage, Ray,
+    UnknownJerlovType, UnknownWater, WaterConfig,
+};

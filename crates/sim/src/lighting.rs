@@ -102,6 +102,18 @@ impl Default for Lamp {
     }
 }
 
+impl Lamp {
+    /// The distance from the lamp to `point_mm` (Σ_H) if the point lies in
+    /// its cone, for a medium's backscatter of the beam.
+    pub fn reaches(&self, point_mm: &Vector3<f32>) -> Option<f32> {
+        let to_point = point_mm - Vector3::from(self.position_mm);
+        let distance = to_point.norm();
+        let axis = Vector3::from(self.direction).try_normalize(0.0)?;
+        (distance > 0.0 && axis.dot(&to_point) >= distance * self.half_angle_deg.to_radians().cos())
+            .then_some(distance)
+    }
+}
+
 /// The light a source brings to one surface point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Incident {
@@ -285,6 +297,16 @@ mod tests {
         assert!((lit[1].toward - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-6);
         assert!((lit[0].toward.y + 0.9).abs() < 0.1, "daylight from above");
         assert!((lights.depth_mm(&Vector3::new(0.0, 250.0, 0.0)) - 1250.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn a_lamp_reaches_the_points_of_its_cone() {
+        let lamp = Lamp::default();
+        let ahead = Vector3::new(600.0, 0.0, 100.0);
+        assert_eq!(lamp.reaches(&ahead), Some(600.0));
+        assert_eq!(lamp.reaches(&Vector3::new(600.0, 600.0, 100.0)), None);
+        assert_eq!(lamp.reaches(&Vector3::new(-600.0, 0.0, 100.0)), None);
+        assert_eq!(lamp.reaches(&Vector3::new(0.0, 0.0, 100.0)), None);
     }
 
     #[test]

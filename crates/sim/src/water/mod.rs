@@ -14,9 +14,17 @@
 //! The light reaching a surface from a lamp is attenuated by the same medium
 //! ([`Medium::transmittance`]), so lamps and daylight fade with the water.
 //!
-//! [`ClearWater`] is one medium, the tank water of section 5.1. Which medium a
-//! scene renders through is configuration ([`WaterConfig`], in
+//! [`ClearWater`] is the tank water of section 5.1, the default.
+//! [`PhysicalWater`] is natural water in Akkaynak & Treibitz's revised model:
+//! unscattered light `e^{−c z}`, forward-scattered light blurred more with
+//! range, backscatter `B∞ (1 − e^{−β_B z})`, daylight dimmed by `K_d` and the
+//! backscatter of the vehicle's lamps (its [module](physical) docs give the
+//! model); [`jerlov`] gives its presets for Jerlov's water types and the
+//! turbidity knob in FTU, with their sources. Which medium a scene renders
+//! through is configuration ([`WaterConfig`], in
 //! [`SceneConfig`](crate::SceneConfig)), not a type at each call site.
+
+use std::str::FromStr;
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -24,6 +32,13 @@ use serde::{Deserialize, Serialize};
 use seadock_core::camera::Camera;
 
 use crate::lighting::Lighting;
+
+mod blur;
+pub mod jerlov;
+pub mod physical;
+
+pub use jerlov::{JerlovType, UnknownJerlovType};
+pub use physical::PhysicalWater;
 
 /// Linear RGB radiance, each channel ≥ 0 (1.0 is the sensor's white).
 pub type Radiance = [f32; 3];
@@ -208,22 +223,51 @@ impl Medium for ClearWater {
 
 /// Which water a scene is rendered through: a serde-deserialisable choice
 /// (`kind = "clear"` in a scene file, with optional overrides of the
-/// medium's numbers), clear water by default. It is the medium it names: it
-/// passes every question to that one, without a dynamic call per ray.
+/// medium's numbers; `kind = "jerlov", water_type = "3C"`; `kind = "turbid",
+/// ftu = 10.0, base = "1C"`; or `kind = "physical"` with its coefficients),
+/// clear water by default. It is the medium it names: it passes every
+/// question to that one, without a dynamic call per ray (a Jerlov or turbid
+/// water's coefficients are a few multiplications from its name).
 ///
 /// ```
-/// use seadock_sim::{ClearWater, WaterConfig};
+/// use seadock_sim::{ClearWater, JerlovType, WaterConfig};
 /// let water: WaterConfig = serde_json::from_str(r#"{"kind": "clear"}"#).unwrap();
 /// assert_eq!(water, WaterConfig::default());
 /// let murky: WaterConfig =
 ///     serde_json::from_str(r#"{"kind": "clear", "attenuation_per_m": [0.5, 0.2, 0.1]}"#).unwrap();
 /// assert_ne!(murky, WaterConfig::Clear(ClearWater::default()));
+/// let coastal: WaterConfig = serde_json::from_str(r#"{"kind": "jerlov", "water_type": "3C"}"#).unwrap();
+/// assert_eq!(coastal, WaterConfig::Jerlov { water_type: JerlovType::C3 });
+/// assert_eq!("3C".parse::<WaterConfig>().unwrap(), coastal);
+/// let silty: WaterConfig = "10ftu".parse().unwrap();
+/// assert_eq!(silty, WaterConfig::Turbid { ftu: 10.0, base: JerlovType::C1 });
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum WaterConfig {
     /// [`ClearWater`].
     Clear(ClearWater),
+    /// A Jerlov water type, [`PhysicalWater::jerlov`].
+    Jerlov {
+        /// The type: `"I"`, `"IB"`, `"II"`, `"III"`, `"1C"`, `"3C"`, `"5C"`,
+        /// `"7C"` or `"9C"`.
+        water_type: JerlovType,
+    },
+    /// Sediment-laden water, [`PhysicalWater::turbid`].
+    Turbid {
+        /// Turbidity, FTU (≈ NTU).
+        ftu: f32,
+        /// The water the sediment is suspended in.
+        #[serde(default = "default_turbid_base")]
+        base: JerlovType,
+    },
+    /// A water given by its coefficients.
+    Physical(PhysicalWater),
+}
+
+/// The base of a turbid water unless a scene file names one: coastal 1C.
+fn default_turbid_base() -> JerlovType {
+    JerlovType::C1
 }
 
 impl Default for WaterConfig {
@@ -232,38 +276,111 @@ impl Default for WaterConfig {
     }
 }
 
+/// A medium a [`WaterConfig`] stands for, resolved for one question.
+enum Resolved<'a> {
+    Clear(&'a ClearWater),
+    Physical(PhysicalWater),
+}
+
+impl WaterConfig {
+    /// The medium behind the name, by value for the physical waters (their
+    /// coefficients follow from the type in a few operations).
+    #[inline]
+    fn resolved(&self) -> Resolved<'_> {
+        match self {
+            WaterConfig::Clear(w) => Resolved::Clear(w),
+            WaterConfig::Jerlov { water_type } => {
+                Resolved::Physical(PhysicalWater::jerlov(*water_type))
+            }
+            WaterConfig::Turbid { ftu, base } => {
+                Resolved::Physical(PhysicalWater::turbid(*ftu, *base))
+            }
+            WaterConfig::Physical(w) => Resolved::Physical(*w),
+        }
+    }
+
+    /// The coefficients of a natural water (`None` for the clear tank water).
+    pub fn physical(&self) -> Option<PhysicalWater> {
+        match self.resolved() {
+            Resolved::Clear(_) => None,
+            Resolved::Physical(w) => Some(w),
+        }
+    }
+}
+
+/// A water name that [`WaterConfig::from_str`] does not know.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "unknown water {0:?}: expected clear, a Jerlov type (I, IB, II, III, 1C, 3C, 5C, 7C, 9C) \
+     or a turbidity in FTU (10ftu or ftu:10)"
+)]
+pub struct UnknownWater(pub String);
+
+impl FromStr for WaterConfig {
+    type Err = UnknownWater;
+
+    /// `clear`, a Jerlov type (`3C`), or a turbidity over coastal 1C water
+    /// (`10ftu`, `ftu:10`).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let name = s.trim();
+        if name.eq_ignore_ascii_case("clear") {
+            return Ok(WaterConfig::default());
+        }
+        if let Ok(water_type) = name.parse::<JerlovType>() {
+            return Ok(WaterConfig::Jerlov { water_type });
+        }
+        let lower = name.to_ascii_lowercase();
+        let number = lower
+            .strip_suffix("ftu")
+            .or_else(|| lower.strip_prefix("ftu:"))
+            .ok_or_else(|| UnknownWater(s.to_string()))?;
+        match number.trim().parse::<f32>() {
+            Ok(ftu) if ftu.is_finite() && ftu >= 0.0 => Ok(WaterConfig::Turbid {
+                ftu,
+                base: default_turbid_base(),
+            }),
+            _ => Err(UnknownWater(s.to_string())),
+        }
+    }
+}
+
 impl Medium for WaterConfig {
     #[inline]
     fn path(&self, ray: &Ray, length_mm: f32, lighting: &Lighting) -> PathOptics {
-        match self {
-            WaterConfig::Clear(w) => w.path(ray, length_mm, lighting),
+        match self.resolved() {
+            Resolved::Clear(w) => w.path(ray, length_mm, lighting),
+            Resolved::Physical(w) => w.path(ray, length_mm, lighting),
         }
     }
 
     #[inline]
     fn open_water(&self, ray: &Ray, lighting: &Lighting) -> Radiance {
-        match self {
-            WaterConfig::Clear(w) => w.open_water(ray, lighting),
+        match self.resolved() {
+            Resolved::Clear(w) => w.open_water(ray, lighting),
+            Resolved::Physical(w) => w.open_water(ray, lighting),
         }
     }
 
     #[inline]
     fn transmittance(&self, ray: &Ray, length_mm: f32) -> [f32; 3] {
-        match self {
-            WaterConfig::Clear(w) => w.transmittance(ray, length_mm),
+        match self.resolved() {
+            Resolved::Clear(w) => w.transmittance(ray, length_mm),
+            Resolved::Physical(w) => w.transmittance(ray, length_mm),
         }
     }
 
     #[inline]
     fn downwelling(&self, depth_mm: f32) -> [f32; 3] {
-        match self {
-            WaterConfig::Clear(w) => w.downwelling(depth_mm),
+        match self.resolved() {
+            Resolved::Clear(w) => w.downwelling(depth_mm),
+            Resolved::Physical(w) => w.downwelling(depth_mm),
         }
     }
 
     fn across_pixels(&self, camera: &Camera, image: &mut RadianceImage) {
-        match self {
-            WaterConfig::Clear(w) => w.across_pixels(camera, image),
+        match self.resolved() {
+            Resolved::Clear(w) => w.across_pixels(camera, image),
+            Resolved::Physical(w) => w.across_pixels(camera, image),
         }
     }
 }
@@ -310,8 +427,42 @@ mod tests {
         let lighting = Lighting::default();
         let open = custom.open_water(&ray(Vector3::x()), &lighting);
         assert_eq!(open, [0.0; 3]);
+        for name in [
+            "clear", "I", "IB", "II", "III", "1C", "3C", "5C", "7C", "9C", "10ftu",
+        ] {
+            let water: WaterConfig = name.parse().unwrap();
+            let back: WaterConfig =
+                serde_json::from_str(&serde_json::to_string(&water).unwrap()).unwrap();
+            assert_eq!(back, water, "{name}");
+        }
+        assert_eq!(
+            "ftu:2.5".parse::<WaterConfig>(),
+            Ok(WaterConfig::Turbid {
+                ftu: 2.5,
+                base: JerlovType::C1
+            })
+        );
+        for bad in ["murky", "4C", "ftu:-1", "xftu", ""] {
+            let e = bad.parse::<WaterConfig>().unwrap_err().to_string();
+            assert!(
+                e.contains("clear") && e.contains("9C") && e.contains("10ftu"),
+                "{e}"
+            );
+        }
+        let silty: WaterConfig =
+            serde_json::from_str(r#"{"kind": "turbid", "ftu": 10.0, "base": "3C"}"#).unwrap();
+        assert_eq!(
+            silty,
+            WaterConfig::Turbid {
+                ftu: 10.0,
+                base: JerlovType::C3
+            }
+        );
         for bad in [
             r#"{"kind": "turbid"}"#,
+            r#"{"kind": "jerlov", "water_type": "4C"}"#,
+            r#"{"kind": "jerlov", "water_type": "3C", "ftu": 1}"#,
+            r#"{"kind": "physical", "c": [1, 1, 1]}"#,
             r#"{"kind": "clear", "attenuation": [1, 1, 1]}"#,
             r#"{}"#,
         ] {

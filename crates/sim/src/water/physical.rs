@@ -70,9 +70,10 @@ pub struct PhysicalWater {
     /// Diffuse attenuation of the downwelling daylight `K_d`, m⁻¹.
     pub kd_per_m: [f32; 3],
     /// Width of one forward-scattering event, degrees: the core of the
-    /// forward peak, where most of a natural water's forward scattering lies
-    /// (Petzold 1972's measured phase functions fall by orders of magnitude
-    /// within a few degrees). A Gaussian of this width stands for the real,
+    /// forward peak. Petzold's (1972) measured phase functions fall roughly as
+    /// θ⁻² between 0.1° and 10°, which spreads the forward-scattered power
+    /// about evenly over the logarithm of the angle, half of it within ≈1°
+    /// (the presets' value). A Gaussian of this width stands for the real,
     /// peaked and heavy-tailed point spread; the tail's light is left to the
     /// veiling light.
     pub forward_angle_deg: f32,
@@ -86,7 +87,7 @@ impl Default for PhysicalWater {
 }
 
 /// [`PhysicalWater::forward_angle_deg`] of the presets, degrees.
-pub(crate) const FORWARD_ANGLE_DEG: f32 = 2.0;
+pub(crate) const FORWARD_ANGLE_DEG: f32 = 1.0;
 
 /// The share of the scalar irradiance an isotropic scatterer sends into one
 /// view, in the renderer's radiance unit: π · 1/(4π).

@@ -11,7 +11,7 @@ use super::errors::{CliError, Result};
 use seadock_sim::dataset::{DatasetError, write_dataset};
 use seadock_sim::{
     Keyframe, Motion, PoseSampler, RenderOptions, RenderedSequence, Renderer, SceneConfig,
-    Trajectory,
+    Trajectory, WaterConfig,
 };
 
 use super::args::{RigArgs, non_negative, pose, positive};
@@ -62,15 +62,48 @@ pub struct RenderArgs {
     #[arg(long)]
     pub no_marker: bool,
 
+    /// The water: clear, a Jerlov type (I, IB, II, III, 1C, 3C, 5C, 7C, 9C)
+    /// or a turbidity over 1C water (10ftu or ftu:10); overrides the scene
+    /// file's [default: clear]
+    #[arg(long, value_name = "NAME", value_parser = water)]
+    pub water: Option<WaterConfig>,
+
+    /// A scene file (TOML: [station], [water], [lighting]); what it leaves
+    /// out keeps its default
+    #[arg(long, value_name = "FILE.toml")]
+    pub scene: Option<PathBuf>,
+
     #[command(flatten)]
     pub rig: RigArgs,
 }
 
+/// A `--water` name.
+fn water(name: &str) -> std::result::Result<WaterConfig, String> {
+    name.parse()
+        .map_err(|e: seadock_sim::UnknownWater| e.to_string())
+}
+
+/// The scene the flags describe: the file's (or the default) with `--water`
+/// over its water.
+fn scene(args: &RenderArgs) -> Result<SceneConfig> {
+    let mut scene = match &args.scene {
+        Some(path) => {
+            SceneConfig::load(path).map_err(|e| CliError::flag("--scene", e.to_string()))?
+        }
+        None => SceneConfig::default(),
+    };
+    if let Some(water) = &args.water {
+        scene.water = water.clone();
+    }
+    Ok(scene)
+}
+
 pub fn run(args: &RenderArgs) -> Result<()> {
     let (rig, marker) = args.rig.load()?;
+    let scene = scene(args)?;
     let frames = motion(args)?.frames(args.fps, args.seed, &rig, &marker)?;
     let n = frames.len();
-    let renderer = Renderer::new(rig, marker, &SceneConfig::default());
+    let renderer = Renderer::new(rig, marker, &scene);
     let options = RenderOptions {
         noise_sigma_dn: args.noise as f32,
         show_marker: !args.no_marker,

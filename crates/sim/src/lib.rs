@@ -21,7 +21,7 @@ pub use frames::{Motion, PlannedFrame, RenderedSequence};
 
 pub use lighting::{Daylight, Lamp, Lighting};
 pub use render::{RenderOptions, Renderer, StereoPair};
-pub use scene::{SceneConfig, Station};
+pub use scene::{SceneConfig, SceneError, Station};
 pub use trajectory::{Keyframe, PoseSampler, TRAJECTORY_CSV_HEADER, Trajectory, fully_visible};
 pub use water::{
     ClearWater, JerlovType, Medium, PathOptics, PhysicalWater, Radiance, RadianceImage, Ray,

@@ -1,6 +1,8 @@
 //! What the cameras look at besides the marker: the docking station's face,
 //! the water and the light, as one serde-deserialisable configuration.
 
+use std::path::{Path, PathBuf};
+
 use serde::{Deserialize, Serialize};
 
 use crate::lighting::Lighting;
@@ -67,6 +69,42 @@ pub struct SceneConfig {
     pub lighting: Lighting,
 }
 
+/// A scene file that cannot be used, named by its path.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    /// The file cannot be read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The scene file.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// The file is not a scene: bad TOML, an unknown field, a wrong value.
+    #[error("{}: {message}", path.display())]
+    Invalid {
+        /// The scene file.
+        path: PathBuf,
+        /// What is wrong, with its line, on one line.
+        message: String,
+    },
+}
+
+impl SceneConfig {
+    /// Reads a scene from a TOML file; every part it leaves out keeps its
+    /// default, a field it misspells is refused.
+    pub fn load(path: &Path) -> Result<SceneConfig, SceneError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        toml::from_str(&text).map_err(|e| SceneError::Invalid {
+            path: path.to_path_buf(),
+            message: seadock_core::error::toml_error(&text, &e),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -84,5 +122,22 @@ mod tests {
             moved.station.panel_offset_mm,
             Station::default().panel_offset_mm
         );
+    }
+
+    #[test]
+    fn a_scene_file_names_its_water_and_its_errors_name_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("harbour.toml");
+        std::fs::write(&path, "[water]\nkind = \"jerlov\"\nwater_type = \"7C\"\n").unwrap();
+        let scene = SceneConfig::load(&path).unwrap();
+        assert_eq!(scene.water, "7C".parse().unwrap());
+        std::fs::write(&path, "[water]\nkind = \"turbid\"\nftu = 10.0\nmud = 1\n").unwrap();
+        let e = SceneConfig::load(&path).unwrap_err().to_string();
+        assert!(
+            e.contains("harbour.toml") && e.contains("line ") && !e.contains('\n'),
+            "{e}"
+        );
+        let e = SceneConfig::load(&dir.path().join("none.toml")).unwrap_err();
+        assert!(matches!(e, SceneError::Io { .. }) && e.to_string().contains("none.toml"));
     }
 }

@@ -334,8 +334,8 @@ mod tests {
     fn daylight_fades_by_kd_and_reads_from_a_scene_file() {
         let water = PhysicalWater::jerlov(JerlovType::C3);
         let left = water.downwelling(2000.0);
-        for ch in 0..3 {
-            assert!((left[ch] - (-2.0 * water.kd_per_m[ch]).exp()).abs() < 1e-6);
+        for (l, k) in left.iter().zip(water.kd_per_m) {
+            assert!((l - (-2.0 * k).exp()).abs() < 1e-6);
         }
         let parsed: PhysicalWater =
             serde_json::from_str(r#"{"absorption_per_m": [1.0, 0.5, 0.2]}"#).unwrap();

@@ -97,22 +97,36 @@ pub(crate) fn forward_scatter(image: &mut RadianceImage, b_f: [f32; 3], theta_px
 }
 
 /// Three passes of a box of radius `r` along rows and along columns, edges
-/// repeated.
+/// repeated. Columns are summed a whole row at a time (running sums per
+/// column), which reads memory in order.
 fn box3(plane: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
     let mut a = plane.to_vec();
     let mut b = vec![0.0f32; w * h];
-    let mut line_in = Vec::with_capacity(w.max(h));
-    let mut line_out = vec![0.0f32; w.max(h)];
+    let mut sums = vec![0.0f64; w];
+    let norm = 1.0 / (2 * r + 1) as f64;
+    let row = |y: isize| y.clamp(0, h as isize - 1) as usize * w;
+    let r = r as isize;
     for _ in 0..3 {
         for y in 0..h {
-            box_line(&a[y * w..(y + 1) * w], &mut b[y * w..(y + 1) * w], r);
+            box_line(
+                &a[y * w..(y + 1) * w],
+                &mut b[y * w..(y + 1) * w],
+                r as usize,
+            );
         }
-        for x in 0..w {
-            line_in.clear();
-            line_in.extend((0..h).map(|y| b[y * w + x]));
-            box_line(&line_in, &mut line_out[..h], r);
-            for (y, v) in line_out[..h].iter().enumerate() {
-                a[y * w + x] = *v;
+        sums.iter_mut().for_each(|s| *s = 0.0);
+        for y in -r..=r {
+            let start = row(y);
+            for (s, v) in sums.iter_mut().zip(&b[start..start + w]) {
+                *s += *v as f64;
+            }
+        }
+        for y in 0..h as isize {
+            let (add, sub) = (row(y + r + 1), row(y - r));
+            let out = &mut a[y as usize * w..(y as usize + 1) * w];
+            for x in 0..w {
+                out[x] = (sums[x] * norm) as f32;
+                sums[x] += b[add + x] as f64 - b[sub + x] as f64;
             }
         }
     }

@@ -10,6 +10,7 @@
 //! such a sequence to disk with its ground truth (`seadock render`).
 
 pub mod dataset;
+mod extras;
 mod frames;
 mod lighting;
 mod render;
@@ -19,8 +20,11 @@ mod water;
 
 pub use frames::{Motion, PlannedFrame, RenderedSequence};
 
+pub use extras::{
+    Caustics, Fouling, FrameScene, PanelFinish, Particle, Role, SceneObject, SensorEffects, Shape,
+};
 pub use lighting::{Daylight, Lamp, Lighting};
-pub use render::{RenderOptions, Renderer, StereoPair};
+pub use render::{RenderError, RenderOptions, Renderer, StereoPair};
 pub use scene::{SceneConfig, Station};
 pub use trajectory::{Keyframe, PoseSampler, TRAJECTORY_CSV_HEADER, Trajectory, fully_visible};
 pub use water::{ClearWater, Medium, PathOptics, Radiance, RadianceImage, Ray, WaterConfig};

@@ -6,6 +6,11 @@
 //! [`Medium`] and recorded by a sensor with gamma and Gaussian noise. Ball edges
 //! are anti-aliased by their exact coverage of the pixel, so that the images
 //! have the sub-pixel edge information a real camera gives.
+//!
+//! [`Renderer::render_scene`] draws a [`FrameScene`] instead: the frame's own
+//! station and light, objects in the water composited with the balls by
+//! distance, the panel's finish, particles, and the sensor's shot noise,
+//! motion blur and JPEG compression.
 
 use image::RgbImage;
 use nalgebra::{Matrix3, Vector3};
@@ -14,11 +19,14 @@ use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
+use crate::extras::{
+    CameraShape, FrameScene, Hit, PanelFinish, Particle, SceneObject, SensorEffects,
+};
 use crate::lighting::{CameraLights, Lighting};
 use crate::scene::{SceneConfig, Station};
 use crate::water::{Medium, Radiance, RadianceImage, Ray, WaterConfig};
-use seadock_core::camera::{Pixel, Side, StereoRig};
-use seadock_core::geometry::{Marker, MarkerPose, Point};
+use seadock_core::camera::{Camera, Pixel, Side, StereoRig};
+use seadock_core::geometry::{Marker, MarkerPose, Optical, Point};
 use seadock_core::marker::MarkerModel;
 
 /// What to render besides the pose.
@@ -42,6 +50,22 @@ impl Default for RenderOptions {
     }
 }
 
+/// What can go wrong rendering a [`FrameScene`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RenderError {
+    /// The JPEG quality is outside 1–100.
+    #[error("JPEG quality {0}: must be 1 to 100")]
+    JpegQuality(u8),
+    /// The JPEG codec failed on the image.
+    #[error("JPEG at quality {quality}: {message}")]
+    Jpeg {
+        /// The quality asked for.
+        quality: u8,
+        /// What the codec said.
+        message: String,
+    },
+}
+
 /// A rendered stereo pair.
 #[derive(Debug, Clone)]
 pub struct StereoPair {
@@ -57,6 +81,11 @@ const SHININESS: i32 = 32;
 /// Cavity depth behind the hole's rim, mm.
 const HOLE_DEPTH_MM: f32 = 200.0;
 const HOLE_ALBEDO: f32 = 0.02;
+/// Highlight strength of the frame's objects: wet paint and fish scales.
+const OBJECT_SPECULAR: f32 = 0.2;
+/// A focal length so long that a hit's anti-aliasing is a step: whether the
+/// ray itself meets a shape.
+const SHARP_FOCAL_PX: f32 = 1e7;
 
 /// Renders stereo pairs of the scene for one rig, marker, station, lighting
 /// and water medium `M`: by default the built-in water a [`SceneConfig`]
@@ -85,8 +114,25 @@ pub struct Renderer<M: Medium = WaterConfig> {
     albedo: Vec<Radiance>,
 }
 
+/// What one frame draws: the station and light, and the extras of a
+/// [`FrameScene`] (none for [`Renderer::render`]).
+#[derive(Clone, Copy)]
+struct View<'a> {
+    station: &'a Station,
+    lighting: &'a Lighting,
+    objects: &'a [SceneObject],
+    finish: Option<&'a PanelFinish>,
+    particles: &'a [Particle],
+    sensor: Option<&'a SensorEffects>,
+}
+
 /// The scene as one camera sees it for one pose, in its optical frame.
-struct CameraScene {
+struct CameraScene<'a> {
+    station: Station,
+    lighting: &'a Lighting,
+    finish: Option<PanelFinish>,
+    /// The frame's objects in this camera's frame, with their albedo.
+    objects: Vec<(CameraShape, Radiance)>,
     /// Ball centre, radius, albedo; farthest first, for compositing.
     balls: Vec<([f32; 3], f32, Radiance)>,
     panel_normal: Vector3<f32>,
@@ -182,9 +228,116 @@ impl<M: Medium> Renderer<M> {
         options: &RenderOptions,
         seed: u64,
     ) -> RgbImage {
+        self.draw(side, pose, options, &self.default_view(), seed)
+    }
+
+    /// Both cameras' images of the marker at `pose` in the scene `frame`
+    /// (its station, light and extras instead of the renderer's own, the
+    /// water unchanged); noise from `seed`. A [`FrameScene::plain`] of the
+    /// renderer's scene gives [`Renderer::render`]'s pixels.
+    ///
+    /// ```
+    /// use seadock_core::{camera::StereoRig, geometry::MarkerPose, marker::MarkerModel};
+    /// use seadock_sim::{FrameScene, RenderOptions, Renderer, SceneConfig};
+    /// let scene = SceneConfig::default();
+    /// let renderer = Renderer::new(StereoRig::paper(), MarkerModel::default(), &scene);
+    /// let pose = MarkerPose::from_parts(nalgebra::Vector3::new(600.0, 0.0, 0.0), Default::default());
+    /// let options = RenderOptions::default();
+    /// let pair = renderer.render_scene(&pose, &options, &FrameScene::plain(&scene), 3).unwrap();
+    /// assert_eq!(pair.right, renderer.render(&pose, &options, 3).right);
+    /// ```
+    pub fn render_scene(
+        &self,
+        pose: &MarkerPose,
+        options: &RenderOptions,
+        frame: &FrameScene,
+        seed: u64,
+    ) -> Result<StereoPair, RenderError> {
+        let view = View {
+            station: &frame.station,
+            lighting: &frame.lighting,
+            objects: &frame.objects,
+            finish: frame.panel_finish.as_ref(),
+            particles: &frame.particles,
+            sensor: frame.sensor.as_ref(),
+        };
+        let [left, right] = Side::BOTH.map(|side| self.draw(side, pose, options, &view, seed));
+        let quality = frame.sensor.and_then(|s| s.jpeg_quality);
+        Ok(match quality {
+            Some(q) => StereoPair {
+                left: jpeg_round_trip(&left, q)?,
+                right: jpeg_round_trip(&right, q)?,
+            },
+            None => StereoPair { left, right },
+        })
+    }
+
+    /// The share of each ball (marker order) that the frame's objects hide
+    /// from the camera that sees the most of it hidden: 0 for a ball in full
+    /// view, 1 for one wholly behind an occluder. Sampled on a grid of rays
+    /// across each ball's disc as seen from each camera.
+    pub fn occluded_fraction(&self, pose: &MarkerPose, frame: &FrameScene) -> Vec<f64> {
+        const GRID: i32 = 12;
+        let mut worst = vec![0.0f64; self.marker.balls().len()];
+        for side in Side::BOTH {
+            let to_cam = self.rig.camera_from_vehicle(side) * *pose;
+            let objects = camera_objects(&frame.objects, &to_cam);
+            for (ball, worst) in self.marker.balls().iter().zip(&mut worst) {
+                let c = to_cam.apply(&ball.center).mm().coords.cast::<f32>();
+                let r = ball.radius_mm() as f32;
+                let view = c.normalize();
+                let e1 = view.cross(&Vector3::y()).normalize();
+                let e2 = view.cross(&e1);
+                let (mut seen, mut hidden) = (0u32, 0u32);
+                for i in -GRID..=GRID {
+                    for j in -GRID..=GRID {
+                        let (a, b) = (i as f32 / GRID as f32, j as f32 / GRID as f32);
+                        if a * a + b * b > 0.95 {
+                            continue;
+                        }
+                        // A point just inside the ball's silhouette.
+                        let d = (c + (e1 * a + e2 * b) * r).normalize();
+                        let Some(at) = sphere_distance(&d, &c, r) else {
+                            continue;
+                        };
+                        seen += 1;
+                        let blocked = objects
+                            .iter()
+                            .any(|(s, _)| s.hit(&d, SHARP_FOCAL_PX).is_some_and(|h| h.t < at));
+                        hidden += blocked as u32;
+                    }
+                }
+                if seen > 0 {
+                    *worst = worst.max(hidden as f64 / seen as f64);
+                }
+            }
+        }
+        worst
+    }
+
+    fn default_view(&self) -> View<'_> {
+        View {
+            station: &self.station,
+            lighting: &self.lighting,
+            objects: &[],
+            finish: None,
+            particles: &[],
+            sensor: None,
+        }
+    }
+
+    /// One camera's image of `view`, before any JPEG compression.
+    fn draw(
+        &self,
+        side: Side,
+        pose: &MarkerPose,
+        options: &RenderOptions,
+        view: &View<'_>,
+        seed: u64,
+    ) -> RgbImage {
         let cam = self.rig.camera(side);
         let (w, h) = (cam.width(), cam.height());
-        let scene = self.camera_scene(side, pose, options);
+        let scene = self.camera_scene(side, pose, options, view);
         let rays = &self.rays[side as usize];
         let mut radiance = RadianceImage {
             width: w,
@@ -198,20 +351,100 @@ impl<M: Medium> Renderer<M> {
             .zip(radiance.distance_mm.par_chunks_mut(w as usize))
             .zip(rays.par_chunks(w as usize))
             .for_each(|((rad, dist), rays)| {
+                let mut hits = Vec::with_capacity(scene.objects.len());
                 for ((r, d), ray) in rad.iter_mut().zip(dist.iter_mut()).zip(rays) {
-                    (*r, *d) = self.shade(&scene, Vector3::from(*ray));
+                    (*r, *d) = self.shade(&scene, Vector3::from(*ray), &mut hits);
                 }
             });
         self.medium
             .across_pixels(self.rig.camera(side), &mut radiance);
+        self.draw_particles(side, &scene, view.particles, &mut radiance);
+        let mut full_well = None;
+        if let Some(effects) = view.sensor {
+            if effects.motion_blur_px > 0.0 {
+                motion_blur(
+                    &mut radiance,
+                    effects.motion_blur_px,
+                    effects.motion_angle_deg,
+                );
+            }
+            full_well = Some(effects.full_well_electrons.max(1.0));
+        }
         sensor(
             &radiance,
             options,
+            full_well,
             seed ^ (side as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15),
         )
     }
 
-    fn camera_scene(&self, side: Side, pose: &MarkerPose, options: &RenderOptions) -> CameraScene {
+    /// Composites each particle's speck over the pixels it covers where it
+    /// is nearer than the surface they see.
+    fn draw_particles(
+        &self,
+        side: Side,
+        scene: &CameraScene<'_>,
+        particles: &[Particle],
+        image: &mut RadianceImage,
+    ) {
+        let cam: &Camera = self.rig.camera(side);
+        let from_vehicle = self.rig.camera_from_vehicle(side);
+        let (w, h) = (image.width as i64, image.height as i64);
+        for p in particles {
+            let [x, y, z] = p.position_mm.map(f64::from);
+            let at: Point<Optical> = from_vehicle.apply(&Point::new(x, y, z));
+            let range = at.mm().coords.norm() as f32;
+            let Some(px) = cam.project(&at) else {
+                continue;
+            };
+            if at.mm().z <= 0.0 {
+                continue;
+            }
+            let r_px = p.radius_mm * scene.focal_px / at.mm().z as f32;
+            // A speck smaller than a pixel covers its area's share of one.
+            let peak = (2.0 * r_px).powi(2).min(1.0);
+            let reach = r_px.max(0.5) + 1.0;
+            let direction = scene.to_vehicle * (at.mm().coords.cast::<f32>() / range);
+            let ray = Ray {
+                origin_mm: scene.origin_h,
+                direction,
+            };
+            let speck = self
+                .medium
+                .path(&ray, range, scene.lighting)
+                .seen(p.radiance);
+            let (u0, u1) = (
+                (px.u - reach as f64).floor() as i64,
+                (px.u + reach as f64).ceil() as i64,
+            );
+            let (v0, v1) = (
+                (px.v - reach as f64).floor() as i64,
+                (px.v + reach as f64).ceil() as i64,
+            );
+            for v in v0.max(0)..=v1.min(h - 1) {
+                for u in u0.max(0)..=u1.min(w - 1) {
+                    let dist = ((u as f64 - px.u).hypot(v as f64 - px.v)) as f32;
+                    let cover = peak * (r_px.max(0.5) + 0.5 - dist).clamp(0.0, 1.0);
+                    let i = (v * w + u) as usize;
+                    if cover <= 0.0 || image.distance_mm[i] <= range {
+                        continue;
+                    }
+                    let r = &mut image.radiance[i];
+                    for ch in 0..3 {
+                        r[ch] = cover * speck[ch] + (1.0 - cover) * r[ch];
+                    }
+                }
+            }
+        }
+    }
+
+    fn camera_scene<'a>(
+        &self,
+        side: Side,
+        pose: &MarkerPose,
+        options: &RenderOptions,
+        view: &View<'a>,
+    ) -> CameraScene<'a> {
         let to_cam = self.rig.camera_from_vehicle(side) * *pose;
         let f32v = |p: Point<seadock_core::geometry::Optical>| {
             [p.mm().x as f32, p.mm().y as f32, p.mm().z as f32]
@@ -230,7 +463,7 @@ impl<M: Medium> Renderer<M> {
         balls.sort_by(|a, b| norm2(&b.0).total_cmp(&norm2(&a.0)));
         let r = to_cam.rotation_matrix().cast::<f32>();
         let panel_point = Vector3::from(f32v(to_cam.apply(&Point::<Marker>::new(
-            self.station.panel_offset_mm,
+            view.station.panel_offset_mm,
             0.0,
             0.0,
         ))));
@@ -249,12 +482,16 @@ impl<M: Medium> Renderer<M> {
             .cast::<f32>();
         let k = self.rig.camera(side).intrinsics();
         CameraScene {
+            station: *view.station,
+            lighting: view.lighting,
+            finish: view.finish.copied(),
+            objects: camera_objects(view.objects, &to_cam),
             balls,
             panel_normal,
             panel_k: panel_normal.dot(&panel_point),
             to_marker: r.transpose(),
             marker_origin: to_cam.translation_mm().cast::<f32>(),
-            lights: CameraLights::new(&self.lighting, &to_vehicle, &origin_h),
+            lights: CameraLights::new(view.lighting, &to_vehicle, &origin_h),
             to_vehicle,
             origin_h,
             focal_px: (k.fx * k.fy).sqrt() as f32,
@@ -262,8 +499,14 @@ impl<M: Medium> Renderer<M> {
     }
 
     /// The radiance reaching the camera along one ray, and the distance to the
-    /// surface that dominates the pixel.
-    fn shade(&self, scene: &CameraScene, d: Vector3<f32>) -> (Radiance, f32) {
+    /// surface that dominates the pixel; `hits` is scratch space for the
+    /// frame's objects the ray meets.
+    fn shade(
+        &self,
+        scene: &CameraScene<'_>,
+        d: Vector3<f32>,
+        hits: &mut Vec<(Hit, Radiance)>,
+    ) -> (Radiance, f32) {
         if !d.x.is_finite() {
             return ([0.0; 3], f32::INFINITY);
         }
@@ -272,15 +515,50 @@ impl<M: Medium> Renderer<M> {
             direction: scene.to_vehicle * d,
         };
         let medium = &self.medium;
+        let lighting = scene.lighting;
         let (mut colour, mut depth) = match self.panel_hit(scene, d) {
-            Some((albedo, t)) => {
-                let surface = self.lit(scene, &(d * t), &scene.panel_normal, &d, albedo, 0.0);
-                (medium.path(&ray, t, &self.lighting).seen(surface), t)
+            Some((albedo, gain, t)) => {
+                let surface = self.lit(scene, &(d * t), &scene.panel_normal, &d, albedo, 0.0, gain);
+                (medium.path(&ray, t, lighting).seen(surface), t)
             }
-            None => (medium.open_water(&ray, &self.lighting), f32::INFINITY),
+            None => (medium.open_water(&ray, lighting), f32::INFINITY),
+        };
+        hits.clear();
+        hits.extend(
+            scene
+                .objects
+                .iter()
+                .filter_map(|(s, a)| s.hit(&d, scene.focal_px).map(|h| (h, *a))),
+        );
+        // Farthest first, like the balls, so that the nearest is on top.
+        hits.sort_by(|a, b| b.0.t.total_cmp(&a.0.t));
+        let mut pending = hits.iter().peekable();
+        let layer = |colour: &mut Radiance, depth: &mut f32, hit: &Hit, albedo: Radiance| {
+            let surface = self.lit(
+                scene,
+                &(d * hit.t),
+                &hit.normal,
+                &d,
+                albedo,
+                OBJECT_SPECULAR,
+                1.0,
+            );
+            let seen = medium.path(&ray, hit.t, lighting).seen(surface);
+            for ch in 0..3 {
+                colour[ch] = hit.coverage * seen[ch] + (1.0 - hit.coverage) * colour[ch];
+            }
+            if hit.coverage >= 0.5 {
+                *depth = hit.t;
+            }
         };
         for (c, radius, albedo) in &scene.balls {
             let c = Vector3::from(*c);
+            if !scene.objects.is_empty() {
+                let front = c.norm() - radius;
+                while let Some((hit, a)) = pending.next_if(|(h, _)| h.t > front) {
+                    layer(&mut colour, &mut depth, hit, *a);
+                }
+            }
             let along = d.dot(&c);
             if along <= 0.0 {
                 continue;
@@ -301,9 +579,9 @@ impl<M: Medium> Renderer<M> {
                 let n = (d * along - c).normalize();
                 (c + n * *radius, n)
             };
-            let surface = self.lit(scene, &point, &normal, &d, *albedo, SPECULAR);
+            let surface = self.lit(scene, &point, &normal, &d, *albedo, SPECULAR, 1.0);
             let t = point.norm();
-            let seen = medium.path(&ray, t, &self.lighting).seen(surface);
+            let seen = medium.path(&ray, t, lighting).seen(surface);
             for ch in 0..3 {
                 colour[ch] = coverage * seen[ch] + (1.0 - coverage) * colour[ch];
             }
@@ -311,21 +589,27 @@ impl<M: Medium> Renderer<M> {
                 depth = t;
             }
         }
+        for (hit, a) in pending {
+            layer(&mut colour, &mut depth, hit, *a);
+        }
         (colour, depth)
     }
 
     /// The radiance leaving a surface point (camera frame) with unit `normal`
     /// toward a camera looking along `d`: Lambert's diffuse reflection of
     /// every source and the ambient light, with a Blinn–Phong highlight of
-    /// strength `specular`.
+    /// strength `specular`; the direct light is scaled by `direct_gain`
+    /// (caustics).
+    #[allow(clippy::too_many_arguments)]
     fn lit(
         &self,
-        scene: &CameraScene,
+        scene: &CameraScene<'_>,
         point: &Vector3<f32>,
         normal: &Vector3<f32>,
         d: &Vector3<f32>,
         albedo: Radiance,
         specular: f32,
+        direct_gain: f32,
     ) -> Radiance {
         let medium = &self.medium;
         let mut diffuse = [0.0f32; 3];
@@ -343,12 +627,14 @@ impl<M: Medium> Renderer<M> {
                 highlight[c] += spec * light.irradiance[c];
             }
         });
-        std::array::from_fn(|c| albedo[c] * (ambient[c] + diffuse[c]) + highlight[c])
+        std::array::from_fn(|c| {
+            albedo[c] * (ambient[c] + direct_gain * diffuse[c]) + direct_gain * highlight[c]
+        })
     }
 
-    /// Where the ray meets the panel: its albedo there (dark inside the hole)
-    /// and the distance.
-    fn panel_hit(&self, scene: &CameraScene, d: Vector3<f32>) -> Option<(Radiance, f32)> {
+    /// Where the ray meets the panel: its albedo there (dark inside the hole),
+    /// the gain of the direct light there and the distance.
+    fn panel_hit(&self, scene: &CameraScene<'_>, d: Vector3<f32>) -> Option<(Radiance, f32, f32)> {
         let denom = scene.panel_normal.dot(&d);
         if denom >= -1e-6 {
             return None;
@@ -358,8 +644,11 @@ impl<M: Medium> Renderer<M> {
             return None;
         }
         let q = scene.to_marker * (d * t - scene.marker_origin);
-        let s = &self.station;
-        if q.y.abs() as f64 > s.panel_half_width_mm || q.z.abs() as f64 > s.panel_half_height_mm {
+        let s = &scene.station;
+        let [cy, cz] = s.panel_center_mm;
+        if (q.y as f64 - cy).abs() > s.panel_half_width_mm
+            || (q.z as f64 - cz).abs() > s.panel_half_height_mm
+        {
             return None;
         }
         let (dy, dz) = (
@@ -367,10 +656,94 @@ impl<M: Medium> Renderer<M> {
             q.z as f64 - s.hole_center_mm[1],
         );
         if dy * dy + dz * dz < s.hole_radius_mm * s.hole_radius_mm {
-            return Some(([HOLE_ALBEDO; 3], t + HOLE_DEPTH_MM));
+            return Some(([HOLE_ALBEDO; 3], 1.0, t + HOLE_DEPTH_MM));
         }
-        Some((s.panel_albedo, t))
+        Some(match &scene.finish {
+            Some(f) => {
+                let (albedo, gain) = f.at(s.panel_albedo, q.y, q.z);
+                (albedo, gain, t)
+            }
+            None => (s.panel_albedo, 1.0, t),
+        })
     }
+}
+
+/// The frame's objects moved into a camera frame, with their albedo.
+fn camera_objects(
+    objects: &[SceneObject],
+    to_cam: &seadock_core::geometry::Transform<Optical, Marker>,
+) -> Vec<(CameraShape, Radiance)> {
+    let (r, t) = (to_cam.rotation_matrix(), to_cam.translation_mm());
+    objects
+        .iter()
+        .map(|o| (CameraShape::new(&o.shape, &r, &t), o.albedo))
+        .collect()
+}
+
+/// The distance along unit `d` to the near side of a sphere, if it is met.
+fn sphere_distance(d: &Vector3<f32>, c: &Vector3<f32>, r: f32) -> Option<f32> {
+    let along = d.dot(c);
+    let miss2 = c.norm_squared() - along * along;
+    (along > 0.0 && miss2 < r * r).then(|| along - (r * r - miss2).sqrt())
+}
+
+/// A linear motion blur of `length_px` pixels at `angle_deg` over the
+/// exposure: each pixel the mean of bilinear samples along the path.
+fn motion_blur(image: &mut RadianceImage, length_px: f32, angle_deg: f32) {
+    let (w, h) = (image.width as usize, image.height as usize);
+    let samples = (length_px.ceil() as usize + 1).max(2);
+    let (du, dv) = (angle_deg.to_radians().cos(), angle_deg.to_radians().sin());
+    let source = image.radiance.clone();
+    let at = |u: f32, v: f32| -> Radiance {
+        let u = u.clamp(0.0, (w - 1) as f32);
+        let v = v.clamp(0.0, (h - 1) as f32);
+        let (u0, v0) = (u.floor() as usize, v.floor() as usize);
+        let (u1, v1) = ((u0 + 1).min(w - 1), (v0 + 1).min(h - 1));
+        let (fu, fv) = (u - u0 as f32, v - v0 as f32);
+        let p = |u: usize, v: usize| source[v * w + u];
+        std::array::from_fn(|c| {
+            let top = p(u0, v0)[c] * (1.0 - fu) + p(u1, v0)[c] * fu;
+            let bottom = p(u0, v1)[c] * (1.0 - fu) + p(u1, v1)[c] * fu;
+            top * (1.0 - fv) + bottom * fv
+        })
+    };
+    image
+        .radiance
+        .par_chunks_mut(w)
+        .enumerate()
+        .for_each(|(v, row)| {
+            for (u, out) in row.iter_mut().enumerate() {
+                let mut sum = [0.0f32; 3];
+                for k in 0..samples {
+                    let s = (k as f32 / (samples - 1) as f32 - 0.5) * length_px;
+                    let p = at(u as f32 + s * du, v as f32 + s * dv);
+                    for c in 0..3 {
+                        sum[c] += p[c];
+                    }
+                }
+                *out = sum.map(|c| c / samples as f32);
+            }
+        });
+}
+
+/// The image as a JPEG encoder at `quality` and its decoder leave it.
+fn jpeg_round_trip(image: &RgbImage, quality: u8) -> Result<RgbImage, RenderError> {
+    if !(1..=100).contains(&quality) {
+        return Err(RenderError::JpegQuality(quality));
+    }
+    let failed = |e: image::ImageError| RenderError::Jpeg {
+        quality,
+        message: e.to_string(),
+    };
+    let mut bytes = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, quality)
+        .encode_image(image)
+        .map_err(failed)?;
+    Ok(
+        image::load_from_memory_with_format(&bytes, image::ImageFormat::Jpeg)
+            .map_err(failed)?
+            .to_rgb8(),
+    )
 }
 
 /// The linear albedo of paint of hue `h` (degrees): saturated, fairly bright.
@@ -392,8 +765,15 @@ fn albedo_of_hue(h: f64) -> Radiance {
     [r + m, g + m, b + m].map(|ch| (ch as f32).powf(2.2))
 }
 
-/// The sensor: exposure, gamma 1/2.2, Gaussian noise, 8-bit quantisation.
-fn sensor(image: &RadianceImage, options: &RenderOptions, seed: u64) -> RgbImage {
+/// The sensor: exposure, shot noise for a full well of `full_well`
+/// electrons (none without), gamma 1/2.2, Gaussian read noise, 8-bit
+/// quantisation.
+fn sensor(
+    image: &RadianceImage,
+    options: &RenderOptions,
+    full_well: Option<f32>,
+    seed: u64,
+) -> RgbImage {
     let (w, h) = (image.width, image.height);
     let mut out = RgbImage::new(w, h);
     out.par_chunks_mut(w as usize * 3)
@@ -408,7 +788,12 @@ fn sensor(image: &RadianceImage, options: &RenderOptions, seed: u64) -> RgbImage
             );
             for (dst, r) in px.chunks_exact_mut(3).zip(rad) {
                 for ch in 0..3 {
-                    let linear = (r[ch] * options.exposure).clamp(0.0, 1.0);
+                    let mut linear = (r[ch] * options.exposure).clamp(0.0, 1.0);
+                    if let Some(electrons) = full_well {
+                        // Poisson in the electron count, by its normal limit.
+                        let z: f32 = StandardNormal.sample(&mut rng);
+                        linear = (linear + z * (linear / electrons).sqrt()).clamp(0.0, 1.0);
+                    }
                     let noise: f32 = if options.noise_sigma_dn > 0.0 {
                         StandardNormal.sample(&mut rng)
                     } else {

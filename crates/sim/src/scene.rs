@@ -12,6 +12,9 @@ use crate::water::{Radiance, WaterConfig};
 pub struct Station {
     /// The panel lies in the plane `x_M = panel_offset_mm`, facing −x_M (the vehicle).
     pub panel_offset_mm: f64,
+    /// Centre of the panel in its plane, `(y_M, z_M)` mm (the marker sits
+    /// off-centre on a panel offset from it).
+    pub panel_center_mm: [f64; 2],
     /// Half the panel's extent along y_M, mm.
     pub panel_half_width_mm: f64,
     /// Half the panel's extent along z_M, mm.
@@ -30,6 +33,7 @@ impl Default for Station {
     fn default() -> Self {
         Station {
             panel_offset_mm: 50.0,
+            panel_center_mm: [0.0, 0.0],
             panel_half_width_mm: 300.0,
             panel_half_height_mm: 500.0,
             hole_center_mm: [145.0, 0.0],

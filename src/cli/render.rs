@@ -8,10 +8,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use seadock_core::Error;
 
 use super::errors::{CliError, Result};
-use seadock_sim::dataset::{DatasetError, write_dataset};
+use seadock_sim::dataset::{DatasetError, write_dataset, write_random_dataset};
 use seadock_sim::{
     Keyframe, Motion, PoseSampler, RenderOptions, RenderedSequence, Renderer, SceneConfig,
-    Trajectory,
+    SceneRandomizer, Trajectory,
 };
 
 use super::args::{RigArgs, non_negative, pose, positive};
@@ -62,8 +62,28 @@ pub struct RenderArgs {
     #[arg(long)]
     pub no_marker: bool,
 
+    /// "random": each frame in its own seeded random scene (panel, light,
+    /// distractors, occluders, particles, sensor effects), recorded in
+    /// truth.jsonl
+    #[arg(long, value_parser = scene_flag, value_name = "random")]
+    pub scene: Option<SceneFlag>,
+
     #[command(flatten)]
     pub rig: RigArgs,
+}
+
+/// What `--scene` names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SceneFlag {
+    /// A random scene per frame.
+    Random,
+}
+
+fn scene_flag(value: &str) -> std::result::Result<SceneFlag, String> {
+    match value {
+        "random" => Ok(SceneFlag::Random),
+        other => Err(format!("{other}: the scene is \"random\"")),
+    }
 }
 
 pub fn run(args: &RenderArgs) -> Result<()> {
@@ -81,9 +101,25 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             .expect("valid template")
             .progress_chars("=> "),
     );
-    let sequence = RenderedSequence::new(&renderer, frames, options, args.seed);
-    write_dataset(&args.out, sequence, |_| progress.inc(1))
-        .map_err(|e| dataset_error(&args.out, e))?;
+    match args.scene {
+        Some(SceneFlag::Random) => {
+            let randomizer = SceneRandomizer::new(SceneConfig::default());
+            write_random_dataset(
+                &args.out,
+                &renderer,
+                &randomizer,
+                &frames,
+                &options,
+                args.seed,
+                |_| progress.inc(1),
+            )
+        }
+        None => {
+            let sequence = RenderedSequence::new(&renderer, frames, options, args.seed);
+            write_dataset(&args.out, sequence, |_| progress.inc(1))
+        }
+    }
+    .map_err(|e| dataset_error(&args.out, e))?;
     progress.finish_and_clear();
     let plural = if n == 1 { "" } else { "s" };
     eprintln!(
@@ -125,7 +161,7 @@ fn dataset_error(dir: &Path, e: DatasetError) -> Error {
     match e {
         DatasetError::Io { path, source } => Error::io(path, source),
         DatasetError::Image { path, message } => Error::io(path, std::io::Error::other(message)),
-        other @ DatasetError::NoTruth { .. } => {
+        other @ (DatasetError::NoTruth { .. } | DatasetError::Render { .. }) => {
             Error::io(dir, std::io::Error::other(other.to_string()))
         }
     }

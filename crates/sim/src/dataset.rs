@@ -22,7 +22,9 @@ use seadock_core::marker::MarkerModel;
 use seadock_core::report::TruthRecord;
 use seadock_core::sequence::SequenceFrame;
 
-use crate::frames::RenderedSequence;
+use crate::frames::{PlannedFrame, RenderedSequence};
+use crate::randomize::{SceneRandomizer, SceneRecord};
+use crate::render::{RenderError, RenderOptions, Renderer};
 use crate::water::Medium;
 
 /// The directory of the left camera's images.
@@ -64,6 +66,14 @@ pub enum DatasetError {
         path: PathBuf,
         /// What the encoder said.
         message: String,
+    },
+    /// A random scene could not be rendered.
+    #[error("frame {frame}: {source}")]
+    Render {
+        /// The frame's index in its sequence.
+        frame: usize,
+        /// What went wrong.
+        source: RenderError,
     },
     /// A frame without a true pose was given: a dataset records each
     /// frame's ground truth.
@@ -145,6 +155,26 @@ impl DatasetWriter {
         frame: &SequenceFrame,
         marker_visible: bool,
     ) -> Result<(), DatasetError> {
+        self.write(frame, marker_visible, None)
+    }
+
+    /// [`write_frame`](Self::write_frame) for a random scene: its truth line
+    /// also has the fields of `scene` (its seed, objects, occlusion).
+    pub fn write_frame_with_scene(
+        &mut self,
+        frame: &SequenceFrame,
+        marker_visible: bool,
+        scene: &SceneRecord,
+    ) -> Result<(), DatasetError> {
+        self.write(frame, marker_visible, Some(scene))
+    }
+
+    fn write(
+        &mut self,
+        frame: &SequenceFrame,
+        marker_visible: bool,
+        scene: Option<&SceneRecord>,
+    ) -> Result<(), DatasetError> {
         let pose = frame
             .truth
             .ok_or(DatasetError::NoTruth { frame: frame.index })?;
@@ -164,11 +194,28 @@ impl DatasetWriter {
             &self.marker,
             &pose,
         );
-        serde_json::to_writer(&mut self.truth, &record)
-            .map_err(std::io::Error::from)
-            .and_then(|_| writeln!(self.truth))
-            .and_then(|_| self.truth.flush())
-            .map_err(io_error(&self.truth_path))?;
+        /// A truth record with a scene's fields after its own.
+        #[derive(serde::Serialize)]
+        struct WithScene<'a> {
+            #[serde(flatten)]
+            truth: &'a TruthRecord,
+            #[serde(flatten)]
+            scene: &'a SceneRecord,
+        }
+        match scene {
+            Some(scene) => serde_json::to_writer(
+                &mut self.truth,
+                &WithScene {
+                    truth: &record,
+                    scene,
+                },
+            ),
+            None => serde_json::to_writer(&mut self.truth, &record),
+        }
+        .map_err(std::io::Error::from)
+        .and_then(|_| writeln!(self.truth))
+        .and_then(|_| self.truth.flush())
+        .map_err(io_error(&self.truth_path))?;
         self.frames += 1;
         Ok(())
     }
@@ -194,6 +241,53 @@ pub fn write_dataset<M: Medium>(
     for frame in sequence {
         writer.write_frame(&frame, visible)?;
         on_frame(frame.index);
+    }
+    Ok(writer.frames())
+}
+
+/// Renders `frames` into a new dataset in `dir`, each in its own random
+/// scene: frame `i`'s scene is drawn by `randomizer` from `seed + i` and its
+/// noise from `seed + i` too, as [`RenderedSequence`] does; its truth line
+/// records the scene ([`SceneRecord`]). `on_frame` is called with each
+/// frame's index once it is on disk; returns the number of frames written.
+pub fn write_random_dataset<M: Medium>(
+    dir: &Path,
+    renderer: &Renderer<M>,
+    randomizer: &SceneRandomizer,
+    frames: &[PlannedFrame],
+    options: &RenderOptions,
+    seed: u64,
+    mut on_frame: impl FnMut(usize),
+) -> Result<usize, DatasetError> {
+    let (rig, marker) = (renderer.rig(), renderer.marker());
+    let mut writer = DatasetWriter::create(dir, rig, marker)?;
+    for (index, planned) in frames.iter().enumerate() {
+        let frame_seed = seed.wrapping_add(index as u64);
+        let scene = randomizer.scene(frame_seed, &planned.pose, rig, marker);
+        let pair = renderer
+            .render_scene(&planned.pose, options, &scene.frame, frame_seed)
+            .map_err(|source| DatasetError::Render {
+                frame: index,
+                source,
+            })?;
+        let hidden = if options.show_marker {
+            renderer.occluded_fraction(&planned.pose, &scene.frame)
+        } else {
+            vec![0.0; marker.balls().len()]
+        };
+        let frame = SequenceFrame {
+            index,
+            t_s: planned.t_s,
+            left: pair.left,
+            right: pair.right,
+            truth: Some(planned.pose),
+        };
+        writer.write_frame_with_scene(
+            &frame,
+            options.show_marker,
+            &scene.record(marker, &hidden),
+        )?;
+        on_frame(index);
     }
     Ok(writer.frames())
 }
@@ -263,6 +357,41 @@ mod tests {
             .unwrap()
             .to_rgb8();
         assert_eq!(left1, r.render(&planned[1].pose, &options, 8).left);
+    }
+
+    #[test]
+    fn a_random_dataset_records_each_scene_after_the_usual_truth() {
+        let dir = tempfile::tempdir().unwrap();
+        let r = renderer();
+        let planned = random(2, &r);
+        let randomizer = SceneRandomizer::new(SceneConfig::default());
+        let options = RenderOptions::default();
+        let n = write_random_dataset(dir.path(), &r, &randomizer, &planned, &options, 3, |_| {})
+            .unwrap();
+        assert_eq!(n, 2);
+        let lines: Vec<serde_json::Value> = std::fs::read_to_string(dir.path().join(TRUTH_FILE))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        for (i, line) in lines.iter().enumerate() {
+            let truth: TruthRecord = serde_json::from_value(line.clone()).unwrap();
+            let p = &planned[i];
+            assert_eq!(
+                truth,
+                TruthRecord::at_pose(i, p.t_s, true, r.rig(), r.marker(), &p.pose)
+            );
+            assert_eq!(line["scene_seed"], 3 + i as u64);
+            assert_eq!(line["occlusion"].as_array().unwrap().len(), 3);
+        }
+        let scene = randomizer.scene(4, &planned[1].pose, r.rig(), r.marker());
+        let again = r
+            .render_scene(&planned[1].pose, &options, &scene.frame, 4)
+            .unwrap();
+        let left1 = image::open(dir.path().join(LEFT_DIR).join(image_name(1)))
+            .unwrap()
+            .to_rgb8();
+        assert_eq!(left1, again.left);
     }
 
     #[test]

@@ -218,12 +218,12 @@ impl PanelFinish {
         if let Some(f) = &self.fouling {
             let s = f.scale_mm.max(1.0);
             let n = fractal(self.seed ^ 0xf001, y / s, z / s);
-            // Fractal noise is near-normal around 0.5 with σ ≈ 0.09 (measured
+            // Fractal noise is near-normal around 0.5 with σ ≈ 0.07 (measured
             // by the tests): the threshold at the normal quantile of 1 − cover
             // (logit / 1.7, Bowling et al., J. Ind. Eng. Manag. 2009) covers
             // about `cover` of the panel, with a soft edge.
             let p = f.cover.clamp(0.01, 0.99);
-            let edge = 0.5 + 0.09 * ((1.0 - p) / p).ln() / 1.7;
+            let edge = 0.5 + 0.07 * ((1.0 - p) / p).ln() / 1.7;
             let w = ((n - edge) / 0.03).clamp(0.0, 1.0);
             albedo = std::array::from_fn(|c| albedo[c] * (1.0 - w) + f.albedo[c] * w);
         }

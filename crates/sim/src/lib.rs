@@ -13,6 +13,7 @@ pub mod dataset;
 mod extras;
 mod frames;
 mod lighting;
+mod randomize;
 mod render;
 mod scene;
 mod trajectory;
@@ -24,6 +25,9 @@ pub use extras::{
     Caustics, Fouling, FrameScene, PanelFinish, Particle, Role, SceneObject, SensorEffects, Shape,
 };
 pub use lighting::{Daylight, Lamp, Lighting};
+pub use randomize::{
+    ObjectRecord, OcclusionRecord, Paint, RandomScene, SceneRandomizer, SceneRecord,
+};
 pub use render::{RenderError, RenderOptions, Renderer, StereoPair};
 pub use scene::{SceneConfig, Station};
 pub use trajectory::{Keyframe, PoseSampler, TRAJECTORY_CSV_HEADER, Trajectory, fully_visible};

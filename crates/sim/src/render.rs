@@ -958,6 +958,156 @@ mod tests {
         assert!(m[0] + 40 < c[0], "clear {c:?}, murky {m:?}");
     }
 
+    /// Pixels of `img` in ball `b`'s hue window.
+    fn in_window(img: &RgbImage, b: usize) -> usize {
+        let hue = MarkerModel::default().balls()[b].hue;
+        img.pixels()
+            .filter(|p| {
+                let (h, s, v) = rgb_to_hsv(p[0], p[1], p[2]);
+                hue.matches(h, s, v)
+            })
+            .count()
+    }
+
+    fn still() -> MarkerPose {
+        MarkerPose::from_parts(
+            Vector3::new(600.0, 0.0, 0.0),
+            rotation_from_rpy_deg(0.0, 0.0, 0.0),
+        )
+    }
+
+    #[test]
+    fn a_red_float_makes_a_second_red_blob_where_it_projects() {
+        let r = renderer();
+        let mut frame = FrameScene::plain(&SceneConfig::default());
+        let center_mm = [20.0, -180.0, 120.0];
+        frame.objects.push(SceneObject {
+            name: "red float".into(),
+            role: crate::Role::Distractor,
+            shape: crate::Shape::Sphere {
+                center_mm,
+                radius_mm: 30.0,
+            },
+            albedo: [0.75, 0.04, 0.04],
+        });
+        let options = RenderOptions::default();
+        let plain = r.render_side(Side::Left, &still(), &options, 1);
+        let with = r.render_scene(&still(), &options, &frame, 1).unwrap().left;
+        let to_cam = r.rig().camera_from_vehicle(Side::Left) * still();
+        let [x, y, z] = center_mm;
+        let at = r
+            .rig()
+            .camera(Side::Left)
+            .project(&to_cam.apply(&Point::new(x, y, z)))
+            .unwrap();
+        let p = with.get_pixel(at.u.round() as u32, at.v.round() as u32);
+        let (h, s, v) = rgb_to_hsv(p[0], p[1], p[2]);
+        assert!(r.marker().balls()[0].hue.matches(h, s, v), "float {p:?}");
+        // A 60 mm float at 600 mm is some 2,800 px; the red ball about 1,000.
+        let (before, after) = (in_window(&plain, 0), in_window(&with, 0));
+        assert!(after > before + 1500, "red pixels {before} → {after}");
+        assert_eq!(r.occluded_fraction(&still(), &frame), vec![0.0; 3]);
+    }
+
+    #[test]
+    fn a_pole_across_a_ball_hides_part_of_it() {
+        let r = renderer();
+        let red = r.marker().balls()[0].center.mm().coords;
+        let eye = still()
+            .inverse()
+            .apply(&Point::new(0.0, 0.0, 0.0))
+            .mm()
+            .coords;
+        // A pole 60 mm in front of the red ball, vertical in the image: near
+        // enough to cross the ball in both cameras despite the parallax.
+        let at = red + (eye - red).normalize() * 60.0;
+        let mut frame = FrameScene::plain(&SceneConfig::default());
+        frame.objects.push(SceneObject {
+            name: "pole".into(),
+            role: crate::Role::Occluder,
+            shape: crate::Shape::Cylinder {
+                from_mm: (at - Vector3::z() * 600.0).into(),
+                to_mm: (at + Vector3::z() * 600.0).into(),
+                radius_mm: 6.0,
+            },
+            albedo: [0.2; 3],
+        });
+        let options = RenderOptions::default();
+        let plain = r.render(&still(), &options, 1);
+        let with = r.render_scene(&still(), &options, &frame, 1).unwrap();
+        for (a, b) in [(&plain.left, &with.left), (&plain.right, &with.right)] {
+            let (before, after) = (in_window(a, 0), in_window(b, 0));
+            assert!(
+                after < before * 9 / 10 && after > before / 5,
+                "{before} → {after}"
+            );
+            assert_eq!(in_window(a, 1), in_window(b, 1), "green is not behind it");
+        }
+        let hidden = r.occluded_fraction(&still(), &frame);
+        assert!(hidden[0] > 0.1 && hidden[0] < 0.8, "{hidden:?}");
+        assert_eq!(&hidden[1..], &[0.0, 0.0]);
+    }
+
+    #[test]
+    fn sensor_effects_and_particles_change_pixels_deterministically() {
+        let r = renderer();
+        let options = RenderOptions::default();
+        let plain = FrameScene::plain(&SceneConfig::default());
+        let base = r.render_scene(&still(), &options, &plain, 4).unwrap();
+        assert_eq!(base.left, r.render(&still(), &options, 4).left);
+        let effects = SensorEffects {
+            full_well_electrons: 2000.0,
+            motion_blur_px: 3.0,
+            motion_angle_deg: 30.0,
+            jpeg_quality: Some(40),
+        };
+        let mut noisy = plain.clone();
+        noisy.sensor = Some(effects);
+        noisy.particles.push(Particle {
+            position_mm: [200.0, 0.0, 0.0],
+            radius_mm: 2.0,
+            radiance: [1.0; 3],
+        });
+        let a = r.render_scene(&still(), &options, &noisy, 4).unwrap();
+        assert_eq!(
+            a.left,
+            r.render_scene(&still(), &options, &noisy, 4).unwrap().left
+        );
+        let differ = a
+            .left
+            .pixels()
+            .zip(base.left.pixels())
+            .filter(|(x, y)| x != y)
+            .count();
+        assert!(differ > 100_000, "{differ} pixels changed");
+        // The bubble straight ahead of Σ_H, 89 mm right of the left camera.
+        let at = r
+            .rig()
+            .camera(Side::Left)
+            .project(
+                &r.rig()
+                    .camera_from_vehicle(Side::Left)
+                    .apply(&Point::new(200.0, 0.0, 0.0)),
+            )
+            .unwrap();
+        let speck = a.left.get_pixel(at.u.round() as u32, at.v.round() as u32);
+        let behind = base
+            .left
+            .get_pixel(at.u.round() as u32, at.v.round() as u32);
+        assert!(
+            speck[1] as u32 > behind[1] as u32 + 30,
+            "{speck:?} over {behind:?}"
+        );
+        noisy.sensor = Some(SensorEffects {
+            jpeg_quality: Some(0),
+            ..effects
+        });
+        assert_eq!(
+            r.render_scene(&still(), &options, &noisy, 4).unwrap_err(),
+            RenderError::JpegQuality(0)
+        );
+    }
+
     #[test]
     fn same_seed_same_image() {
         let r = renderer();

@@ -318,8 +318,7 @@ impl SceneRandomizer {
     }
 }
 
-/// Poles, cables and fish placed across the lines of sight to random balls,
-/// part of each ball left in view.
+/// Poles, cables and fish placed across the lines of sight to random balls.
 fn occluders(
     rng: &mut Pcg64Mcg,
     pose: &MarkerPose,
@@ -350,9 +349,11 @@ fn occluders(
         let theta = u(rng, 0.0, std::f64::consts::TAU);
         let axis = e1 * theta.cos() + e2 * theta.sin();
         let side = sight.cross(&axis);
-        // Off the line of sight by part of the ball's apparent radius there,
-        // so that a part of the ball stays visible.
-        let shift = u(rng, 0.35, 1.0) * if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+        // Off the line of sight by half to 1.2 of the ball's apparent radius
+        // there, so that usually a part of the ball stays visible (a thick
+        // pole or a fish may hide it all in one camera: the truth records
+        // the hidden share).
+        let shift = u(rng, 0.5, 1.2) * if rng.random_bool(0.5) { 1.0 } else { -1.0 };
         let at = c + (eye - c) * s + side * (shift * ball.radius_mm() * (1.0 - s));
         let kind = rng.random::<f64>();
         let object = if kind < 0.4 {

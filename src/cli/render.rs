@@ -8,10 +8,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use seadock_core::Error;
 
 use super::errors::{CliError, Result};
-use seadock_sim::dataset::{DatasetError, write_dataset};
+use seadock_sim::dataset::{DatasetError, write_dataset, write_random_dataset};
 use seadock_sim::{
     Keyframe, Motion, PoseSampler, RenderOptions, RenderedSequence, Renderer, SceneConfig,
-    Trajectory, WaterConfig,
+    SceneRandomizer, Trajectory, WaterConfig,
 };
 
 use super::args::{RigArgs, non_negative, pose, positive};
@@ -63,15 +63,17 @@ pub struct RenderArgs {
     pub no_marker: bool,
 
     /// The water: clear, a Jerlov type (I, IB, II, III, 1C, 3C, 5C, 7C, 9C)
-    /// or a turbidity over 1C water (10ftu or ftu:10); overrides the scene
-    /// file's [default: clear]
+    /// or a turbidity over 1C water (10ftu or ftu:10); overrides the scene's
+    /// [default: clear]
     #[arg(long, value_name = "NAME", value_parser = water)]
     pub water: Option<WaterConfig>,
 
-    /// A scene file (TOML: [station], [water], [lighting]); what it leaves
-    /// out keeps its default
-    #[arg(long, value_name = "FILE.toml")]
-    pub scene: Option<PathBuf>,
+    /// A scene file (TOML: [station], [water], [lighting]; what it leaves out
+    /// keeps its default), or "random": each frame in its own seeded random
+    /// scene (panel, light, distractors, occluders, particles, sensor
+    /// effects), recorded in truth.jsonl
+    #[arg(long, value_name = "FILE.toml|random", value_parser = scene_flag)]
+    pub scene: Option<SceneFlag>,
 
     #[command(flatten)]
     pub rig: RigArgs,
@@ -83,14 +85,30 @@ fn water(name: &str) -> std::result::Result<WaterConfig, String> {
         .map_err(|e: seadock_sim::UnknownWater| e.to_string())
 }
 
+/// What `--scene` names.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SceneFlag {
+    /// A scene file.
+    File(PathBuf),
+    /// A random scene per frame.
+    Random,
+}
+
+fn scene_flag(value: &str) -> std::result::Result<SceneFlag, String> {
+    Ok(match value {
+        "random" => SceneFlag::Random,
+        path => SceneFlag::File(path.into()),
+    })
+}
+
 /// The scene the flags describe: the file's (or the default) with `--water`
-/// over its water.
+/// over its water; random scenes vary it frame by frame.
 fn scene(args: &RenderArgs) -> Result<SceneConfig> {
     let mut scene = match &args.scene {
-        Some(path) => {
+        Some(SceneFlag::File(path)) => {
             SceneConfig::load(path).map_err(|e| CliError::flag("--scene", e.to_string()))?
         }
-        None => SceneConfig::default(),
+        Some(SceneFlag::Random) | None => SceneConfig::default(),
     };
     if let Some(water) = &args.water {
         scene.water = water.clone();
@@ -114,9 +132,25 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             .expect("valid template")
             .progress_chars("=> "),
     );
-    let sequence = RenderedSequence::new(&renderer, frames, options, args.seed);
-    write_dataset(&args.out, sequence, |_| progress.inc(1))
-        .map_err(|e| dataset_error(&args.out, e))?;
+    match args.scene {
+        Some(SceneFlag::Random) => {
+            let randomizer = SceneRandomizer::new(scene);
+            write_random_dataset(
+                &args.out,
+                &renderer,
+                &randomizer,
+                &frames,
+                &options,
+                args.seed,
+                |_| progress.inc(1),
+            )
+        }
+        Some(SceneFlag::File(_)) | None => {
+            let sequence = RenderedSequence::new(&renderer, frames, options, args.seed);
+            write_dataset(&args.out, sequence, |_| progress.inc(1))
+        }
+    }
+    .map_err(|e| dataset_error(&args.out, e))?;
     progress.finish_and_clear();
     let plural = if n == 1 { "" } else { "s" };
     eprintln!(
@@ -158,7 +192,7 @@ fn dataset_error(dir: &Path, e: DatasetError) -> Error {
     match e {
         DatasetError::Io { path, source } => Error::io(path, source),
         DatasetError::Image { path, message } => Error::io(path, std::io::Error::other(message)),
-        other @ DatasetError::NoTruth { .. } => {
+        other @ (DatasetError::NoTruth { .. } | DatasetError::Render { .. }) => {
             Error::io(dir, std::io::Error::other(other.to_string()))
         }
     }

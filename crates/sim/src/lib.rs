@@ -10,8 +10,10 @@
 //! such a sequence to disk with its ground truth (`seadock render`).
 
 pub mod dataset;
+mod extras;
 mod frames;
 mod lighting;
+mod randomize;
 mod render;
 mod scene;
 mod trajectory;
@@ -19,8 +21,14 @@ pub mod water;
 
 pub use frames::{Motion, PlannedFrame, RenderedSequence};
 
+pub use extras::{
+    Caustics, Fouling, FrameScene, PanelFinish, Particle, Role, SceneObject, SensorEffects, Shape,
+};
 pub use lighting::{Daylight, Lamp, Lighting};
-pub use render::{RenderOptions, Renderer, StereoPair};
+pub use randomize::{
+    ObjectRecord, OcclusionRecord, Paint, RandomScene, SceneRandomizer, SceneRecord,
+};
+pub use render::{RenderError, RenderOptions, Renderer, StereoPair};
 pub use scene::{SceneConfig, SceneError, Station};
 pub use trajectory::{Keyframe, PoseSampler, TRAJECTORY_CSV_HEADER, Trajectory, fully_visible};
 pub use water::{

@@ -48,7 +48,7 @@ use crate::geometry::{Marker, MarkerPose, Point, PoseParams, Vehicle};
 use crate::marker::MarkerModel;
 use crate::optim::Stop;
 use crate::refine::Refinement;
-use crate::vision::{ColourModel, HueClassMap, StereoFrame, Vision};
+use crate::vision::{ColourModel, HueClassMap, Labeller, StereoFrame, Vision};
 
 /// Settings of the baseline; [`BlobConfig::default`] is what `--method blob`
 /// runs.
@@ -297,14 +297,7 @@ impl BlobEstimator {
         };
         let balls = self
             .marker
-            .balls()
-            .iter()
-            .zip(
-                self.marker
-                    .centres_in(&(self.rig.left_from_vehicle() * pose)),
-            )
-            .map(|(b, c)| (b.name.clone(), c))
-            .collect();
+            .named_centres_in(&(self.rig.left_from_vehicle() * pose));
         Estimate {
             detected: fitness >= self.config.threshold,
             fitness,
@@ -323,9 +316,13 @@ impl BlobEstimator {
     pub fn candidates(&mut self, side: Side, map: &HueClassMap, bit: u32) -> Vec<BallCandidate> {
         let cam = self.rig.camera(side);
         let k = *cam.intrinsics();
-        let mut out: Vec<BallCandidate> = self
-            .labels
-            .components(map, bit, self.config.min_area_px)
+        let (w, h) = (map.width() as usize, map.height() as usize);
+        let mut components = Vec::new();
+        self.labels
+            .for_each(map, bit, self.config.min_area_px, |pixels| {
+                components.push(outer_edges(pixels, w, h))
+            });
+        let mut out: Vec<BallCandidate> = components
             .into_iter()
             .filter_map(|c| {
                 let (w, h) = (c.bbox[2] - c.bbox[0] + 1, c.bbox[3] - c.bbox[1] + 1);
@@ -519,57 +516,6 @@ struct Component {
     bbox: [u32; 4],
     /// Sub-pixel points on the outer edge, pixels, off the image border.
     edges: Vec<(f64, f64)>,
-}
-
-/// 8-connected labelling with scratch kept between frames.
-#[derive(Default)]
-struct Labeller {
-    /// Per pixel, the search that last visited it: no clearing between frames.
-    visited: Vec<u32>,
-    stamp: u32,
-    stack: Vec<u32>,
-    pixels: Vec<u32>,
-}
-
-impl Labeller {
-    fn components(&mut self, map: &HueClassMap, bit: u32, min_area: usize) -> Vec<Component> {
-        let (w, h) = (map.width() as usize, map.height() as usize);
-        let data = map.data();
-        if self.visited.len() != data.len() || self.stamp == u32::MAX {
-            self.visited.clear();
-            self.visited.resize(data.len(), 0);
-            self.stamp = 0;
-        }
-        self.stamp += 1;
-        let stamp = self.stamp;
-        let mut out = Vec::new();
-        for start in 0..data.len() {
-            if data[start] >> bit & 1 == 0 || self.visited[start] == stamp {
-                continue;
-            }
-            self.visited[start] = stamp;
-            self.stack.clear();
-            self.stack.push(start as u32);
-            self.pixels.clear();
-            while let Some(i) = self.stack.pop() {
-                self.pixels.push(i);
-                let (x, y) = (i as usize % w, i as usize / w);
-                for ny in y.saturating_sub(1)..=(y + 1).min(h - 1) {
-                    for nx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
-                        let j = ny * w + nx;
-                        if data[j] >> bit & 1 == 1 && self.visited[j] != stamp {
-                            self.visited[j] = stamp;
-                            self.stack.push(j as u32);
-                        }
-                    }
-                }
-            }
-            if self.pixels.len() >= min_area {
-                out.push(outer_edges(&self.pixels, w, h));
-            }
-        }
-        out
-    }
 }
 
 /// The component of `pixels` (indices into a `w`×`h` image) with its outer

@@ -354,14 +354,7 @@ impl<S: Solver> Core<S> {
         }
         let balls = self
             .marker
-            .balls()
-            .iter()
-            .zip(
-                self.marker
-                    .centres_in(&(self.rig.left_from_vehicle() * pose)),
-            )
-            .map(|(b, c)| (b.name.clone(), c))
-            .collect();
+            .named_centres_in(&(self.rig.left_from_vehicle() * pose));
         Estimate {
             detected: fitness >= self.threshold,
             fitness,

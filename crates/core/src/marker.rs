@@ -335,6 +335,18 @@ impl MarkerModel {
             .map(|b| marker_in_f.apply(&b.center))
             .collect()
     }
+
+    /// Each ball's name and centre in frame `F`, the marker's pose in `F`
+    /// being `marker_in_f`: what an estimate reports.
+    pub fn named_centres_in<F>(
+        &self,
+        marker_in_f: &Transform<F, Marker>,
+    ) -> Vec<(String, Point<F>)> {
+        self.balls
+            .iter()
+            .map(|b| (b.name.clone(), marker_in_f.apply(&b.center)))
+            .collect()
+    }
 }
 
 #[cfg(test)]

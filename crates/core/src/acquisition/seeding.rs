@@ -19,7 +19,7 @@ use nalgebra::{Matrix3, Point3, UnitQuaternion, Vector3};
 use crate::camera::{Pixel, Side, StereoRig};
 use crate::geometry::{Marker, MarkerPose, Point, Transform, Vehicle};
 use crate::marker::MarkerModel;
-use crate::vision::{HueClassMap, StereoFrame};
+use crate::vision::{HueClassMap, Labeller, StereoFrame};
 
 /// Blobs smaller than this many pixels are taken for noise.
 const MIN_BLOB_PX: usize = 6;
@@ -54,11 +54,7 @@ pub struct Seeder {
     rig: StereoRig,
     model_points: Vec<Point<Marker>>,
     radii_mm: Vec<f64>,
-    /// Per pixel, the search that last visited it: a new search needs no
-    /// clearing, only a new stamp.
-    visited: Vec<u32>,
-    stamp: u32,
-    stack: Vec<u32>,
+    labels: Labeller,
 }
 
 impl Seeder {
@@ -68,61 +64,28 @@ impl Seeder {
             rig: rig.clone(),
             model_points: marker.balls().iter().map(|b| b.center).collect(),
             radii_mm: marker.balls().iter().map(|b| b.radius_mm()).collect(),
-            visited: Vec::new(),
-            stamp: 0,
-            stack: Vec::new(),
+            labels: Labeller::default(),
         }
     }
 
     /// The `most` largest 8-connected blobs of ball `bit` in `map` that are
     /// big enough to be a ball, largest first (equal areas in scan order).
     pub fn blobs(&mut self, map: &HueClassMap, bit: u32, most: usize) -> Vec<Blob> {
-        let (w, h) = (map.width() as usize, map.height() as usize);
-        let data = map.data();
-        if self.visited.len() != data.len() || self.stamp == u32::MAX {
-            self.visited.clear();
-            self.visited.resize(data.len(), 0);
-            self.stamp = 0;
-        }
-        self.stamp += 1;
-        let stamp = self.stamp;
+        let w = map.width() as usize;
         let mut found: Vec<Blob> = Vec::new();
-        for start in 0..data.len() {
-            if data[start] >> bit & 1 == 0 || self.visited[start] == stamp {
-                continue;
+        self.labels.for_each(map, bit, MIN_BLOB_PX, |pixels| {
+            let (mut su, mut sv) = (0.0f64, 0.0f64);
+            for &i in pixels {
+                su += (i as usize % w) as f64;
+                sv += (i as usize / w) as f64;
             }
-            self.visited[start] = stamp;
-            self.stack.clear();
-            self.stack.push(start as u32);
-            let (mut area, mut su, mut sv) = (0usize, 0.0f64, 0.0f64);
-            while let Some(i) = self.stack.pop() {
-                let i = i as usize;
-                let (x, y) = (i % w, i / w);
-                area += 1;
-                su += x as f64;
-                sv += y as f64;
-                for dy in -1i64..=1 {
-                    for dx in -1i64..=1 {
-                        let (nx, ny) = (x as i64 + dx, y as i64 + dy);
-                        if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
-                            continue;
-                        }
-                        let j = ny as usize * w + nx as usize;
-                        if data[j] >> bit & 1 == 1 && self.visited[j] != stamp {
-                            self.visited[j] = stamp;
-                            self.stack.push(j as u32);
-                        }
-                    }
-                }
-            }
-            if area >= MIN_BLOB_PX {
-                found.push(Blob {
-                    u: su / area as f64,
-                    v: sv / area as f64,
-                    area,
-                });
-            }
-        }
+            let area = pixels.len();
+            found.push(Blob {
+                u: su / area as f64,
+                v: sv / area as f64,
+                area,
+            });
+        });
         // Stable: equal areas keep their scan order.
         found.sort_by_key(|b| std::cmp::Reverse(b.area));
         found.truncate(most);

@@ -40,12 +40,7 @@ impl TruthRecord {
         marker: &MarkerModel,
         pose: &MarkerPose,
     ) -> Self {
-        let balls: Vec<_> = marker
-            .balls()
-            .iter()
-            .map(|b| b.name.clone())
-            .zip(marker.centres_in(&(rig.left_from_vehicle() * *pose)))
-            .collect();
+        let balls = marker.named_centres_in(&(rig.left_from_vehicle() * *pose));
         TruthRecord::new(frame, t_s, marker_visible, pose, &balls)
     }
 }

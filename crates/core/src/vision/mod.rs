@@ -49,6 +49,7 @@
 
 mod adaptive;
 mod classify;
+mod components;
 mod load;
 mod map;
 mod morphology;
@@ -57,6 +58,7 @@ mod undistort;
 
 pub use adaptive::BackgroundClassifier;
 pub use classify::{HueClassifier, rgb_to_hsv};
+pub use components::Labeller;
 pub use load::load_image;
 pub use map::{HueClassMap, StereoFrame};
 pub use scale::ScaledFrame;

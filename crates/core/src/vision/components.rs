@@ -1,0 +1,75 @@
+//! Connected components of one class of a hue-class map: the blobs that
+//! seeding and the blob baseline start from.
+
+use super::HueClassMap;
+
+/// 8-connected labelling of a class map, with its scratch kept between
+/// calls: a pixel is marked with the stamp of the search that visited it, so
+/// a new search needs no clearing.
+#[derive(Debug, Clone, Default)]
+pub struct Labeller {
+    visited: Vec<u32>,
+    stamp: u32,
+    stack: Vec<u32>,
+    pixels: Vec<u32>,
+}
+
+impl Labeller {
+    /// Calls `each` with the pixel indices (row-major) of every 8-connected
+    /// component of ball `bit` in `map` that has at least `min_area` pixels,
+    /// components in the scan order of their first pixel.
+    ///
+    /// ```
+    /// use seadock_core::vision::{HueClassMap, Labeller};
+    /// let mut data = vec![0u8; 6 * 4];
+    /// for i in [0, 1, 7, 4, 5, 11, 23] {
+    ///     data[i] = 0b1;
+    /// }
+    /// let map = HueClassMap::from_data(6, 4, data).unwrap();
+    /// let mut areas = Vec::new();
+    /// Labeller::default().for_each(&map, 0, 2, |pixels| areas.push(pixels.len()));
+    /// assert_eq!(areas, [3, 3], "two L-shapes; the lone pixel is too small");
+    /// ```
+    pub fn for_each(
+        &mut self,
+        map: &HueClassMap,
+        bit: u32,
+        min_area: usize,
+        mut each: impl FnMut(&[u32]),
+    ) {
+        let (w, h) = (map.width() as usize, map.height() as usize);
+        let data = map.data();
+        if self.visited.len() != data.len() || self.stamp == u32::MAX {
+            self.visited.clear();
+            self.visited.resize(data.len(), 0);
+            self.stamp = 0;
+        }
+        self.stamp += 1;
+        let stamp = self.stamp;
+        for start in 0..data.len() {
+            if data[start] >> bit & 1 == 0 || self.visited[start] == stamp {
+                continue;
+            }
+            self.visited[start] = stamp;
+            self.stack.clear();
+            self.stack.push(start as u32);
+            self.pixels.clear();
+            while let Some(i) = self.stack.pop() {
+                self.pixels.push(i);
+                let (x, y) = (i as usize % w, i as usize / w);
+                for ny in y.saturating_sub(1)..=(y + 1).min(h - 1) {
+                    for nx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
+                        let j = ny * w + nx;
+                        if data[j] >> bit & 1 == 1 && self.visited[j] != stamp {
+                            self.visited[j] = stamp;
+                            self.stack.push(j as u32);
+                        }
+                    }
+                }
+            }
+            if self.pixels.len() >= min_area {
+                each(&self.pixels);
+            }
+        }
+    }
+}

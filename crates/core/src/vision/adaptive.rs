@@ -107,8 +107,9 @@ impl BackgroundClassifier {
         let mut corrected = vec![(0u8, 255u8); w * h];
         let mut histogram = [0u32; 256];
         let mut row_background = vec![[0.0f32; 3]; w];
+        let columns = background.columns(w);
         for y in 0..h {
-            background.row(y, &mut row_background);
+            background.row(y, &columns, &mut row_background);
             let src = &pixels[y * w * 3..(y + 1) * w * 3];
             let dst = &mut corrected[y * w..(y + 1) * w];
             for ((d, px), bg) in dst.iter_mut().zip(src.chunks_exact(3)).zip(&row_background) {
@@ -201,9 +202,12 @@ impl Background {
         let cell = (w.max(h) as u32).div_ceil(CELLS_ALONG_LONGER_SIDE).max(1) as usize;
         let cells = (w.div_ceil(cell), h.div_ceil(cell));
         let mut histograms = vec![[[0u32; 256]; 3]; cells.0 * cells.1];
+        // The cell of each column, once: no division per pixel.
+        let column_cells: Vec<usize> = (0..w).map(|x| x / cell).collect();
         for (y, row) in image.as_raw().chunks_exact(w * 3).enumerate() {
-            for (x, px) in row.chunks_exact(3).enumerate() {
-                let hist = &mut histograms[(y / cell) * cells.0 + x / cell];
+            let row_cells = &mut histograms[(y / cell) * cells.0..][..cells.0];
+            for (px, &cx) in row.chunks_exact(3).zip(&column_cells) {
+                let hist = &mut row_cells[cx];
                 for k in 0..3 {
                     hist[k][px[k] as usize] += 1;
                 }
@@ -220,19 +224,26 @@ impl Background {
         }
     }
 
-    /// The background colour of every pixel of row `y`.
-    fn row(&self, y: usize, out: &mut [[f32; 3]]) {
+    /// Where pixel `p` of a line falls between the centres of the `n` cells
+    /// along it: the cell before it and the fraction of the way to the next.
+    fn grid(&self, p: usize, n: usize) -> (usize, f32) {
+        let t = ((p as f32 + 0.5) / self.cell_px - 0.5).clamp(0.0, (n - 1) as f32);
+        let i = (t as usize).min(n.saturating_sub(2));
+        (i, t - i as f32)
+    }
+
+    /// [`Background::grid`] for every column of the image, once per image.
+    fn columns(&self, width: usize) -> Vec<(usize, f32)> {
+        (0..width).map(|x| self.grid(x, self.cells.0)).collect()
+    }
+
+    /// The background colour of every pixel of row `y`, the columns' grid
+    /// positions being `columns`.
+    fn row(&self, y: usize, columns: &[(usize, f32)], out: &mut [[f32; 3]]) {
         let (cx, cy) = self.cells;
-        // Position in cell units, measured from the first cell's centre.
-        let grid = |p: usize, n: usize| {
-            let t = ((p as f32 + 0.5) / self.cell_px - 0.5).clamp(0.0, (n - 1) as f32);
-            let i = (t as usize).min(n.saturating_sub(2));
-            (i, t - i as f32)
-        };
-        let (j, fy) = grid(y, cy);
+        let (j, fy) = self.grid(y, cy);
         let j1 = (j + 1).min(cy - 1);
-        for (x, bg) in out.iter_mut().enumerate() {
-            let (i, fx) = grid(x, cx);
+        for (bg, &(i, fx)) in out.iter_mut().zip(columns) {
             let i1 = (i + 1).min(cx - 1);
             let at = |i: usize, j: usize| self.medians[j * cx + i];
             let (a, b, c, d) = (at(i, j), at(i1, j), at(i, j1), at(i1, j1));
@@ -261,7 +272,7 @@ mod tests {
         }
         let background = Background::of(&image);
         let mut row = vec![[0.0; 3]; 320];
-        background.row(110, &mut row);
+        background.row(110, &background.columns(320), &mut row);
         for x in [40usize, 160, 280] {
             let want = 60.0 + (x / 4) as f32;
             assert!((row[x][1] - want).abs() < 6.0, "x {x}: {:?}", row[x]);

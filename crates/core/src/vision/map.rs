@@ -78,10 +78,15 @@ impl HueClassMap {
 
     /// The largest share of the image that any one class covers, in [0, 1].
     pub fn largest_class_share(&self) -> f64 {
-        let mut counts = [0usize; 8];
+        // A histogram of the class bytes: one increment per pixel.
+        let mut bytes = [0usize; 256];
         for &c in self.data() {
-            for (bit, n) in counts.iter_mut().enumerate() {
-                *n += (c >> bit & 1) as usize;
+            bytes[c as usize] += 1;
+        }
+        let mut counts = [0usize; 8];
+        for (c, &n) in bytes.iter().enumerate() {
+            for (bit, count) in counts.iter_mut().enumerate() {
+                *count += n * (c >> bit & 1);
             }
         }
         let pixels = (self.width as usize * self.height as usize).max(1);

@@ -1,6 +1,7 @@
 //! `seadock render --water` and `--scene` through the binary: other waters
-//! give other pixels, the same seed the same ones, and a bad scene file or
-//! water name is one line and exit status 2.
+//! give other pixels, the same seed the same ones, random scenes are recorded
+//! and repeat, and a bad scene file or water name is one line and exit
+//! status 2.
 
 mod common;
 
@@ -71,4 +72,52 @@ fn bad_waters_and_scene_files_are_one_line_and_exit_2() {
         assert_eq!(stderr.trim_end().lines().count(), 1, "one line: {stderr}");
         assert!(stderr.contains(needle), "{stderr:?} should name {needle:?}");
     }
+}
+
+#[test]
+fn random_scenes_are_recorded_and_repeat_for_a_seed_and_take_the_water() {
+    let dir = tempfile::tempdir().unwrap();
+    let render = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let o = out.to_str().unwrap().to_owned();
+        let mut args = vec![
+            "render", "--out", &o, "--scene", "random", "--random", "3", "--seed", "8",
+        ];
+        args.extend_from_slice(extra);
+        seadock_ok(&args);
+        out
+    };
+    let (a, b) = (render("a", &[]), render("b", &[]));
+    let truth = truth(&a);
+    assert_eq!(truth.len(), 3);
+    for record in &truth {
+        // The contract's fields, and the scene's added beside them.
+        for key in [
+            "frame",
+            "pose",
+            "balls",
+            "scene_seed",
+            "objects",
+            "occlusion",
+        ] {
+            assert!(record.get(key).is_some(), "{key} in {record}");
+        }
+    }
+    for side in ["left", "right"] {
+        for k in 0..3 {
+            let name = format!("{side}/{k:06}.png");
+            let (pa, pb) = (a.join(&name), b.join(&name));
+            assert_eq!(
+                std::fs::read(&pa).unwrap(),
+                std::fs::read(&pb).unwrap(),
+                "{name}"
+            );
+        }
+    }
+    // The random scenes keep the water they are given.
+    let murky = render("murky", &["--water", "9C"]);
+    assert_ne!(
+        std::fs::read(a.join("left/000000.png")).unwrap(),
+        std::fs::read(murky.join("left/000000.png")).unwrap()
+    );
 }

@@ -215,3 +215,51 @@ fn sequences_must_pair_up() {
     let e = empty.to_str().unwrap();
     assert_refused(&["track", "--left", e, "--right", e], "no PNG or JPEG");
 }
+
+#[test]
+fn a_full_disk_is_one_line_and_a_closed_pipe_ends_quietly() {
+    use std::process::{Command, Stdio};
+    let dir = tempfile::tempdir().unwrap();
+    let (l, r) = pair(dir.path());
+    let commands: [Vec<&str>; 3] = [
+        vec!["estimate", &l, &r, "--generations", "20"],
+        vec!["generations", "--populations", "10", "--periods", "2"],
+        vec!["track", "--frames", "2", "--generations", "20"],
+    ];
+    for args in &commands {
+        if Path::new("/dev/full").exists() {
+            let full = std::fs::OpenOptions::new()
+                .write(true)
+                .open("/dev/full")
+                .unwrap();
+            let out = Command::new(env!("CARGO_BIN_EXE_seadock"))
+                .args(args)
+                .stdout(full)
+                .output()
+                .unwrap();
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(
+                out.status.code(),
+                Some(2),
+                "{args:?} into /dev/full: {stderr}"
+            );
+            assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+            assert!(stderr.contains("<stdout>"), "{stderr}");
+        }
+        // A reader that goes away at once, as `| true` does.
+        let mut child = Command::new(env!("CARGO_BIN_EXE_seadock"))
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{args:?} into a closed pipe: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}

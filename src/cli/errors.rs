@@ -25,6 +25,13 @@ pub enum CliError {
 }
 
 impl CliError {
+    /// Whether the error is standard output's reader having gone (`| head`):
+    /// the command ends quietly and successfully, as Unix tools do.
+    pub fn is_broken_pipe(&self) -> bool {
+        matches!(self, CliError::Library(Error::Io { source, .. })
+            if source.kind() == std::io::ErrorKind::BrokenPipe)
+    }
+
     /// A bad value of `flag`.
     pub fn flag(flag: impl Into<String>, message: impl Into<String>) -> Self {
         CliError::Flag {
@@ -55,6 +62,16 @@ impl fmt::Display for CliError {
             }
         }
     }
+}
+
+/// Writes `text` to standard output and flushes it; a full disk is an
+/// error naming `<stdout>`, not a panic.
+pub fn print(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .map_err(|e| Error::io("<stdout>", e).into())
 }
 
 /// A result whose error is a [`CliError`].

@@ -60,6 +60,6 @@ pub fn run(args: &EstimateArgs) -> Result<()> {
         ..EstimateRecord::from(&estimate)
     };
     let json = serde_json::to_string(&record).expect("records always serialise");
-    println!("{json}");
+    super::errors::print(&(json + "\n"))?;
     Ok(())
 }

@@ -64,24 +64,22 @@ pub fn generations(args: &GenerationsArgs) -> Result<()> {
     if let Some(path) = &args.plot {
         fig8_png(path, &rows).map_err(lab_error("--plot"))?;
     }
-    if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&rows).expect("rows always serialise")
-        );
+    let text = if args.json {
+        serde_json::to_string_pretty(&rows).expect("rows always serialise") + "\n"
     } else {
-        println!(
-            "{:>10} {:>12} {:>8} {:>8} {:>8}",
+        let mut text = format!(
+            "{:>10} {:>12} {:>8} {:>8} {:>8}\n",
             "population", "median", "p10", "p90", "paper"
         );
         for r in &rows {
-            println!(
-                "{:>10} {:>12.0} {:>8.0} {:>8.0} {:>8}",
+            text += &format!(
+                "{:>10} {:>12.0} {:>8.0} {:>8.0} {:>8}\n",
                 r.population, r.generations_median, r.generations_p10, r.generations_p90, r.paper
             );
         }
-    }
-    Ok(())
+        text
+    };
+    super::errors::print(&text)
 }
 
 /// The per-frame budget of a sweep.

@@ -104,6 +104,8 @@ const FLAGS: &[(&str, &str)] = &[
     ("trials", "--trials"),
     ("horizon_s", "--horizon-s"),
     ("periods", "--periods"),
+    ("poses", "--poses"),
+    ("waters", "--waters"),
 ];
 
 /// The flag that sets configuration field `field`, if a flag does.

@@ -10,6 +10,7 @@ use seadock_core::Error;
 
 use super::errors::{CliError, Result};
 use seadock_lab::generations::{FIG8_POPULATIONS, fig8_png, measure};
+use seadock_lab::robustness::RobustnessConfig;
 use seadock_lab::sweep::{self, BudgetMode, RunOptions, Shard, SweepConfig, read_budget};
 use seadock_lab::{Error as LabError, FPS, TankScene};
 
@@ -293,6 +294,64 @@ pub(super) fn lab_error(context: &'static str) -> impl Fn(LabError) -> CliError 
         LabError::NoShards => CliError::flag("sweep merge", "give the shard directories to merge"),
         other => CliError::flag(context, other.to_string()),
     }
+}
+
+/// Where each estimator breaks down: seeded poses through each water,
+/// plain and cluttered scenes, RM-GA and the blob baseline side by side.
+#[derive(Debug, Args)]
+pub struct RobustnessArgs {
+    /// Output directory: robustness.csv (as it goes), robustness.md, robustness.png
+    #[arg(long, value_name = "DIR", default_value = "robustness")]
+    pub out: PathBuf,
+
+    /// Three waters, plain scenes and a few poses: for CI and a first look
+    #[arg(long)]
+    pub quick: bool,
+
+    /// Waters, comma-separated, as `seadock render --water` names them
+    /// [default: clear, the nine Jerlov types, 2, 5, 10, 15, 20 FTU]
+    #[arg(long, value_delimiter = ',', value_name = "W,...")]
+    pub waters: Option<Vec<String>>,
+
+    /// Marker poses per water and scene [default: 30; 4 with --quick]
+    #[arg(long, value_name = "N")]
+    pub poses: Option<usize>,
+
+    /// Seed of the poses, scenes and noise
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+/// `seadock robustness`.
+pub fn robustness(a: &RobustnessArgs) -> Result<()> {
+    let mut config = if a.quick {
+        RobustnessConfig::quick()
+    } else {
+        RobustnessConfig::full()
+    };
+    if let Some(waters) = &a.waters {
+        config.waters = waters.clone();
+    }
+    if let Some(poses) = a.poses {
+        config.poses = poses;
+    }
+    config.seed = a.seed;
+    config.validate()?;
+    let started = std::time::Instant::now();
+    let progress = bar(
+        config.pairs(),
+        "robustness [{bar:30}] {pos}/{len} pairs, eta {eta}",
+    );
+    let rows = seadock_lab::robustness::run(&config, &a.out, || progress.inc(1))
+        .map_err(lab_error("robustness"))?;
+    progress.finish_and_clear();
+    eprintln!(
+        "seadock: {} rows into {} in {:.1} s",
+        rows.len(),
+        a.out.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 fn bar(len: usize, template: &str) -> ProgressBar {

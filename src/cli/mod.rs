@@ -34,6 +34,8 @@ enum Command {
     Generations(experiment::GenerationsArgs),
     /// The parameter sweep of section 5.3 (Tables 1-2, Figs. 9-14)
     Sweep(experiment::SweepArgs),
+    /// Detection and error per water, scene and method (RM-GA, blob)
+    Robustness(experiment::RobustnessArgs),
 }
 
 /// Runs the command line; the process's exit status.
@@ -56,6 +58,7 @@ pub fn main() -> ExitCode {
         Command::Track(a) => track::run(a),
         Command::Generations(a) => experiment::generations(a),
         Command::Sweep(a) => experiment::sweep(a),
+        Command::Robustness(a) => experiment::robustness(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

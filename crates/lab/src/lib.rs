@@ -16,6 +16,7 @@ pub mod error;
 mod files;
 pub mod generations;
 pub mod plot;
+pub mod robustness;
 pub mod stats;
 pub mod sweep;
 

@@ -26,6 +26,7 @@
 use image::RgbImage;
 
 use super::HueClassMap;
+use super::classify::{hue_deg, within};
 use crate::marker::MarkerModel;
 
 /// Cells of the background grid along the image's longer side.
@@ -137,8 +138,7 @@ impl BackgroundClassifier {
             }
             let hue = hue2 as f32 * 2.0 + 1.0;
             for (bit, (w, &min)) in self.windows.iter().zip(&thresholds).enumerate() {
-                let diff = (hue - w.hue_deg).abs();
-                let matched = diff.min(360.0 - diff) <= w.tolerance_deg && s >= min;
+                let matched = within(hue, w.hue_deg, w.tolerance_deg) && s >= min;
                 *d |= (matched as u8) << bit;
             }
         }
@@ -175,14 +175,7 @@ fn relative_colour(rgb: [u8; 3], bg: [f32; 3]) -> Option<(f32, f32)> {
     if delta <= 0.0 {
         return None;
     }
-    let sector = if max == r {
-        (g - b) / delta
-    } else if max == g {
-        (b - r) / delta + 2.0
-    } else {
-        (r - g) / delta + 4.0
-    };
-    Some(((60.0 * sector).rem_euclid(360.0), delta / max))
+    Some((hue_deg([r, g, b], max, delta), delta / max))
 }
 
 /// The per-channel median colour of coarse cells, interpolated between

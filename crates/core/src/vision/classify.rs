@@ -64,21 +64,10 @@ impl HueClassifier {
             return 0;
         }
         let saturation = delta / max;
-        let sector = if max == rf {
-            (gf - bf) / delta
-        } else if max == gf {
-            (bf - rf) / delta + 2.0
-        } else {
-            (rf - gf) / delta + 4.0
-        };
-        let mut hue = 60.0 * sector;
-        if hue < 0.0 {
-            hue += 360.0;
-        }
+        let hue = hue_deg([rf, gf, bf], max, delta);
         let mut classes = 0u8;
         for (bit, w) in self.windows.iter().enumerate() {
-            let d = (hue - w.hue_deg).abs();
-            let matched = d.min(360.0 - d) <= w.tolerance_deg
+            let matched = within(hue, w.hue_deg, w.tolerance_deg)
                 && saturation >= w.min_saturation
                 && max >= w.min_value;
             classes |= (matched as u8) << bit;
@@ -93,6 +82,30 @@ impl HueClassifier {
             *dst = self.classify_rgb(px[0], px[1], px[2]);
         }
     }
+}
+
+/// The hue in degrees, [0, 360), of a colour whose largest channel is `max`
+/// and whose largest minus smallest is `delta` (> 0), in single precision:
+/// the classifiers' hue.
+#[inline]
+pub(super) fn hue_deg([r, g, b]: [f32; 3], max: f32, delta: f32) -> f32 {
+    let sector = if max == r {
+        (g - b) / delta
+    } else if max == g {
+        (b - r) / delta + 2.0
+    } else {
+        (r - g) / delta + 4.0
+    };
+    let hue = 60.0 * sector;
+    if hue < 0.0 { hue + 360.0 } else { hue }
+}
+
+/// Whether `hue` lies within `tolerance` degrees of `centre` around the
+/// circle (red wraps at 0°/360°).
+#[inline]
+pub(super) fn within(hue: f32, centre: f32, tolerance: f32) -> bool {
+    let d = (hue - centre).abs();
+    d.min(360.0 - d) <= tolerance
 }
 
 /// HSV of an 8-bit RGB colour: hue in degrees [0, 360) (0 for greys),

@@ -20,6 +20,9 @@ pub enum Error {
     /// `horizon_s`, `periods`, `frames`).
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// A scene could not be rendered.
+    #[error(transparent)]
+    Render(#[from] seadock_sim::RenderError),
     /// A file or directory could not be read or written.
     #[error("{}: {source}", path.display())]
     Io {

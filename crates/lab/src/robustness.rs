@@ -193,7 +193,11 @@ pub fn run(
     let csv_path = out.join("robustness.csv");
     let file = std::fs::File::create(&csv_path).map_err(|e| Error::io(&csv_path, e))?;
     let mut csv = csv::Writer::from_writer(file);
-    let csv_error = |e: csv::Error| Error::io(&csv_path, std::io::Error::other(e.to_string()));
+    let csv_error = |e: csv::Error| Error::Csv {
+        path: csv_path.clone(),
+        line: None,
+        message: e.to_string(),
+    };
     csv.write_record(HEADER).map_err(csv_error)?;
     let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
     let mut rows = Vec::new();
@@ -278,9 +282,7 @@ fn render(
         None => Ok(renderer.render(truth, options, seed)),
         Some(r) => {
             let scene = r.scene(seed, truth, rig, marker);
-            renderer
-                .render_scene(truth, options, &scene.frame, seed)
-                .map_err(|e| Error::io(Path::new("<render>"), std::io::Error::other(e.to_string())))
+            Ok(renderer.render_scene(truth, options, &scene.frame, seed)?)
         }
     }
 }

@@ -22,6 +22,15 @@
 //! [`MIN_RELATIVE_SATURATION`], but never asking more than `b`'s own
 //! minimum saturation. Through murky water a ball keeps a corrected
 //! saturation of 0.2–0.3 where the clear-water windows ask 0.35.
+//!
+//! Dividing by a background that is not the water's colour but a coloured
+//! surface's (a yellow panel) makes what is merely darker than it look like
+//! its complement: the black hole in a yellow panel turns blue. A pixel that
+//! is dark and grey in its own colour ([`DARK_VALUE`], [`DARK_SATURATION`])
+//! therefore counts as no colour at all. (A veto by the pixel's own hue was
+//! measured too and dropped: through harbour water the blue ball's own hue
+//! lies 80° from blue, and a window wide enough for that vetoes nothing the
+//! relative colour gets wrong.)
 
 use image::RgbImage;
 
@@ -41,6 +50,12 @@ const DARK_OFFSET_LEVELS: f32 = 6.0;
 pub const NOISE_FACTOR: f32 = 4.0;
 /// The lowest corrected saturation that counts as a colour at all.
 pub const MIN_RELATIVE_SATURATION: f32 = 0.12;
+/// A pixel darker than this (HSV value) and nearly grey has no colour of
+/// its own: a hole, a shadow. Divided by a coloured background it would
+/// take the background's complement.
+const DARK_VALUE: f32 = 0.2;
+/// The saturation below which a dark pixel counts as grey.
+const DARK_SATURATION: f32 = 0.15;
 
 /// Classifies pixels by their colour relative to the local background.
 ///
@@ -114,7 +129,12 @@ impl BackgroundClassifier {
             let src = &pixels[y * w * 3..(y + 1) * w * 3];
             let dst = &mut corrected[y * w..(y + 1) * w];
             for ((d, px), bg) in dst.iter_mut().zip(src.chunks_exact(3)).zip(&row_background) {
-                if let Some((hue, saturation)) = relative_colour([px[0], px[1], px[2]], *bg) {
+                let rgb = [px[0], px[1], px[2]];
+                if dark_grey(rgb) {
+                    histogram[0] += 1;
+                    continue;
+                }
+                if let Some((hue, saturation)) = relative_colour(rgb, *bg) {
                     let s = (saturation * 254.0).round() as u8;
                     *d = ((hue / 2.0) as u8 % 180, s);
                     histogram[s as usize] += 1;
@@ -176,6 +196,16 @@ fn relative_colour(rgb: [u8; 3], bg: [f32; 3]) -> Option<(f32, f32)> {
         return None;
     }
     Some((hue_deg([r, g, b], max, delta), delta / max))
+}
+
+/// Whether a pixel is dark and grey in its own colour: no hue to read,
+/// whatever the background.
+#[inline]
+fn dark_grey(rgb: [u8; 3]) -> bool {
+    let max = rgb.iter().copied().max().unwrap_or(0);
+    let min = rgb.iter().copied().min().unwrap_or(0);
+    let value = f32::from(max) / 255.0;
+    value < DARK_VALUE && f32::from(max - min) < DARK_SATURATION * f32::from(max)
 }
 
 /// The per-channel median colour of coarse cells, interpolated between
@@ -271,6 +301,37 @@ mod tests {
             assert!((row[x][1] - want).abs() < 6.0, "x {x}: {:?}", row[x]);
             assert_eq!(row[x][2], 90.0);
         }
+    }
+
+    #[test]
+    fn the_dark_hole_in_a_yellow_panel_is_no_blue_ball() {
+        // A yellow panel filling most of the image, the black hole in it, a
+        // strip of teal open water along one side, and a real blue ball.
+        let marker = MarkerModel::default();
+        let mut image = RgbImage::from_fn(320, 240, |x, _| {
+            if x < 60 {
+                Rgb([49, 109, 117])
+            } else {
+                Rgb([117, 116, 51])
+            }
+        });
+        let disc = |image: &mut RgbImage, (cx, cy): (i64, i64), r: i64, rgb: [u8; 3]| {
+            for y in cy - r..=cy + r {
+                for x in cx - r..=cx + r {
+                    if (x - cx).pow(2) + (y - cy).pow(2) <= r * r {
+                        image.put_pixel(x as u32, y as u32, Rgb(rgb));
+                    }
+                }
+            }
+        };
+        disc(&mut image, (220, 120), 30, [40, 41, 41]);
+        disc(&mut image, (120, 60), 12, [25, 29, 121]);
+        let mut map = HueClassMap::new(320, 240);
+        BackgroundClassifier::new(&marker).classify(&image, &mut map);
+        let blue = 2;
+        assert_eq!(map.get(220, 120) >> blue & 1, 0, "the hole");
+        assert_eq!(map.get(30, 120) >> blue & 1, 0, "the water");
+        assert_eq!(map.get(120, 60) >> blue & 1, 1, "the ball");
     }
 
     #[test]

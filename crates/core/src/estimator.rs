@@ -277,10 +277,10 @@ impl<S: Solver> Core<S> {
                 self.rescore(frame);
             }
         }
-        if let Some(seeder) = self.seeder.as_mut()
-            && let Some(pose) = frame.hypothesis(seeder)
-        {
-            self.solver.seed(&PoseParams::from_pose(&pose));
+        if let Some(seeder) = self.seeder.as_mut() {
+            for pose in frame.hypotheses(seeder) {
+                self.solver.seed(&PoseParams::from_pose(pose));
+            }
         }
         let mut no_observer = ();
         let stop = loop {

@@ -420,9 +420,12 @@ impl Solver for RmGa {
 
     fn seed(&mut self, phi: &PoseParams) {
         let chromosome = encode(&self.space, phi, self.params.coding);
-        // The worst place is taken; the elite and its selected kin are kept.
-        if let Some(last) = self.population.last_mut() {
-            *last = Individual::new(chromosome);
+        // The worst place not taken by an earlier seed still to be scored
+        // (the population is ranked, so those are at the bottom); the elite
+        // is kept.
+        let n = self.population.len();
+        if let Some(slot) = (1..n).rev().find(|&i| self.population[i].evaluated) {
+            self.population[slot] = Individual::new(chromosome);
         }
     }
 

@@ -1,9 +1,10 @@
 //! Seeding on rendered images: the blobs of a rendered pair give a pose within
 //! millimetres, a pair without the marker gives none, and a distractor in a
-//! ball's colour or open water in it does not take the ball's place.
+//! ball's colour, open water in it or growth of it touching the ball does not
+//! take the ball's place.
 
 use nalgebra::Vector3;
-use seadock_core::acquisition::Seeder;
+use seadock_core::acquisition::{HYPOTHESES, Seeder};
 use seadock_core::camera::{Side, StereoRig};
 use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
 use seadock_core::marker::MarkerModel;
@@ -128,5 +129,42 @@ fn open_water_in_the_blue_ball_s_colour_is_a_flood_not_a_ball() {
     assert!(
         (pose.translation_mm() - truth.translation_mm()).norm() < 10.0,
         "{pose:?}"
+    );
+}
+
+#[test]
+fn green_growth_touching_the_green_ball_does_not_pull_its_centre() {
+    let truth_pose = oblique();
+    // Dark green growth on the panel, in the green window, touching the green
+    // ball: a band as wide as the ball running off to one side and a patch
+    // larger than the ball below it, one connected region with the ball.
+    let (frame, truth) = prepared(|side, image| {
+        let (u, v, rho) = ball_in_image(side, &truth_pose, 1);
+        for (x, y, p) in image.enumerate_pixels_mut() {
+            let (x, y) = (x as f64, y as f64);
+            let band = x > u && x < u + 5.0 * rho && (y - v).abs() < 0.9 * rho;
+            let patch =
+                (x - u - 4.0 * rho).powi(2) + (y - v - 2.2 * rho).powi(2) < (1.6 * rho).powi(2);
+            let ball = (x - u).powi(2) + (y - v).powi(2) <= rho * rho;
+            if (band || patch) && !ball {
+                *p = image::Rgb([54, 87, 41]);
+            }
+        }
+    });
+    let mut seeder = Seeder::new(&StereoRig::paper(), &MarkerModel::default());
+    let component = seeder.blobs(&frame.left, 1, 1)[0];
+    let (u, v, rho) = ball_in_image(Side::Left, &truth, 1);
+    assert!(
+        (component.u - u).hypot(component.v - v) > rho,
+        "the growth pulls the component's centroid off the ball ({component:?}), as the test means it to"
+    );
+    let hypotheses = seeder.hypotheses(&frame, HYPOTHESES);
+    assert!(!hypotheses.is_empty() && hypotheses.len() <= HYPOTHESES);
+    assert!(
+        hypotheses.iter().any(|pose| {
+            (pose.translation_mm() - truth.translation_mm()).norm() < 10.0
+                && pose.angle_to_deg(&truth) < 5.0
+        }),
+        "{hypotheses:?}"
     );
 }

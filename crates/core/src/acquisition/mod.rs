@@ -3,7 +3,7 @@
 //! RM-GA, in two parts that can each be turned off ([`AcquisitionConfig::paper`]
 //! turns off both):
 //!
-//! - **Seeding** ([`seeding`]): each frame, one pose hypothesis from the colour
+//! - **Seeding** ([`seeding`]): each frame, a few pose hypotheses from the colour
 //!   blobs of both images, triangulated and aligned to the model, joins the
 //!   population; the GA keeps it only if Eq. (1) ranks it best.
 //! - **Coarse to fine** ([`CoarseToFine`]): Eq. (1) rewards a model ball only
@@ -15,7 +15,7 @@
 //!   the detection threshold on a new frame (re-acquisition).
 //!
 //! [`PreparedFrame`] holds what acquisition derives from a frame once: its
-//! dilated scales (made on first use) and its blob hypothesis.
+//! dilated scales (made on first use) and its blob hypotheses.
 
 pub mod seeding;
 
@@ -25,7 +25,7 @@ use crate::error::ConfigError;
 use crate::geometry::MarkerPose;
 use crate::vision::{ScaledFrame, StereoFrame};
 
-pub use seeding::{Blob, Seeder, kabsch};
+pub use seeding::{Blob, HYPOTHESES, Seeder, kabsch};
 
 /// The default scales of the coarse-to-fine acquisition: dilation radii in
 /// pixels, coarsest first.
@@ -212,13 +212,13 @@ impl CoarseToFine {
 }
 
 /// A stereo frame prepared once for any number of searches: its hue-class
-/// maps with their dilated scales, and its blob hypothesis, each made on
+/// maps with their dilated scales, and its blob hypotheses, each made on
 /// first use and shared between threads (an experiment replays one frame in
 /// many trials; a still pair is one frame however long it is searched).
 #[derive(Debug)]
 pub struct PreparedFrame {
     scaled: ScaledFrame,
-    hypothesis: OnceLock<Option<MarkerPose>>,
+    hypotheses: OnceLock<Vec<MarkerPose>>,
     /// Per coarse scale, the largest share of an image one class covers.
     class_shares: Vec<(u32, OnceLock<f64>)>,
 }
@@ -228,7 +228,7 @@ impl PreparedFrame {
     pub fn new(frame: StereoFrame, dilations_px: &[u32]) -> Self {
         PreparedFrame {
             scaled: ScaledFrame::new(frame, dilations_px),
-            hypothesis: OnceLock::new(),
+            hypotheses: OnceLock::new(),
             class_shares: dilations_px.iter().map(|&d| (d, OnceLock::new())).collect(),
         }
     }
@@ -243,12 +243,12 @@ impl PreparedFrame {
         self.scaled.fine()
     }
 
-    /// Makes every scale and the hypothesis now (before sharing the frame
+    /// Makes every scale and the hypotheses now (before sharing the frame
     /// between searches).
     pub fn precompute(&self, seeder: Option<&mut Seeder>) {
         self.scaled.precompute();
         if let Some(seeder) = seeder {
-            self.hypothesis(seeder);
+            self.hypotheses(seeder);
         }
     }
 
@@ -267,17 +267,17 @@ impl PreparedFrame {
         }
     }
 
-    /// The seeder's hypothesis for this frame, found on the first call.
-    pub fn hypothesis(&self, seeder: &mut Seeder) -> Option<MarkerPose> {
-        *self
-            .hypothesis
-            .get_or_init(|| seeder.hypothesis(self.scaled.fine()))
+    /// The seeder's hypotheses for this frame (up to [`HYPOTHESES`]), found
+    /// on the first call.
+    pub fn hypotheses(&self, seeder: &mut Seeder) -> &[MarkerPose] {
+        self.hypotheses
+            .get_or_init(|| seeder.hypotheses(self.scaled.fine(), HYPOTHESES))
     }
 
-    /// The maps and scales, to be refilled with a new frame: the hypothesis
+    /// The maps and scales, to be refilled with a new frame: the hypotheses
     /// is forgotten.
     pub(crate) fn refill(&mut self) -> &mut ScaledFrame {
-        self.hypothesis = OnceLock::new();
+        self.hypotheses = OnceLock::new();
         for (_, cell) in &mut self.class_shares {
             cell.take();
         }

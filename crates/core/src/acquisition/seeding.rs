@@ -6,20 +6,24 @@
 //! generations to find it (see the README's measurements). seadock therefore
 //! proposes one candidate per frame: the blobs of each ball's hue in each
 //! image are paired across the cameras where their rays meet (the epipolar
-//! constraint) at a depth that fits their size, the pairs are triangulated
-//! from their centroids, and of the combinations of one pair per ball the one
-//! whose centres fit the marker's shape best is aligned to the model
-//! (Kabsch). A red float beside the marker, or open water in the blue
-//! ball's colour, is one more blob that fits no combination. The candidate
-//! enters the population like any chromosome; the GA keeps it only if Eq. (1)
-//! scores it best, and refines it from there.
+//! constraint) at a depth that fits their size, the pairs are triangulated,
+//! and the combinations of one pair per ball whose centres fit the marker's
+//! shape best are aligned to the model (Kabsch). A ball's blob is found two
+//! ways: as a connected component (its centroid), and as the largest disc
+//! inside its class ([`DiscFinder`]), which stays on the ball when the ball
+//! touches something of its colour (green growth, a float behind it) and
+//! the component's centroid does not. A red float beside the marker, or
+//! open water in the blue ball's colour, is one more blob that fits no
+//! combination, or one more hypothesis that Eq. (1) ranks low: the few best
+//! combinations all enter the population like any chromosome, and the GA
+//! keeps the one Eq. (1) scores best and refines it from there.
 
 use nalgebra::{Matrix3, Point3, UnitQuaternion, Vector3};
 
 use crate::camera::{Pixel, Side, StereoRig};
 use crate::geometry::{Marker, MarkerPose, Point, Transform, Vehicle};
 use crate::marker::MarkerModel;
-use crate::vision::{HueClassMap, Labeller, StereoFrame};
+use crate::vision::{DiscFinder, HueClassMap, Labeller, StereoFrame};
 
 /// Blobs smaller than this many pixels are taken for noise.
 const MIN_BLOB_PX: usize = 6;
@@ -30,8 +34,19 @@ const MAX_RAY_GAP_MM: f64 = 12.0;
 const MAX_FIT_RESIDUAL_MM: f64 = 15.0;
 /// The blobs of one colour considered in each image, largest first.
 const BLOBS_PER_IMAGE: usize = 5;
-/// The left/right pairs of one ball considered, largest first.
-const PAIRS_PER_BALL: usize = 6;
+/// The discs of one colour considered in each image, largest first.
+const DISCS_PER_IMAGE: usize = 10;
+/// The smallest disc radius, pixels, that can be a ball rather than noise.
+const MIN_DISC_RADIUS_PX: f64 = 2.0;
+/// The left/right pairs of one ball considered, those whose sizes fit
+/// their depth best first.
+const PAIRS_PER_BALL: usize = 16;
+/// Two pairs of one ball triangulated closer than this are one candidate.
+const SAME_CANDIDATE_MM: f64 = 4.0;
+/// The hypotheses a frame proposes, best fit to the marker's shape first.
+pub const HYPOTHESES: usize = 4;
+/// Two hypotheses whose balls all lie closer than this are one.
+const SAME_HYPOTHESIS_MM: f64 = 6.0;
 /// A blob's area against the disc a ball at the triangulated depth images
 /// to: below the first a speck of noise, above the second a flood. Loose, so
 /// that a ball cut by an occluder or shaded to half its disc still counts.
@@ -55,6 +70,7 @@ pub struct Seeder {
     model_points: Vec<Point<Marker>>,
     radii_mm: Vec<f64>,
     labels: Labeller,
+    discs: DiscFinder,
 }
 
 impl Seeder {
@@ -65,6 +81,7 @@ impl Seeder {
             model_points: marker.balls().iter().map(|b| b.center).collect(),
             radii_mm: marker.balls().iter().map(|b| b.radius_mm()).collect(),
             labels: Labeller::default(),
+            discs: DiscFinder::default(),
         }
     }
 
@@ -92,37 +109,75 @@ impl Seeder {
         found
     }
 
+    /// The blobs of ball `bit` in `map` from both detectors: the largest
+    /// components (centroid, area) and the largest inscribed discs (centre,
+    /// the disc's area).
+    fn detections(&mut self, map: &HueClassMap, bit: u32) -> Vec<Blob> {
+        let mut blobs = self.blobs(map, bit, BLOBS_PER_IMAGE);
+        let components = blobs.len();
+        for d in self
+            .discs
+            .largest(map, bit, MIN_DISC_RADIUS_PX, DISCS_PER_IMAGE)
+        {
+            // A disc at a component's centroid is that component, a ball
+            // on its own: its centroid, which shading does not bias toward
+            // the lit side as much, stands for it.
+            let alone = blobs[..components]
+                .iter()
+                .any(|b| (b.u - d.u).hypot(b.v - d.v) < 0.5 * d.radius_px);
+            if !alone {
+                blobs.push(Blob {
+                    u: d.u,
+                    v: d.v,
+                    area: (std::f64::consts::PI * d.radius_px * d.radius_px).round() as usize,
+                });
+            }
+        }
+        blobs
+    }
+
     /// Each ball's candidate centres: its blobs paired across the cameras
     /// where the rays meet at a depth that fits the blobs' sizes, the pairs
-    /// of largest blobs first.
+    /// whose sizes fit best first (not the largest: growth of a ball's
+    /// colour makes larger blobs than the ball), pairs that meet at one
+    /// point counted once.
     fn candidates(&mut self, frame: &StereoFrame, bit: u32) -> Vec<Point<Vehicle>> {
-        let left = self.blobs(&frame.left, bit, BLOBS_PER_IMAGE);
-        let right = self.blobs(&frame.right, bit, BLOBS_PER_IMAGE);
-        let mut pairs: Vec<(usize, Point<Vehicle>)> = Vec::new();
+        let left = self.detections(&frame.left, bit);
+        let right = self.detections(&frame.right, bit);
+        let mut pairs: Vec<(f64, Point<Vehicle>)> = Vec::new();
         for l in &left {
             for r in &right {
                 if let Some(p) = self.triangulate(*l, *r)
-                    && self.fits_size(bit as usize, &p, l.area)
-                    && self.fits_size(bit as usize, &p, r.area)
+                    && let Some(misfit_l) = self.size_misfit(bit as usize, &p, l.area)
+                    && let Some(misfit_r) = self.size_misfit(bit as usize, &p, r.area)
                 {
-                    pairs.push((l.area + r.area, p));
+                    pairs.push((misfit_l + misfit_r, p));
                 }
             }
         }
-        pairs.sort_by_key(|p| std::cmp::Reverse(p.0));
-        pairs.truncate(PAIRS_PER_BALL);
-        pairs.into_iter().map(|(_, p)| p).collect()
+        // Stable: equal misfits keep the detectors' order.
+        pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut points: Vec<Point<Vehicle>> = Vec::new();
+        for (_, p) in pairs {
+            if points.len() == PAIRS_PER_BALL {
+                break;
+            }
+            if points.iter().all(|q| q.distance(&p) > SAME_CANDIDATE_MM) {
+                points.push(p);
+            }
+        }
+        points
     }
 
-    /// Whether a blob of `area` pixels is the size ball `ball` images to at
-    /// the point `p` (by the left camera, the one with the reference depth).
-    fn fits_size(&self, ball: usize, p: &Point<Vehicle>, area: usize) -> bool {
+    /// How far a blob of `area` pixels is from the size ball `ball` images
+    /// to at the point `p` (by the left camera, the one with the reference
+    /// depth), as |ln(area / disc)|; `None` outside [`AREA_RATIO`].
+    fn size_misfit(&self, ball: usize, p: &Point<Vehicle>, area: usize) -> Option<f64> {
         let depth = self.rig.left_from_vehicle().apply(p).mm().z;
         let k = self.rig.camera(Side::Left).intrinsics();
         let rho = (k.fx * k.fy).sqrt() * self.radii_mm[ball] / depth;
-        let disc = std::f64::consts::PI * rho * rho;
-        let ratio = area as f64 / disc;
-        depth > 0.0 && (AREA_RATIO.0..=AREA_RATIO.1).contains(&ratio)
+        let ratio = area as f64 / (std::f64::consts::PI * rho * rho);
+        (depth > 0.0 && (AREA_RATIO.0..=AREA_RATIO.1).contains(&ratio)).then(|| ratio.ln().abs())
     }
 
     /// The marker pose that best explains the blobs of every ball in both
@@ -130,33 +185,55 @@ impl Seeder {
     /// distances match the marker's, the one the model fits best. `None` when
     /// a ball has no candidate or no combination fits the marker's shape.
     pub fn hypothesis(&mut self, frame: &StereoFrame) -> Option<MarkerPose> {
+        self.hypotheses(frame, 1).into_iter().next()
+    }
+
+    /// Up to `most` distinct marker poses that explain the blobs, best fit
+    /// to the marker's shape first: where clutter of a ball's colour makes
+    /// more than one combination fit, Eq. (1), not the shape alone, decides.
+    pub fn hypotheses(&mut self, frame: &StereoFrame, most: usize) -> Vec<MarkerPose> {
         let n = self.model_points.len();
-        if n < 3 {
-            return None;
+        if n < 3 || most == 0 {
+            return Vec::new();
         }
         let mut candidates = Vec::with_capacity(n);
         for bit in 0..n as u32 {
             let c = self.candidates(frame, bit);
             if c.is_empty() {
-                return None;
+                return Vec::new();
             }
             candidates.push(c);
         }
-        let mut best: Option<(f64, MarkerPose)> = None;
+        let mut fits: Vec<(f64, MarkerPose)> = Vec::new();
         let mut chosen = Vec::with_capacity(n);
-        self.combine(&candidates, &mut chosen, &mut best);
-        best.map(|(_, pose)| pose)
+        self.combine(&candidates, &mut chosen, &mut fits);
+        // Stable: equal fits keep the order of the larger blobs.
+        fits.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut kept: Vec<MarkerPose> = Vec::new();
+        for (_, pose) in fits {
+            if kept.len() == most {
+                break;
+            }
+            let distinct = kept.iter().all(|k| {
+                self.model_points
+                    .iter()
+                    .any(|m| k.apply(m).distance(&pose.apply(m)) > SAME_HYPOTHESIS_MM)
+            });
+            if distinct {
+                kept.push(pose);
+            }
+        }
+        kept
     }
 
     /// Extends `chosen` by a candidate of the next ball whose distances to
-    /// the chosen ones match the model's, and at full length keeps the
-    /// combination in `best` if the model fits it better (the first found
-    /// wins ties: the larger blobs).
+    /// the chosen ones match the model's, and at full length adds the
+    /// combination to `fits` with its worst residual if the model fits it.
     fn combine(
         &self,
         candidates: &[Vec<Point<Vehicle>>],
         chosen: &mut Vec<Point<Vehicle>>,
-        best: &mut Option<(f64, MarkerPose)>,
+        fits: &mut Vec<(f64, MarkerPose)>,
     ) {
         let k = chosen.len();
         if k == candidates.len() {
@@ -167,20 +244,20 @@ impl Seeder {
                     .zip(chosen.iter())
                     .map(|(m, p)| pose.apply(m).distance(p))
                     .fold(0.0, f64::max);
-                if worst <= MAX_FIT_RESIDUAL_MM && best.is_none_or(|(w, _)| worst < w) {
-                    *best = Some((worst, pose));
+                if worst <= MAX_FIT_RESIDUAL_MM {
+                    fits.push((worst, pose));
                 }
             }
             return;
         }
         for p in &candidates[k] {
-            let fits = chosen.iter().enumerate().all(|(j, q)| {
+            let fits_shape = chosen.iter().enumerate().all(|(j, q)| {
                 let model = self.model_points[k].distance(&self.model_points[j]);
                 (p.distance(q) - model).abs() <= 2.0 * MAX_FIT_RESIDUAL_MM
             });
-            if fits {
+            if fits_shape {
                 chosen.push(*p);
-                self.combine(candidates, chosen, best);
+                self.combine(candidates, chosen, fits);
                 chosen.pop();
             }
         }

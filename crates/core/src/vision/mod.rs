@@ -50,6 +50,7 @@
 mod adaptive;
 mod classify;
 mod components;
+mod discs;
 mod load;
 mod map;
 mod morphology;
@@ -59,6 +60,7 @@ mod undistort;
 pub use adaptive::BackgroundClassifier;
 pub use classify::{HueClassifier, rgb_to_hsv};
 pub use components::Labeller;
+pub use discs::{Disc, DiscFinder};
 pub use load::load_image;
 pub use map::{HueClassMap, StereoFrame};
 pub use scale::ScaledFrame;

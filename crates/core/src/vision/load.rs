@@ -3,7 +3,9 @@
 
 use std::path::Path;
 
-use image::{DynamicImage, ImageReader, RgbImage};
+use std::io::Cursor;
+
+use image::{DynamicImage, ImageFormat, ImageReader, RgbImage};
 
 use crate::error::{Error, ImageError, ImageProblem, ImageSource, Result};
 
@@ -36,10 +38,15 @@ pub fn load_image(path: &Path, expected: Option<(u32, u32)>) -> Result<RgbImage>
         image: ImageSource::File(path.to_path_buf()),
         problem,
     };
-    let reader = ImageReader::open(path)
-        .map_err(|e| Error::io(path, e))?
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let reader = ImageReader::new(Cursor::new(bytes.as_slice()))
         .with_guessed_format()
         .map_err(|e| Error::io(path, e))?;
+    // The JPEG decoder fills whatever a truncated file lacks with grey and
+    // reports success: a file cut short must be refused here instead.
+    if reader.format() == Some(ImageFormat::Jpeg) {
+        jpeg_complete(&bytes).map_err(|m| refuse(ImageProblem::Decode(m.into())))?;
+    }
     let image = reader
         .decode()
         .map_err(|e| refuse(ImageProblem::Decode(e.to_string().replace('\n', " "))))?;
@@ -56,4 +63,98 @@ pub fn load_image(path: &Path, expected: Option<(u32, u32)>) -> Result<RgbImage>
         DynamicImage::ImageRgb8(rgb) => rgb,
         other => other.to_rgb8(),
     })
+}
+
+/// Checks that a JPEG stream runs from its start-of-image marker through its
+/// segments and entropy-coded scans to an end-of-image marker (ITU-T T.81,
+/// annex B), without decoding it: what a file cut short lacks.
+fn jpeg_complete(data: &[u8]) -> std::result::Result<(), &'static str> {
+    const TRUNCATED: &str = "truncated JPEG: the file ends before its end-of-image marker";
+    if !data.starts_with(&[0xFF, 0xD8]) {
+        return Err("not a JPEG stream: no start-of-image marker");
+    }
+    let mut i = 2;
+    loop {
+        // A marker is 0xFF, any number of 0xFF fill bytes, then its code.
+        if data.get(i) != Some(&0xFF) {
+            return Err(if i >= data.len() {
+                TRUNCATED
+            } else {
+                "corrupt JPEG: a segment does not start with a marker"
+            });
+        }
+        while data.get(i) == Some(&0xFF) {
+            i += 1;
+        }
+        let Some(&code) = data.get(i) else {
+            return Err(TRUNCATED);
+        };
+        i += 1;
+        match code {
+            0xD9 => return Ok(()),
+            // Restart markers and TEM stand alone, without a length.
+            0xD0..=0xD7 | 0x01 => continue,
+            _ => {}
+        }
+        let length = match data.get(i..i + 2) {
+            Some(&[hi, lo]) => usize::from(u16::from_be_bytes([hi, lo])),
+            _ => return Err(TRUNCATED),
+        };
+        if length < 2 {
+            return Err("corrupt JPEG: a segment shorter than its length field");
+        }
+        i += length;
+        if i > data.len() {
+            return Err(TRUNCATED);
+        }
+        if code == 0xDA {
+            // The scan's entropy-coded data runs to the next marker other
+            // than a stuffed 0xFF00 or a restart marker.
+            loop {
+                let Some(offset) = data[i..].iter().position(|&b| b == 0xFF) else {
+                    return Err(TRUNCATED);
+                };
+                i += offset;
+                match data.get(i + 1) {
+                    None => return Err(TRUNCATED),
+                    Some(0x00 | 0xD0..=0xD7 | 0xFF) => i += 1,
+                    Some(_) => break,
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn jpeg() -> Vec<u8> {
+        let image = RgbImage::from_fn(64, 48, |x, y| {
+            image::Rgb([(x * 4) as u8, (y * 5) as u8, 90])
+        });
+        let mut bytes = Vec::new();
+        image
+            .write_to(&mut Cursor::new(&mut bytes), ImageFormat::Jpeg)
+            .unwrap();
+        bytes
+    }
+
+    #[test]
+    fn a_whole_jpeg_is_complete_and_every_cut_is_not() {
+        let bytes = jpeg();
+        assert_eq!(jpeg_complete(&bytes), Ok(()));
+        // Trailing bytes after the end of the image are what some cameras
+        // write: still complete.
+        let mut padded = bytes.clone();
+        padded.extend_from_slice(&[0, 0, 0]);
+        assert_eq!(jpeg_complete(&padded), Ok(()));
+        for cut in 0..bytes.len() {
+            assert!(
+                jpeg_complete(&bytes[..cut]).is_err(),
+                "cut at {cut} of {}",
+                bytes.len()
+            );
+        }
+    }
 }

@@ -162,7 +162,8 @@ pub enum CalibrationProblem {
     },
     /// The files are in formats that do not make a rig together.
     #[error(
-        "cannot combine these formats ({0:?}): give one OpenCV or seadock file, or two ROS files"
+        "cannot combine these formats ({}): give one OpenCV or seadock file, or two ROS files",
+        Formats(.0)
     )]
     Combination(Vec<CalibrationFormat>),
     /// A ROS camera_info file describes one camera; a rig needs two.
@@ -339,9 +340,20 @@ impl ConfigError {
     }
 }
 
-/// Reads a whole text file, mapping failure to [`Error::Io`].
+/// Reads a whole text file, mapping failure to [`Error::Io`]; a file that
+/// is not UTF-8 text (binary junk, an image given for a calibration) says so.
 pub fn read_text(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| Error::io(path, e))
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        Error::io(
+            path,
+            std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                format!("not a text file (binary data or not UTF-8 at byte {at})"),
+            ),
+        )
+    })
 }
 
 /// One line describing a TOML parse error: its line number and message
@@ -358,6 +370,18 @@ pub fn toml_error(text: &str, err: &toml::de::Error) -> String {
 }
 
 // Display helpers for the optional parts of the one-line messages.
+
+/// `ROS camera_info + seadock TOML`: the formats as users know them.
+struct Formats<'a>(&'a [CalibrationFormat]);
+impl fmt::Display for Formats<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (i, format) in self.0.iter().enumerate() {
+            let sep = if i == 0 { "" } else { " + " };
+            write!(f, "{sep}{format}")?;
+        }
+        Ok(())
+    }
+}
 
 /// ` a.yml + b.yml`, or nothing.
 struct Files<'a>(&'a [PathBuf]);

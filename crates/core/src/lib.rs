@@ -38,6 +38,7 @@ pub mod optim;
 pub mod refine;
 pub mod report;
 pub mod sequence;
+mod serde_exact;
 pub mod stats;
 pub mod vision;
 

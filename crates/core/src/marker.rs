@@ -105,6 +105,7 @@ struct MarkerFile {
 #[serde(deny_unknown_fields)]
 struct BallFile {
     name: String,
+    #[serde(deserialize_with = "crate::serde_exact::array")]
     center_mm: [f64; 3],
     diameter_mm: f64,
     hue_deg: f64,

@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 
 pub use rig_file::rig_to_toml;
 
-use super::StereoRig;
-use crate::error::{CalibrationError, CalibrationProblem, Result, read_text};
+use super::{Distortion, Side, StereoRig};
+use crate::error::{CalibrationError, CalibrationProblem, Result, read_text, toml_error};
 
 /// The calibration formats seadock reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -23,6 +23,16 @@ pub enum CalibrationFormat {
     Ros,
     /// seadock's TOML rig file describing both cameras.
     Seadock,
+}
+
+impl std::fmt::Display for CalibrationFormat {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            CalibrationFormat::OpenCv => "OpenCV FileStorage YAML",
+            CalibrationFormat::Ros => "ROS camera_info",
+            CalibrationFormat::Seadock => "seadock TOML",
+        })
+    }
 }
 
 /// Loads a stereo rig from one calibration file describing both cameras, or
@@ -84,7 +94,7 @@ pub fn parse_calibration(files: &[(&Path, &str)]) -> Result<StereoRig, Calibrati
         .iter()
         .map(|(path, text)| detect(path, text))
         .collect::<Result<Vec<_>, _>>()?;
-    match (formats.as_slice(), files) {
+    let rig = match (formats.as_slice(), files) {
         ([CalibrationFormat::Seadock], [(path, text)]) => rig_file::parse(path, text),
         ([CalibrationFormat::OpenCv], [one]) => opencv::parse(&[*one]),
         ([CalibrationFormat::OpenCv, CalibrationFormat::OpenCv], [a, b]) => {
@@ -102,7 +112,59 @@ pub fn parse_calibration(files: &[(&Path, &str)]) -> Result<StereoRig, Calibrati
             key: None,
             problem: CalibrationProblem::Combination(formats),
         }),
+    }?;
+    plausible(&rig).map_err(|problem| CalibrationError {
+        files: all(),
+        key: None,
+        problem: CalibrationProblem::Invalid(problem),
+    })?;
+    Ok(rig)
+}
+
+/// Baselines seadock takes, millimetres: below 1 mm a rig's translation was
+/// almost surely written in metres (OpenCV's `T` is in the units of the
+/// pattern's square size), above 10 m no vehicle carries it (in
+/// micrometres, or a typo).
+const BASELINE_MM: std::ops::RangeInclusive<f64> = 1.0..=10_000.0;
+
+/// The largest distortion coefficient seadock takes. Real lenses, fisheye
+/// and the rational model included, calibrate to coefficients of order 1 to
+/// 100; a far larger one is a corrupted or mis-scaled file, whose
+/// undistortion would be garbage.
+const MAX_DISTORTION_COEFFICIENT: f64 = 1000.0;
+
+/// Refuses, in words, a rig that parses but that no real calibration
+/// describes: a check against silently wrong units.
+fn plausible(rig: &StereoRig) -> Result<(), String> {
+    let baseline = rig.baseline_mm();
+    if !BASELINE_MM.contains(&baseline) {
+        let hint = if baseline < *BASELINE_MM.start() {
+            " (a translation in metres? seadock reads millimetres)"
+        } else {
+            ""
+        };
+        return Err(format!(
+            "baseline {baseline:.6} mm is outside {} to {} mm{hint}",
+            BASELINE_MM.start(),
+            BASELINE_MM.end()
+        ));
     }
+    for (side, name) in [(Side::Left, "left"), (Side::Right, "right")] {
+        let coefficients = match rig.camera(side).distortion() {
+            Distortion::None => Vec::new(),
+            Distortion::RadialTangential(m) => m.coefficients_trimmed(),
+            Distortion::Equidistant(c) => c.to_vec(),
+        };
+        if let Some(c) = coefficients
+            .iter()
+            .find(|c| c.abs() > MAX_DISTORTION_COEFFICIENT)
+        {
+            return Err(format!(
+                "{name} camera's distortion coefficient {c:e} is implausible (a real lens's are within ±{MAX_DISTORTION_COEFFICIENT})"
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Recognises a calibration file's format from its content.
@@ -111,10 +173,19 @@ fn detect(path: &Path, text: &str) -> Result<CalibrationFormat, CalibrationError
     if trimmed.starts_with("%YAML") || text.contains("!!opencv-matrix") {
         return Ok(CalibrationFormat::OpenCv);
     }
-    if let Ok(table) = text.parse::<toml::Table>()
-        && (table.contains_key("left") || table.contains_key("right"))
-    {
-        return Ok(CalibrationFormat::Seadock);
+    match text.parse::<toml::Table>() {
+        Ok(table) if table.contains_key("left") || table.contains_key("right") => {
+            return Ok(CalibrationFormat::Seadock);
+        }
+        // A `.toml` file, or one whose first line is a TOML table header, is
+        // meant as a rig file: its TOML error is the one to report.
+        Err(e) if looks_like_toml(path, text) => {
+            return Err(CalibrationError::file(
+                path,
+                CalibrationProblem::Syntax(format!("malformed TOML: {}", toml_error(text, &e))),
+            ));
+        }
+        _ => {}
     }
     let unrecognised =
         |why: String| CalibrationError::file(path, CalibrationProblem::Unrecognised { why });
@@ -130,6 +201,24 @@ fn detect(path: &Path, text: &str) -> Result<CalibrationFormat, CalibrationError
             "no M1/K1/cameraMatrix1, no camera_matrix, no [left] table".into(),
         ))
     }
+}
+
+/// Whether `path` is named as TOML or its first line that is neither blank
+/// nor a comment is a table header (`[left]`; a YAML document cannot start
+/// with a bare `[name]` line followed by `key = value`).
+fn looks_like_toml(path: &Path, text: &str) -> bool {
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"))
+    {
+        return true;
+    }
+    text.lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty() && !l.starts_with('#'))
+        .is_some_and(|l| {
+            l.starts_with('[') && !l.contains(',') && (l.ends_with(']') || !l.contains(']'))
+        })
 }
 
 #[cfg(test)]

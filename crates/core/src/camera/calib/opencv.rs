@@ -34,6 +34,41 @@ impl<'a> Documents<'a> {
             .find_map(|(path, doc)| yaml::first(doc, keys).map(|(k, v)| (*path, k, v)))
     }
 
+    /// Refuses a value that two files both give (two whole calibrations, not
+    /// intrinsics and extrinsics): which one was meant cannot be told.
+    fn each_key_once(&self) -> Result<()> {
+        let groups: [&[&'static str]; 8] = [
+            LEFT_MATRIX_KEYS,
+            RIGHT_MATRIX_KEYS,
+            LEFT_DIST_KEYS,
+            RIGHT_DIST_KEYS,
+            &["R"],
+            &["T"],
+            &["imageSize", "image_size"],
+            &["image_width", "image_height"],
+        ];
+        let Some(((first, a), rest)) = self.docs.split_first() else {
+            return Ok(());
+        };
+        for (path, b) in rest {
+            if let Some(&key) = groups
+                .iter()
+                .find(|keys| yaml::has_any(a, keys) && yaml::has_any(b, keys))
+                .and_then(|keys| keys.iter().find(|k| yaml::has_any(b, &[**k])))
+            {
+                return Err(yaml::invalid(
+                    path,
+                    key,
+                    format!(
+                        "also given by {}: give one whole calibration, or intrinsics and extrinsics in two files",
+                        first.display()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The first of `keys` found; `keys` is never empty.
     fn require(&self, keys: &[&'static str]) -> Result<(&'a Path, &'static str, &Yaml)> {
         self.find(keys).ok_or_else(|| CalibrationError {
@@ -51,6 +86,7 @@ pub(super) fn parse(files: &[(&Path, &str)]) -> Result<StereoRig> {
             .map(|(path, text)| yaml::load(path, text).map(|d| (*path, d)))
             .collect::<Result<_>>()?,
     };
+    docs.each_key_once()?;
     let (width, height) = image_size(&docs)?;
     let left = camera(&docs, LEFT_MATRIX_KEYS, LEFT_DIST_KEYS, width, height)?;
     let right = camera(&docs, RIGHT_MATRIX_KEYS, RIGHT_DIST_KEYS, width, height)?;

@@ -56,6 +56,7 @@ struct RigFile {
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct CameraSpec {
+    #[serde(deserialize_with = "crate::serde_exact::array")]
     image_size: [u32; 2],
     fx: f64,
     fy: f64,
@@ -87,18 +88,32 @@ enum DistortionModel {
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ExtrinsicsSpec {
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::serde_exact::opt_matrix3"
+    )]
     rotation: Option<[[f64; 3]; 3]>,
+    #[serde(deserialize_with = "crate::serde_exact::array")]
     translation_mm: [f64; 3],
 }
 
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct MountSpec {
+    #[serde(deserialize_with = "crate::serde_exact::array")]
     position_mm: [f64; 3],
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::serde_exact::opt_array"
+    )]
     quaternion_wxyz: Option<[f64; 4]>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::serde_exact::opt_array"
+    )]
     rpy_deg: Option<[f64; 3]>,
 }
 

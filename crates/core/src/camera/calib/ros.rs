@@ -38,11 +38,21 @@ pub(super) fn parse(left: (&Path, &str), right: (&Path, &str)) -> Result<StereoR
         ));
     }
     if t_rect.x > 0.0 {
-        return Err(yaml::invalid(
-            left.0,
-            "projection_matrix",
-            "Tx says this camera is to the right of the other: give the left camera's file first",
-        ));
+        // A left camera's Tx is 0: a non-zero one means the files are
+        // swapped; otherwise the right file's Tx has the wrong sign.
+        return Err(if l.rectified_offset_mm.x != 0.0 {
+            yaml::invalid(
+                left.0,
+                "projection_matrix",
+                "Tx says this camera is to the right of the other: give the left camera's file first",
+            )
+        } else {
+            yaml::invalid(
+                right.0,
+                "projection_matrix",
+                "Tx is positive, but a right camera's is -fx' times the baseline: a sign is wrong, or this is not the right camera",
+            )
+        });
     }
     // X_right = R2ᵀ (R1 X_left + t_rect).
     let rotation = r.rectification.inverse() * l.rectification;

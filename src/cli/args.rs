@@ -225,12 +225,12 @@ impl SearchArgs {
 #[derive(Debug, Args)]
 pub struct BudgetArgs {
     /// Generations per frame (deterministic: the same seed and input give the
-    /// same output)
-    #[arg(long, value_name = "N", conflicts_with = "budget_ms")]
+    /// same output), at most 10000000
+    #[arg(long, value_name = "N", conflicts_with = "budget_ms", value_parser = generations)]
     pub generations: Option<u64>,
 
-    /// Wall-clock budget per frame, milliseconds
-    #[arg(long, allow_hyphen_values = true, value_name = "MS", value_parser = positive)]
+    /// Wall-clock budget per frame, milliseconds (at most 60000)
+    #[arg(long, allow_hyphen_values = true, value_name = "MS", value_parser = milliseconds)]
     pub budget_ms: Option<f64>,
 }
 
@@ -246,6 +246,54 @@ impl BudgetArgs {
         budget.validate()?;
         Ok(budget)
     }
+}
+
+/// The longest time budget a flag takes, milliseconds: a frame's, or a
+/// control period's. A budget of a minute per frame is already no real-time
+/// search; a longer one would only look like a hang (and past 10¹⁹ s it
+/// cannot be represented at all).
+pub const MAX_BUDGET_MS: f64 = 60_000.0;
+
+/// The most generations a frame may be given: about a minute of search at
+/// the paper's population of 40 on one core, past which a run only looks
+/// hung.
+pub const MAX_GENERATIONS: u64 = 10_000_000;
+
+/// The most frames a rendered run takes (`--frames`, `--random`): 9¼ hours
+/// of video at 30 fps. The planned poses and the records of a run are kept in
+/// memory, a few hundred bytes a frame, so a bound keeps a typo from
+/// exhausting it.
+pub const MAX_FRAMES: usize = 1_000_000;
+
+/// A time budget in milliseconds: > 0 and at most [`MAX_BUDGET_MS`].
+pub fn milliseconds(s: &str) -> std::result::Result<f64, String> {
+    positive(s).and_then(|v| {
+        if v <= MAX_BUDGET_MS {
+            Ok(v)
+        } else {
+            Err(format!("must be at most {MAX_BUDGET_MS} ms"))
+        }
+    })
+}
+
+/// A count in `1..=max`.
+pub fn count(s: &str, max: usize) -> std::result::Result<usize, String> {
+    match s.trim().parse::<u128>() {
+        Ok(0) => Err("must be at least 1".into()),
+        Ok(n) if n <= max as u128 => Ok(n as usize),
+        Ok(_) => Err(format!("must be at most {max}")),
+        Err(_) => Err("not a whole number".into()),
+    }
+}
+
+/// A number of frames, `1..=`[`MAX_FRAMES`].
+pub fn frames(s: &str) -> std::result::Result<usize, String> {
+    count(s, MAX_FRAMES)
+}
+
+/// Generations per frame, `1..=`[`MAX_GENERATIONS`].
+fn generations(s: &str) -> std::result::Result<u64, String> {
+    count(s, MAX_GENERATIONS as usize).map(|n| n as u64)
 }
 
 /// A finite number.

@@ -5,16 +5,28 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use clap::{Args, Subcommand, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
 use seadock_core::Error;
 
 use super::errors::{CliError, Result};
-use seadock_lab::generations::{FIG8_POPULATIONS, fig8_png, measure};
+use seadock_lab::generations::{fig8_png, measure};
 use seadock_lab::robustness::RobustnessConfig;
 use seadock_lab::sweep::{self, BudgetMode, RunOptions, Shard, SweepConfig, read_budget};
 use seadock_lab::{Error as LabError, FPS, TankScene};
 
-use super::args::positive;
+use super::args::{count, milliseconds, positive};
+use super::output::check_file;
+use super::progress::Progress;
+
+/// A sweep's horizon, seconds: > 0 and at most [`MAX_HORIZON_S`].
+fn horizon(s: &str) -> std::result::Result<f64, String> {
+    positive(s).and_then(|h| {
+        if h <= MAX_HORIZON_S {
+            Ok(h)
+        } else {
+            Err(format!("must be at most {MAX_HORIZON_S} s"))
+        }
+    })
+}
 
 /// Generations completed per control period against population (Fig. 8),
 /// on this machine, one core; median and spread over repeated periods.
@@ -22,15 +34,15 @@ use super::args::positive;
 #[command(allow_negative_numbers = true)]
 pub struct GenerationsArgs {
     /// Populations to measure, comma-separated
-    #[arg(long, value_delimiter = ',', default_values_t = FIG8_POPULATIONS)]
+    #[arg(long, value_delimiter = ',', value_name = "P,...", default_value = FIG8_DEFAULT)]
     pub populations: Vec<usize>,
 
-    /// Control periods measured per population
-    #[arg(long, default_value_t = 30, value_name = "N")]
+    /// Control periods measured per population, at most 100000
+    #[arg(long, default_value_t = 30, value_name = "N", value_parser = |s: &str| count(s, MAX_PERIODS))]
     pub periods: usize,
 
-    /// Length of a control period, milliseconds
-    #[arg(long, default_value_t = 33.0, value_parser = positive, allow_hyphen_values = true, value_name = "MS")]
+    /// Length of a control period, milliseconds (at most 60000)
+    #[arg(long, default_value_t = 33.0, value_parser = milliseconds, allow_hyphen_values = true, value_name = "MS")]
     pub period_ms: f64,
 
     /// Seed of the GA and the frames' noise
@@ -46,10 +58,34 @@ pub struct GenerationsArgs {
     pub plot: Option<PathBuf>,
 }
 
+/// Fig. 8's populations as `--populations` writes them (the help shows the
+/// default as it is typed).
+const FIG8_DEFAULT: &str = "10,20,40,60,80,100,160,240,320,400,500";
+
+/// The most control periods `generations` measures per population: an hour
+/// of 33 ms periods.
+const MAX_PERIODS: usize = 100_000;
+
+/// The most trials per combination of a sweep (the paper runs 30): the
+/// trials' plan and records are held in memory, so a bound keeps a typo
+/// from exhausting it.
+const MAX_TRIALS: u32 = 10_000;
+
+/// The longest horizon of a sweep, seconds (the paper's is 3 s): each frame
+/// of the horizon is rendered and kept prepared for every trial (≈ 0.6 MB a
+/// frame), so 60 s holds about 1 GB.
+const MAX_HORIZON_S: f64 = 60.0;
+
+/// The most poses per water and scene of `robustness` (30 by default).
+const MAX_POSES: usize = 10_000;
+
 pub fn generations(args: &GenerationsArgs) -> Result<()> {
+    if let Some(path) = &args.plot {
+        check_file("--plot", path, &["png"])?;
+    }
     let scene = TankScene::default();
     let frames = scene.frames(8, args.seed, &[]);
-    let progress = bar(args.populations.len(), "measuring {pos}/{len} populations");
+    let progress = Progress::new("measuring", "populations", args.populations.len() as u64);
     let period = Duration::from_secs_f64(args.period_ms / 1000.0);
     let rows = measure(
         &scene,
@@ -58,10 +94,10 @@ pub fn generations(args: &GenerationsArgs) -> Result<()> {
         args.periods,
         period,
         args.seed,
-        || progress.inc(1),
+        || progress.inc(),
     )
     .map_err(lab_error("generations"))?;
-    progress.finish_and_clear();
+    progress.finish();
     if let Some(path) = &args.plot {
         fig8_png(path, &rows).map_err(lab_error("--plot"))?;
     }
@@ -135,12 +171,13 @@ pub struct SweepRunArgs {
     #[arg(long, value_enum, default_value_t = BudgetArg::Paper)]
     pub budget: BudgetArg,
 
-    /// Trials per combination [default: 30; 2 with --quick]
-    #[arg(long, value_name = "N")]
+    /// Trials per combination, at most 10000 [default: 30; 2 with --quick]
+    #[arg(long, value_name = "N", value_parser = |s: &str| count(s, MAX_TRIALS as usize).map(|n| n as u32))]
     pub trials: Option<u32>,
 
-    /// Seconds of video before a trial counts as not converged [default: 3; 1 with --quick]
-    #[arg(long, value_parser = positive, allow_hyphen_values = true, value_name = "S")]
+    /// Seconds of video before a trial counts as not converged, at most 60
+    /// [default: 3; 1 with --quick]
+    #[arg(long, value_parser = horizon, allow_hyphen_values = true, value_name = "S")]
     pub horizon_s: Option<f64>,
 
     /// Few trials on a short horizon: for CI and a first look
@@ -240,14 +277,13 @@ pub fn sweep(args: &SweepArgs) -> Result<()> {
         resume: a.resume,
         native_budget,
     };
-    let progress = bar(0, "sweep [{bar:30}] {pos}/{len} trials, eta {eta}");
+    let progress = Progress::new("sweep", "trials", 0);
     let started = std::time::Instant::now();
     sweep::run(&a.out, &config, &options, &|done, total| {
-        progress.set_length(total as u64);
-        progress.set_position(done as u64);
+        progress.set(done as u64, total as u64);
     })
     .map_err(lab_error("sweep"))?;
-    progress.finish_and_clear();
+    progress.finish();
     let what = match a.shard {
         Some(s) => format!("shard {s} of the sweep"),
         None => "the sweep and its report".to_string(),
@@ -313,8 +349,8 @@ pub struct RobustnessArgs {
     #[arg(long, value_delimiter = ',', value_name = "W,...")]
     pub waters: Option<Vec<String>>,
 
-    /// Marker poses per water and scene [default: 30; 4 with --quick]
-    #[arg(long, value_name = "N")]
+    /// Marker poses per water and scene, at most 10000 [default: 30; 4 with --quick]
+    #[arg(long, value_name = "N", value_parser = |s: &str| count(s, MAX_POSES))]
     pub poses: Option<usize>,
 
     /// Seed of the poses, scenes and noise
@@ -338,13 +374,10 @@ pub fn robustness(a: &RobustnessArgs) -> Result<()> {
     config.seed = a.seed;
     config.validate()?;
     let started = std::time::Instant::now();
-    let progress = bar(
-        config.pairs(),
-        "robustness [{bar:30}] {pos}/{len} pairs, eta {eta}",
-    );
-    let rows = seadock_lab::robustness::run(&config, &a.out, || progress.inc(1))
+    let progress = Progress::new("robustness", "pairs", config.pairs() as u64);
+    let rows = seadock_lab::robustness::run(&config, &a.out, || progress.inc())
         .map_err(lab_error("robustness"))?;
-    progress.finish_and_clear();
+    progress.finish();
     eprintln!(
         "seadock: {} rows into {} in {:.1} s",
         rows.len(),
@@ -354,10 +387,23 @@ pub fn robustness(a: &RobustnessArgs) -> Result<()> {
     Ok(())
 }
 
-fn bar(len: usize, template: &str) -> ProgressBar {
-    ProgressBar::new(len as u64).with_style(
-        ProgressStyle::with_template(&format!("{{spinner}} {template}"))
-            .expect("valid template")
-            .progress_chars("=> "),
-    )
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Wrap {
+        #[command(flatten)]
+        args: GenerationsArgs,
+    }
+
+    #[test]
+    fn the_default_populations_are_fig8s() {
+        let w = Wrap::try_parse_from(["x"]).unwrap();
+        assert_eq!(
+            w.args.populations,
+            seadock_lab::generations::FIG8_POPULATIONS
+        );
+    }
 }

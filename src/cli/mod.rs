@@ -6,6 +6,8 @@ mod args;
 mod errors;
 mod estimate;
 mod experiment;
+mod output;
+mod progress;
 mod render;
 mod track;
 
@@ -16,7 +18,7 @@ use clap::{Parser, Subcommand};
 /// Dual-eye pose estimation of a docking marker with the real-time
 /// multi-step GA (RM-GA).
 #[derive(Debug, Parser)]
-#[command(name = "seadock", version, about, long_about = None, max_term_width = 100)]
+#[command(name = "seadock", version, about, long_about = None, max_term_width = 100, arg_required_else_help = true)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -42,6 +44,11 @@ enum Command {
 pub fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
+        // No arguments at all: the usage, on stderr, and a usage error.
+        Err(e) if e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            eprint!("{}", e.render());
+            return ExitCode::from(2);
+        }
         Err(e) if !e.use_stderr() => {
             // --help and --version.
             let _ = e.print();

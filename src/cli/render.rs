@@ -4,7 +4,6 @@ use std::num::NonZeroUsize;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use seadock_core::Error;
 
 use super::errors::{CliError, Result};
@@ -14,7 +13,8 @@ use seadock_sim::{
     SceneRandomizer, Trajectory, WaterConfig,
 };
 
-use super::args::{RigArgs, non_negative, pose, positive};
+use super::args::{MAX_FRAMES, RigArgs, frames, non_negative, pose, positive};
+use super::progress::Progress;
 
 /// Renders stereo pairs of the docking station and marker, with ground truth.
 ///
@@ -39,11 +39,11 @@ pub struct RenderArgs {
 
     /// N independent random poses (350–800 mm, yaw ±25°, roll and pitch ±10°,
     /// all balls in view)
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = frames)]
     pub random: Option<usize>,
 
-    /// Frames of a trajectory [default: its duration × fps]
-    #[arg(long, value_name = "N")]
+    /// Frames of a trajectory, at most 1000000 [default: its duration × fps]
+    #[arg(long, value_name = "N", value_parser = frames)]
     pub frames: Option<usize>,
 
     /// Frames per second of a trajectory
@@ -117,6 +117,7 @@ fn scene(args: &RenderArgs) -> Result<SceneConfig> {
 }
 
 pub fn run(args: &RenderArgs) -> Result<()> {
+    refuse_a_dataset(&args.out)?;
     let (rig, marker) = args.rig.load()?;
     let scene = scene(args)?;
     let frames = motion(args)?.frames(args.fps, args.seed, &rig, &marker)?;
@@ -127,11 +128,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         show_marker: !args.no_marker,
         ..RenderOptions::default()
     };
-    let progress = ProgressBar::new(n as u64).with_style(
-        ProgressStyle::with_template("{spinner} rendering [{bar:30}] {pos}/{len} pairs, eta {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
+    let progress = Progress::new("rendering", "pairs", n as u64);
     match args.scene {
         Some(SceneFlag::Random) => {
             let randomizer = SceneRandomizer::new(scene);
@@ -142,22 +139,42 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                 &frames,
                 &options,
                 args.seed,
-                |_| progress.inc(1),
+                |_| progress.inc(),
             )
         }
         Some(SceneFlag::File(_)) | None => {
             let sequence = RenderedSequence::new(&renderer, frames, options, args.seed);
-            write_dataset(&args.out, sequence, |_| progress.inc(1))
+            write_dataset(&args.out, sequence, |_| progress.inc())
         }
     }
     .map_err(|e| dataset_error(&args.out, e))?;
-    progress.finish_and_clear();
+    progress.finish();
     let plural = if n == 1 { "" } else { "s" };
     eprintln!(
         "seadock: rendered {n} stereo pair{plural} into {}",
         args.out.display()
     );
     Ok(())
+}
+
+/// Refuses to render into a directory that already holds a dataset: the new
+/// frames would sit beside the old ones' stale images and truth, and
+/// clearing them would delete the user's files. An empty or new directory,
+/// or one with other files only, is taken.
+fn refuse_a_dataset(out: &Path) -> Result<()> {
+    let held = ["left", "right", "truth.jsonl"]
+        .into_iter()
+        .find(|name| out.join(name).exists());
+    match held {
+        Some(name) => Err(CliError::flag(
+            "--out",
+            format!(
+                "{} already holds a dataset ({name}): choose a new directory, or remove the old one first",
+                out.display()
+            ),
+        )),
+        None => Ok(()),
+    }
 }
 
 /// The motion the flags ask for.
@@ -180,10 +197,20 @@ fn motion(args: &RenderArgs) -> Result<Motion> {
         None | Some("approach") => Trajectory::Approach,
         Some(file) => Trajectory::load_csv(Path::new(file))?,
     };
-    let frames = match args.frames {
-        Some(0) => return Err(CliError::flag("--frames", "must be at least 1")),
-        n => n.and_then(NonZeroUsize::new),
-    };
+    // Without --frames the trajectory's duration at --fps says how many:
+    // bounded as --frames is, before anything is planned.
+    let implied = trajectory.duration_s() * args.fps;
+    if args.frames.is_none() && implied.round() > MAX_FRAMES as f64 {
+        return Err(CliError::flag(
+            "--fps",
+            format!(
+                "{:.0} s of trajectory at {} fps is {implied:.0} frames, more than {MAX_FRAMES}: give --frames or a lower --fps",
+                trajectory.duration_s(),
+                args.fps
+            ),
+        ));
+    }
+    let frames = args.frames.and_then(NonZeroUsize::new);
     Ok(Motion::Trajectory { trajectory, frames })
 }
 

@@ -1,25 +1,22 @@
 //! `seadock track`: the marker through a stereo sequence, one JSON line (or
 //! CSV row) per frame.
 
-use std::io::ErrorKind;
 use std::num::NonZeroUsize;
 use std::path::{Path, PathBuf};
 
 use super::errors::{CliError, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
-use seadock_core::Error;
 use seadock_core::camera::Side;
 use seadock_core::estimator::CONTROL_PERIOD;
 use seadock_core::report::summary::TrackSummary;
-use seadock_core::report::{
-    EstimateRecord, FrameRecord, JsonLines, RecordSink, TruthRecord, file_sink,
-};
+use seadock_core::report::{EstimateRecord, FrameRecord, JsonLines, RecordSink, TruthRecord};
 use seadock_core::sequence::{ImageSource, SequenceError, SequenceFrame, StereoSequence};
 use seadock_lab::plot::track_png;
 use seadock_sim::{Motion, RenderOptions, RenderedSequence, Renderer, SceneConfig, Trajectory};
 
-use super::args::{BudgetArgs, RigArgs, SearchArgs, positive};
+use super::args::{BudgetArgs, RigArgs, SearchArgs, frames, positive};
+use super::output::{LazyFileSink, RECORD_EXTENSIONS, check_file};
+use super::progress::Progress;
 
 /// Tracks the marker through a stereo sequence and prints one JSON object
 /// per frame. Without --left/--right it tracks the built-in rendered approach
@@ -52,8 +49,9 @@ pub struct TrackArgs {
     #[arg(long, default_value_t = 30.0, value_parser = positive, allow_hyphen_values = true)]
     pub fps: f64,
 
-    /// Frames of the built-in approach
-    #[arg(long, default_value_t = 90, value_name = "N")]
+    /// Frames of the built-in approach (not with --left/--right, whose
+    /// images say how many), at most 1000000
+    #[arg(long, default_value_t = 90, value_name = "N", value_parser = frames, conflicts_with = "left")]
     pub frames: usize,
 
     /// Draw the track (x, y, z, yaw, fitness against time) into this PNG
@@ -64,8 +62,13 @@ pub struct TrackArgs {
 pub fn run(args: &TrackArgs) -> Result<()> {
     let (rig, marker) = args.rig.load()?;
     let budget = args.budget.budget(CONTROL_PERIOD.as_secs_f64() * 1000.0)?;
+    // Output paths are checked before any work, and a file is created only
+    // with its first record.
     if let Some(path) = &args.plot {
-        check_png_path("--plot", path)?;
+        check_file("--plot", path, &["png"])?;
+    }
+    if let Some(path) = &args.out {
+        check_file("--out", path, RECORD_EXTENSIONS)?;
     }
     // The frames borrow the sequence or the renderer they come from.
     let (sequence, renderer);
@@ -96,24 +99,12 @@ pub fn run(args: &TrackArgs) -> Result<()> {
             }
         };
     let mut sink: Box<dyn RecordSink> = match &args.out {
-        Some(path) => file_sink(path).map_err(|e| match e {
-            // An extension that names no record format is the flag's fault.
-            Error::Io { ref source, .. } if source.kind() == ErrorKind::InvalidInput => {
-                CliError::flag("--out", e.to_string())
-            }
-            e => e.into(),
-        })?,
+        Some(path) => Box::new(LazyFileSink::new(path)),
         None => Box::new(JsonLines::new(std::io::stdout().lock(), "<stdout>")),
     };
     let mut estimator = args.search.pose_method(rig.clone(), marker.clone())?;
     let method = args.search.method.recorded(estimator.as_ref());
-    let progress = ProgressBar::new(frames.len() as u64).with_style(
-        ProgressStyle::with_template(
-            "{spinner} tracking [{bar:30}] {pos}/{len} frames, {per_sec}, eta {eta}",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
+    let progress = Progress::new("tracking", "frames", frames.len() as u64);
     let mut records = Vec::with_capacity(frames.len());
     let mut truths = Vec::new();
     for frame in frames {
@@ -139,29 +130,15 @@ pub fn run(args: &TrackArgs) -> Result<()> {
         };
         sink.write(&record)?;
         records.push(record);
-        progress.inc(1);
+        progress.inc();
     }
-    progress.finish_and_clear();
+    progress.finish();
     let truth = (!truths.is_empty()).then_some(truths.as_slice());
     if let Some(path) = &args.plot {
         track_png(path, &records, truth).map_err(super::experiment::lab_error("--plot"))?;
     }
     eprintln!("seadock: {}", TrackSummary::new(&records, truth));
     Ok(())
-}
-
-fn check_png_path(flag: &str, path: &Path) -> Result<()> {
-    let png = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
-    if png {
-        Ok(())
-    } else {
-        Err(CliError::flag(
-            flag,
-            format!("{}: give a .png file", path.display()),
-        ))
-    }
 }
 
 /// One camera's images as `flag` gives them: a directory, or a glob that is

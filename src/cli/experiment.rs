@@ -327,6 +327,9 @@ pub(super) fn lab_error(context: &'static str) -> impl Fn(LabError) -> CliError 
             "--native-budget",
             format!("no generation count for population {population}"),
         ),
+        LabError::MergeTarget { dir, reason } => {
+            CliError::flag("--out", format!("{}: {reason}", dir.display()))
+        }
         LabError::NoShards => CliError::flag("sweep merge", "give the shard directories to merge"),
         other => CliError::flag(context, other.to_string()),
     }

@@ -110,6 +110,14 @@ pub enum Error {
         /// Its number within the combination.
         trial: u32,
     },
+    /// The directory a merge was to write into cannot take it.
+    #[error("{}: {reason}", dir.display())]
+    MergeTarget {
+        /// The output directory.
+        dir: PathBuf,
+        /// Why not.
+        reason: &'static str,
+    },
     /// A figure could not be drawn or written.
     #[error("{}: cannot draw the figure: {message}", path.display())]
     Plot {

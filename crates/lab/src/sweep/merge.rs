@@ -9,7 +9,7 @@ use super::config::Manifest;
 use super::plan::trial_specs;
 use super::run::finish;
 use super::store::{
-    TimingRecord, TrialRecord, budget_path, read_budget, read_records, write_budget,
+    TimingRecord, TrialRecord, budget_path, read_budget, read_finished_records, write_budget,
 };
 use crate::error::{Error, Result};
 
@@ -47,6 +47,7 @@ use crate::error::{Error, Result};
 /// ```
 pub fn merge(shard_dirs: &[PathBuf], out: &Path) -> Result<()> {
     let first = shard_dirs.first().ok_or(Error::NoShards)?;
+    check_target(shard_dirs, out)?;
     let config = Manifest::read(first)?.config;
     let budget = read_budget(&budget_path(first))?;
     let (mut trials, mut timings) = (Vec::new(), Vec::new());
@@ -58,7 +59,7 @@ pub fn merge(shard_dirs: &[PathBuf], out: &Path) -> Result<()> {
         if read_budget(&budget_path(dir))? != budget {
             return Err(Error::OtherBudget { dir: dir.clone() });
         }
-        let rows: Vec<TrialRecord> = read_records(dir)?;
+        let rows: Vec<TrialRecord> = read_finished_records(dir)?;
         if let Some(r) = rows.iter().find(|r| !seen.insert(r.id)) {
             return Err(Error::DuplicateTrial {
                 dir: dir.clone(),
@@ -69,7 +70,7 @@ pub fn merge(shard_dirs: &[PathBuf], out: &Path) -> Result<()> {
             });
         }
         trials.extend(rows);
-        timings.extend(read_records::<TimingRecord>(dir)?);
+        timings.extend(read_finished_records::<TimingRecord>(dir)?);
     }
     if let Some(missing) = trial_specs(&config).iter().find(|s| !seen.contains(&s.id)) {
         return Err(Error::MissingTrial {
@@ -87,4 +88,30 @@ pub fn merge(shard_dirs: &[PathBuf], out: &Path) -> Result<()> {
     manifest.write(out)?;
     write_budget(out, &budget)?;
     finish(out, &config, true, trials, timings)
+}
+
+/// Refuses an output directory that is one of the shards (writing it would
+/// overwrite the shard's records as they are read) or that already holds
+/// another sweep.
+fn check_target(shard_dirs: &[PathBuf], out: &Path) -> Result<()> {
+    let Ok(target) = out.canonicalize() else {
+        // Not there yet: it can be neither.
+        return Ok(());
+    };
+    if shard_dirs
+        .iter()
+        .any(|d| d.canonicalize().is_ok_and(|d| d == target))
+    {
+        return Err(Error::MergeTarget {
+            dir: out.to_path_buf(),
+            reason: "is one of the shards being merged: give another output directory",
+        });
+    }
+    if Manifest::path(out).exists() {
+        return Err(Error::MergeTarget {
+            dir: out.to_path_buf(),
+            reason: "already holds a sweep: give a new output directory",
+        });
+    }
+    Ok(())
 }

@@ -15,8 +15,8 @@ use super::config::{BudgetMode, Manifest, Shard, SweepConfig};
 use super::plan::{TrialId, TrialSpec, shard_specs};
 use super::report;
 use super::store::{
-    Appender, BudgetTable, TimingRecord, TrialRecord, budget_path, read_budget, read_records,
-    sort_canonical, write_budget, write_records,
+    Appender, BudgetTable, TimingRecord, TrialRecord, budget_path, dedup, read_budget,
+    read_records, sort_canonical, write_budget, write_records,
 };
 use crate::TankScene;
 use crate::error::{Error, Result};
@@ -139,7 +139,10 @@ pub fn run(
         shard: options.shard,
     };
     let manifest_path = Manifest::path(dir);
-    if manifest_path.exists() {
+    // A manifest without a single trial recorded is a run that failed or
+    // was stopped before its first trial: a rerun, fixed, starts afresh.
+    let started = manifest_path.exists() && !read_records::<TrialRecord>(dir)?.is_empty();
+    if started {
         if !options.resume {
             return Err(Error::SweepExists {
                 dir: dir.to_path_buf(),
@@ -164,6 +167,8 @@ pub fn run(
     // torn last line, continue.
     let mut done_trials: Vec<TrialRecord> = read_records(dir)?;
     let mut done_timings: Vec<TimingRecord> = read_records(dir)?;
+    dedup(&mut done_trials);
+    dedup(&mut done_timings);
     let wanted: HashSet<TrialId> = specs.iter().map(|s| s.id).collect();
     let timed: HashSet<TrialId> = done_timings.iter().map(|t| t.id).collect();
     done_trials.retain(|r| {

@@ -4,7 +4,7 @@
 //! finish, so a torn last line (an interruption) is dropped on reading; when
 //! all are done the files are rewritten in canonical order.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::num::NonZeroU64;
 use std::path::{Path, PathBuf};
 
@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use super::config::SweepConfig;
 use super::plan::{TrialId, trial_specs};
 use crate::FPS;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::files::{CsvAppender, CsvRow, fields, read_csv, write_csv};
 
 /// The deterministic outcome of one trial (a row of `trials.csv`).
@@ -233,6 +233,31 @@ pub(crate) fn read_records<T: Record>(dir: &Path) -> Result<Vec<T>> {
         return Ok(Vec::new());
     }
     read_csv(&path, true)
+}
+
+/// Reads the records of a finished sweep or shard: every line whole (a torn
+/// last line means the run was interrupted, and is an error here).
+pub(crate) fn read_finished_records<T: Record>(dir: &Path) -> Result<Vec<T>> {
+    let path = dir.join(T::FILE);
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+    if !bytes.is_empty() && !bytes.ends_with(b"\n") {
+        return Err(Error::Csv {
+            path,
+            line: Some(bytes.iter().filter(|&&b| b == b'\n').count() as u64 + 1),
+            message: "the last line is cut short: the run was interrupted; resume it first".into(),
+        });
+    }
+    read_csv(&path, false)
+}
+
+/// Keeps the first record of each trial: a row appended twice (a file
+/// edited or concatenated by hand) must not count a trial twice.
+pub(crate) fn dedup<T: Record>(records: &mut Vec<T>) {
+    let mut seen = HashSet::new();
+    records.retain(|r| seen.insert(r.id()));
 }
 
 /// Sorts `records` into the canonical order of `config`'s trials.

@@ -79,6 +79,15 @@ pub(crate) fn read_csv<T: CsvRow + DeserializeOwned>(
     drop_torn: bool,
 ) -> Result<Vec<T>> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_csv(path, &bytes, drop_torn)
+}
+
+/// [`read_csv`] on the file's bytes already read; `path` names it in errors.
+pub(crate) fn parse_csv<T: CsvRow + DeserializeOwned>(
+    path: &Path,
+    bytes: &[u8],
+    drop_torn: bool,
+) -> Result<Vec<T>> {
     let complete = match bytes.iter().rposition(|&b| b == b'\n') {
         Some(end) if drop_torn => &bytes[..=end],
         None if drop_torn => &[],

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use std::io::Cursor;
 
-use image::{DynamicImage, ImageFormat, ImageReader, RgbImage};
+use image::{DynamicImage, ImageFormat, ImageReader, Limits, RgbImage};
 
 use crate::error::{Error, ImageError, ImageProblem, ImageSource, Result};
 
@@ -34,30 +34,45 @@ use crate::error::{Error, ImageError, ImageProblem, ImageSource, Result};
 /// # Ok::<(), seadock_core::Error>(())
 /// ```
 pub fn load_image(path: &Path, expected: Option<(u32, u32)>) -> Result<RgbImage> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    decode_image(&bytes, path, expected)
+}
+
+/// [`load_image`] on a file's bytes already read; `path` only names the file
+/// in errors. The size is read from the header and checked before any pixel
+/// is decoded, so a header claiming a huge image allocates nothing, and
+/// the decoder is held to that size.
+pub fn decode_image(bytes: &[u8], path: &Path, expected: Option<(u32, u32)>) -> Result<RgbImage> {
     let refuse = |problem| ImageError {
         image: ImageSource::File(path.to_path_buf()),
         problem,
     };
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let reader = ImageReader::new(Cursor::new(bytes.as_slice()))
-        .with_guessed_format()
-        .map_err(|e| Error::io(path, e))?;
-    // The JPEG decoder fills whatever a truncated file lacks with grey and
-    // reports success: a file cut short must be refused here instead.
-    if reader.format() == Some(ImageFormat::Jpeg) {
-        jpeg_complete(&bytes).map_err(|m| refuse(ImageProblem::Decode(m.into())))?;
-    }
-    let image = reader
-        .decode()
-        .map_err(|e| refuse(ImageProblem::Decode(e.to_string().replace('\n', " "))))?;
-    if !image.color().has_color() {
-        return Err(refuse(ImageProblem::Greyscale).into());
-    }
-    let found = (image.width(), image.height());
+    let decode_error =
+        |e: image::ImageError| refuse(ImageProblem::Decode(e.to_string().replace('\n', " ")));
+    let reader = || {
+        ImageReader::new(Cursor::new(bytes))
+            .with_guessed_format()
+            .map_err(|e| Error::io(path, e))
+    };
+    let found = reader()?.into_dimensions().map_err(decode_error)?;
     if let Some(expected) = expected
         && found != expected
     {
         return Err(refuse(ImageProblem::Size { expected, found }).into());
+    }
+    let mut reader = reader()?;
+    // The JPEG decoder fills whatever a truncated file lacks with grey and
+    // reports success: a file cut short must be refused here instead.
+    if reader.format() == Some(ImageFormat::Jpeg) {
+        jpeg_complete(bytes).map_err(|m| refuse(ImageProblem::Decode(m.into())))?;
+    }
+    let mut limits = Limits::default();
+    limits.max_image_width = Some(found.0);
+    limits.max_image_height = Some(found.1);
+    reader.limits(limits);
+    let image = reader.decode().map_err(decode_error)?;
+    if !image.color().has_color() {
+        return Err(refuse(ImageProblem::Greyscale).into());
     }
     Ok(match image {
         DynamicImage::ImageRgb8(rgb) => rgb,

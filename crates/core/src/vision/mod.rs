@@ -59,7 +59,7 @@ mod undistort;
 pub use adaptive::BackgroundClassifier;
 pub use classify::{HueClassifier, rgb_to_hsv};
 pub use components::Labeller;
-pub use load::load_image;
+pub use load::{decode_image, load_image};
 pub use map::{HueClassMap, StereoFrame};
 pub use scale::ScaledFrame;
 

@@ -44,4 +44,7 @@ pub use config::{BudgetMode, ParseShardError, Shard, SweepConfig};
 pub use merge::merge;
 pub use plan::{TrialId, TrialSpec, shard_specs, trial_specs};
 pub use run::{RunOptions, run, run_trial};
-pub use store::{BudgetTable, TimingRecord, TrialRecord, read_budget};
+pub use store::{
+    BudgetTable, TimingRecord, TrialRecord, parse_budget, parse_timings, parse_trials, read_budget,
+    read_sweep_records,
+};

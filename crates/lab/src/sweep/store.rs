@@ -15,7 +15,7 @@ use super::config::SweepConfig;
 use super::plan::{TrialId, trial_specs};
 use crate::FPS;
 use crate::error::{Error, Result};
-use crate::files::{CsvAppender, CsvRow, fields, read_csv, write_csv};
+use crate::files::{CsvAppender, CsvRow, fields, parse_csv, read_csv, write_csv};
 
 /// The deterministic outcome of one trial (a row of `trials.csv`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -243,14 +243,49 @@ pub(crate) fn read_finished_records<T: Record>(dir: &Path) -> Result<Vec<T>> {
         return Ok(Vec::new());
     }
     let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-    if !bytes.is_empty() && !bytes.ends_with(b"\n") {
+    parse_records(&path, &bytes, true)
+}
+
+/// The records of one file's bytes: as `--resume` reads them (`finished =
+/// false`: a torn last line, left by an interruption, is dropped) or as
+/// `merge` does (`finished = true`: a torn last line is an error).
+fn parse_records<T: Record>(path: &Path, bytes: &[u8], finished: bool) -> Result<Vec<T>> {
+    if finished && !bytes.is_empty() && !bytes.ends_with(b"\n") {
         return Err(Error::Csv {
-            path,
+            path: path.to_path_buf(),
             line: Some(bytes.iter().filter(|&&b| b == b'\n').count() as u64 + 1),
             message: "the last line is cut short: the run was interrupted; resume it first".into(),
         });
     }
-    read_csv(&path, false)
+    parse_csv(path, bytes, !finished)
+}
+
+/// The rows of a `trials.csv` already read (`path` names it in errors), as
+/// `sweep --resume` (`finished = false`) or `sweep merge` (`true`) reads
+/// them: see [`read_sweep_records`].
+pub fn parse_trials(path: &Path, bytes: &[u8], finished: bool) -> Result<Vec<TrialRecord>> {
+    parse_records(path, bytes, finished)
+}
+
+/// The rows of a `timings.csv` already read, as [`parse_trials`] reads
+/// `trials.csv`.
+pub fn parse_timings(path: &Path, bytes: &[u8], finished: bool) -> Result<Vec<TimingRecord>> {
+    parse_records(path, bytes, finished)
+}
+
+/// The trial and timing records of the sweep directory `dir`, read as
+/// `sweep --resume` reads them (`finished = false`: a torn last line, left
+/// by an interruption, is dropped) or as `sweep merge` does (`finished =
+/// true`: every line must be whole). A file not there holds no record.
+pub fn read_sweep_records(
+    dir: &Path,
+    finished: bool,
+) -> Result<(Vec<TrialRecord>, Vec<TimingRecord>)> {
+    if finished {
+        Ok((read_finished_records(dir)?, read_finished_records(dir)?))
+    } else {
+        Ok((read_records(dir)?, read_records(dir)?))
+    }
 }
 
 /// Keeps the first record of each trial: a row appended twice (a file
@@ -334,7 +369,14 @@ pub(crate) fn write_budget(dir: &Path, budget: &BudgetTable) -> Result<()> {
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn read_budget(path: &Path) -> Result<BudgetTable> {
-    let rows: Vec<BudgetRow> = read_csv(path, false)?;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parse_budget(path, &bytes)
+}
+
+/// [`read_budget`] on the file's bytes already read; `path` names it in
+/// errors.
+pub fn parse_budget(path: &Path, bytes: &[u8]) -> Result<BudgetTable> {
+    let rows: Vec<BudgetRow> = parse_csv(path, bytes, false)?;
     Ok(rows
         .into_iter()
         .map(|r| (r.population, r.generations_per_frame.get()))

@@ -91,7 +91,7 @@ pub(crate) fn parse_csv<T: CsvRow + DeserializeOwned>(
     let complete = match bytes.iter().rposition(|&b| b == b'\n') {
         Some(end) if drop_torn => &bytes[..=end],
         None if drop_torn => &[],
-        _ => &bytes[..],
+        _ => bytes,
     };
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)

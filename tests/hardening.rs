@@ -184,6 +184,10 @@ fn requests_that_cannot_be_met_are_refused_up_front() {
             "--population",
         ),
         (
+            vec!["estimate", &l, &r, "--x-range", "-1e300,1e300"],
+            "--x-range",
+        ),
+        (
             vec![
                 "estimate",
                 &l,

@@ -185,6 +185,18 @@ impl SearchArgs {
 
     /// The RM-GA estimator these flags describe, for `rig` and `marker`.
     pub fn estimator(&self, rig: StereoRig, marker: MarkerModel) -> Result<PoseEstimator> {
+        for (flag, range) in [
+            ("--x-range", self.x_range),
+            ("--y-range", self.y_range),
+            ("--z-range", self.z_range),
+        ] {
+            if range.0.lo.abs() > MAX_RANGE_MM || range.0.hi.abs() > MAX_RANGE_MM {
+                return Err(super::errors::CliError::flag(
+                    flag,
+                    format!("{range}: keep within ±{MAX_RANGE_MM} mm"),
+                ));
+            }
+        }
         let ga = GaParams {
             population: self.population,
             selection_rate: self.selection_rate,
@@ -247,6 +259,12 @@ impl BudgetArgs {
         Ok(budget)
     }
 }
+
+/// The widest position search a flag takes, millimetres from the vehicle:
+/// at 100 m the 40 mm ball images to a third of a pixel in the paper's
+/// camera (600 px focal length), and 12 bits over a wider interval would
+/// quantise the position coarser than the marker itself.
+pub const MAX_RANGE_MM: f64 = 100_000.0;
 
 /// The longest time budget a flag takes, milliseconds: a frame's, or a
 /// control period's. A budget of a minute per frame is already no real-time

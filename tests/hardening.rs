@@ -326,6 +326,12 @@ fn sweeps_count_each_trial_once_and_a_failed_start_does_not_block_the_rerun() {
     let merged = dir.path().join("m");
     let m = merged.to_str().unwrap();
     refused(&["sweep", "merge", s1, "--out", s1], "is one of the shards");
+    let not_sweep = dir.path().to_str().unwrap();
+    refused(&["sweep", "merge", not_sweep, "--out", m], "holds no sweep");
+    refused(
+        &["sweep", "merge", "/no/such/shard", "--out", m],
+        "/no/such/shard: is not a directory",
+    );
     refused(
         &["sweep", "merge", s1, "--out", s2],
         "already holds a sweep",

@@ -48,6 +48,19 @@ use crate::error::{Error, Result};
 pub fn merge(shard_dirs: &[PathBuf], out: &Path) -> Result<()> {
     let first = shard_dirs.first().ok_or(Error::NoShards)?;
     check_target(shard_dirs, out)?;
+    // A path that is no sweep's output is named as the directory it is, not
+    // by the sweep.toml it lacks.
+    if let Some(dir) = shard_dirs.iter().find(|d| !Manifest::path(d).is_file()) {
+        let message = if dir.is_dir() {
+            "holds no sweep (no sweep.toml): give the shards' --out directories"
+        } else {
+            "is not a directory: give the shards' --out directories"
+        };
+        return Err(Error::Manifest {
+            path: dir.clone(),
+            message: message.into(),
+        });
+    }
     let config = Manifest::read(first)?.config;
     let budget = read_budget(&budget_path(first))?;
     let (mut trials, mut timings) = (Vec::new(), Vec::new());

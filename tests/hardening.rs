@@ -118,6 +118,15 @@ fn malformed_and_implausible_calibrations_are_refused() {
     // Binary junk is called what it is.
     let junk: Vec<u8> = (0..=255u8).rev().cycle().take(600).collect();
     est(&[&write(d, "junk.bin", &junk)], "not a text file");
+    est(
+        &[&write(d, "zeros.bin", [0u8; 500])],
+        "zeros.bin: not a text file",
+    );
+    let marker = ["estimate", &l, &r, "--marker", &write(d, "m.bin", [0u8; 9])].map(String::from);
+    refused(
+        &marker.each_ref().map(String::as_str),
+        "m.bin: not a text file",
+    );
     // Formats are named as users know them.
     let ros = "image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [600, 0, 319.5, 0, 600, 239.5, 0, 0, 1]}\ndistortion_model: plumb_bob\nprojection_matrix: {rows: 3, cols: 4, data: [600, 0, 319.5, 0, 0, 600, 239.5, 0, 0, 0, 1, 0]}\n";
     let left = write(d, "left.yaml", ros);

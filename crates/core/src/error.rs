@@ -344,15 +344,30 @@ impl ConfigError {
 /// is not UTF-8 text (binary junk, an image given for a calibration) says so.
 pub fn read_text(path: &Path) -> Result<String> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    String::from_utf8(bytes).map_err(|e| {
-        let at = e.utf8_error().valid_up_to();
+    let binary = |why: String| {
         Error::io(
             path,
             std::io::Error::new(
                 std::io::ErrorKind::InvalidData,
-                format!("not a text file (binary data or not UTF-8 at byte {at})"),
+                format!("not a text file ({why})"),
             ),
         )
+    };
+    // NUL and the other control characters but tab, line feed, form feed
+    // and carriage return appear in no text format seadock reads (YAML and
+    // TOML forbid them): a file with one is binary, whatever else it holds.
+    if let Some(at) = bytes
+        .iter()
+        .position(|&b| b < 0x20 && !matches!(b, b'\t' | b'\n' | b'\x0c' | b'\r'))
+    {
+        return Err(binary(format!(
+            "binary data: byte 0x{:02x} at offset {at}",
+            bytes[at]
+        )));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        binary(format!("binary data or not UTF-8 at byte {at}"))
     })
 }
 

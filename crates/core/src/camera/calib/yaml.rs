@@ -37,7 +37,7 @@ pub(super) fn load(path: &Path, text: &str) -> Result<Yaml> {
     if docs.is_empty() {
         return Err(CalibrationError::file(
             path,
-            CalibrationProblem::Syntax("empty file".into()),
+            CalibrationProblem::Syntax("no content (empty, or comments only)".into()),
         ));
     }
     let doc = docs.swap_remove(0);

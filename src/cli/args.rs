@@ -185,6 +185,18 @@ impl SearchArgs {
 
     /// The RM-GA estimator these flags describe, for `rig` and `marker`.
     pub fn estimator(&self, rig: StereoRig, marker: MarkerModel) -> Result<PoseEstimator> {
+        for (flag, range) in [
+            ("--x-range", self.x_range),
+            ("--y-range", self.y_range),
+            ("--z-range", self.z_range),
+        ] {
+            if range.0.lo.abs() > MAX_RANGE_MM || range.0.hi.abs() > MAX_RANGE_MM {
+                return Err(super::errors::CliError::flag(
+                    flag,
+                    format!("{range}: keep within ±{MAX_RANGE_MM} mm"),
+                ));
+            }
+        }
         let ga = GaParams {
             population: self.population,
             selection_rate: self.selection_rate,
@@ -225,12 +237,12 @@ impl SearchArgs {
 #[derive(Debug, Args)]
 pub struct BudgetArgs {
     /// Generations per frame (deterministic: the same seed and input give the
-    /// same output)
-    #[arg(long, value_name = "N", conflicts_with = "budget_ms")]
+    /// same output), at most 10000000
+    #[arg(long, value_name = "N", conflicts_with = "budget_ms", value_parser = generations)]
     pub generations: Option<u64>,
 
-    /// Wall-clock budget per frame, milliseconds
-    #[arg(long, allow_hyphen_values = true, value_name = "MS", value_parser = positive)]
+    /// Wall-clock budget per frame, milliseconds (at most 60000)
+    #[arg(long, allow_hyphen_values = true, value_name = "MS", value_parser = milliseconds)]
     pub budget_ms: Option<f64>,
 }
 
@@ -246,6 +258,60 @@ impl BudgetArgs {
         budget.validate()?;
         Ok(budget)
     }
+}
+
+/// The widest position search a flag takes, millimetres from the vehicle:
+/// at 100 m the 40 mm ball images to a third of a pixel in the paper's
+/// camera (600 px focal length), and 12 bits over a wider interval would
+/// quantise the position coarser than the marker itself.
+pub const MAX_RANGE_MM: f64 = 100_000.0;
+
+/// The longest time budget a flag takes, milliseconds: a frame's, or a
+/// control period's. A budget of a minute per frame is already no real-time
+/// search; a longer one would only look like a hang (and past 10¹⁹ s it
+/// cannot be represented at all).
+pub const MAX_BUDGET_MS: f64 = 60_000.0;
+
+/// The most generations a frame may be given: about a minute of search at
+/// the paper's population of 40 on one core, past which a run only looks
+/// hung.
+pub const MAX_GENERATIONS: u64 = 10_000_000;
+
+/// The most frames a rendered run takes (`--frames`, `--random`): 9¼ hours
+/// of video at 30 fps. The planned poses and the records of a run are kept in
+/// memory, a few hundred bytes a frame, so a bound keeps a typo from
+/// exhausting it.
+pub const MAX_FRAMES: usize = 1_000_000;
+
+/// A time budget in milliseconds: > 0 and at most [`MAX_BUDGET_MS`].
+pub fn milliseconds(s: &str) -> std::result::Result<f64, String> {
+    positive(s).and_then(|v| {
+        if v <= MAX_BUDGET_MS {
+            Ok(v)
+        } else {
+            Err(format!("must be at most {MAX_BUDGET_MS} ms"))
+        }
+    })
+}
+
+/// A count in `1..=max`.
+pub fn count(s: &str, max: usize) -> std::result::Result<usize, String> {
+    match s.trim().parse::<u128>() {
+        Ok(0) => Err("must be at least 1".into()),
+        Ok(n) if n <= max as u128 => Ok(n as usize),
+        Ok(_) => Err(format!("must be at most {max}")),
+        Err(_) => Err("not a whole number".into()),
+    }
+}
+
+/// A number of frames, `1..=`[`MAX_FRAMES`].
+pub fn frames(s: &str) -> std::result::Result<usize, String> {
+    count(s, MAX_FRAMES)
+}
+
+/// Generations per frame, `1..=`[`MAX_GENERATIONS`].
+fn generations(s: &str) -> std::result::Result<u64, String> {
+    count(s, MAX_GENERATIONS as usize).map(|n| n as u64)
 }
 
 /// A finite number.

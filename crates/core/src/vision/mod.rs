@@ -61,7 +61,7 @@ pub use adaptive::BackgroundClassifier;
 pub use classify::{HueClassifier, rgb_to_hsv};
 pub use components::Labeller;
 pub use discs::{Disc, DiscFinder};
-pub use load::load_image;
+pub use load::{decode_image, load_image};
 pub use map::{HueClassMap, StereoFrame};
 pub use scale::ScaledFrame;
 

@@ -260,6 +260,8 @@ pub(crate) enum CameraShape {
         /// Optical frame → unit-sphere frame.
         to_unit: Matrix3<f32>,
         min_r: f32,
+        /// The largest semi-axis, for [`CameraShape::reach`].
+        max_r: f32,
     },
 }
 
@@ -316,8 +318,28 @@ impl CameraShape {
                     c: map(center_mm),
                     to_unit,
                     min_r: semi_axes_mm.iter().copied().fold(f64::INFINITY, f64::min) as f32,
+                    max_r: semi_axes_mm.iter().copied().fold(0.0, f64::max) as f32,
                 }
             }
+        }
+    }
+
+    /// A sphere (centre, radius in mm) that holds every point a ray must pass
+    /// near for [`CameraShape::hit`] at `focal_px` to meet the shape: the
+    /// shape's bounding sphere grown by its anti-aliasing fringe of half a
+    /// pixel at the farthest the shape reaches. A ray that misses it misses
+    /// the shape, which lets the renderer skip the shape where it is not.
+    pub fn reach(&self, focal_px: f32) -> (Vector3<f32>, f32) {
+        match *self {
+            CameraShape::Sphere { c, r } => (c, r + 0.5 * c.norm() / focal_px),
+            CameraShape::Capsule { a, axis, len, r } => {
+                let mid = a + axis * (0.5 * len);
+                let far = mid.norm() + 0.5 * len;
+                (mid, 0.5 * len + r + 0.5 * far / focal_px)
+            }
+            CameraShape::Ellipsoid {
+                c, min_r, max_r, ..
+            } => (c, max_r * (1.0 + 0.5 * c.norm() / (min_r * focal_px))),
         }
     }
 
@@ -347,7 +369,9 @@ impl CameraShape {
                     h
                 })
             }
-            CameraShape::Ellipsoid { c, to_unit, min_r } => {
+            CameraShape::Ellipsoid {
+                c, to_unit, min_r, ..
+            } => {
                 let (o, v) = (to_unit * -c, to_unit * d);
                 let (a2, b2, c2) = (v.dot(&v), o.dot(&v), o.dot(&o) - 1.0);
                 let disc = b2 * b2 - a2 * c2;

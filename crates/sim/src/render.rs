@@ -29,6 +29,9 @@ use seadock_core::camera::{Camera, Pixel, Side, StereoRig};
 use seadock_core::geometry::{Marker, MarkerPose, Optical, Point};
 use seadock_core::marker::MarkerModel;
 
+mod tiles;
+use tiles::{Tiles, may_meet};
+
 /// What to render besides the pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RenderOptions {
@@ -111,6 +114,8 @@ pub struct Renderer<M: Medium = WaterConfig> {
     /// Per camera, per pixel: the unit ray in the optical frame (NaN where the
     /// distortion model cannot be inverted).
     rays: [Vec<[f32; 3]>; 2],
+    /// Per camera, its screen tiles as cones of those rays.
+    tiles: [Tiles; 2],
     albedo: Vec<Radiance>,
     transfer: Transfer,
 }
@@ -191,6 +196,8 @@ impl<M: Medium> Renderer<M> {
             .iter()
             .map(|b| albedo_of_hue(b.hue.hue_deg))
             .collect();
+        let tiles = Side::BOTH
+            .map(|side| Tiles::new(&rays[side as usize], rig.camera(side).width() as usize));
         Renderer {
             rig,
             marker,
@@ -198,6 +205,7 @@ impl<M: Medium> Renderer<M> {
             lighting,
             medium,
             rays,
+            tiles,
             albedo,
             transfer: Transfer::new(),
         }
@@ -341,6 +349,23 @@ impl<M: Medium> Renderer<M> {
         let (w, h) = (cam.width(), cam.height());
         let scene = self.camera_scene(side, pose, options, view);
         let rays = &self.rays[side as usize];
+        let tiles = &self.tiles[side as usize];
+        // Which balls and objects each tile's rays may meet.
+        let reach: Vec<_> = scene
+            .balls
+            .iter()
+            .map(|(c, r, _)| {
+                let c = Vector3::from(*c);
+                (c, r + 0.5 * c.norm() / scene.focal_px)
+            })
+            .collect();
+        let ball_masks = tiles.masks(&reach);
+        let reach: Vec<_> = scene
+            .objects
+            .iter()
+            .map(|(s, _)| s.reach(scene.focal_px))
+            .collect();
+        let object_masks = tiles.masks(&reach);
         let mut radiance = RadianceImage {
             width: w,
             height: h,
@@ -352,10 +377,14 @@ impl<M: Medium> Renderer<M> {
             .par_chunks_mut(w as usize)
             .zip(radiance.distance_mm.par_chunks_mut(w as usize))
             .zip(rays.par_chunks(w as usize))
-            .for_each(|((rad, dist), rays)| {
+            .enumerate()
+            .for_each(|(v, ((rad, dist), rays))| {
                 let mut hits = Vec::with_capacity(scene.objects.len());
-                for ((r, d), ray) in rad.iter_mut().zip(dist.iter_mut()).zip(rays) {
-                    (*r, *d) = self.shade(&scene, Vector3::from(*ray), &mut hits);
+                for (u, ((r, d), ray)) in rad.iter_mut().zip(dist.iter_mut()).zip(rays).enumerate()
+                {
+                    let tile = tiles.index(u, v);
+                    let masks = (ball_masks[tile], object_masks[tile]);
+                    (*r, *d) = self.shade(&scene, Vector3::from(*ray), masks, &mut hits);
                 }
             });
         self.medium
@@ -502,12 +531,14 @@ impl<M: Medium> Renderer<M> {
     }
 
     /// The radiance reaching the camera along one ray, and the distance to the
-    /// surface that dominates the pixel; `hits` is scratch space for the
-    /// frame's objects the ray meets.
+    /// surface that dominates the pixel; `masks` say which balls and which
+    /// objects the ray's tile may meet ([`Tiles::masks`]), `hits` is scratch
+    /// space for the frame's objects the ray meets.
     fn shade(
         &self,
         scene: &CameraScene<'_>,
         d: Vector3<f32>,
+        (ball_mask, object_mask): (u64, u64),
         hits: &mut Vec<(Hit, Radiance)>,
     ) -> (Radiance, f32) {
         if !d.x.is_finite() {
@@ -531,7 +562,9 @@ impl<M: Medium> Renderer<M> {
             scene
                 .objects
                 .iter()
-                .filter_map(|(s, a)| s.hit(&d, scene.focal_px).map(|h| (h, *a))),
+                .enumerate()
+                .filter(|(i, _)| may_meet(object_mask, *i))
+                .filter_map(|(_, (s, a))| s.hit(&d, scene.focal_px).map(|h| (h, *a))),
         );
         // Farthest first, like the balls, so that the nearest is on top.
         hits.sort_by(|a, b| b.0.t.total_cmp(&a.0.t));
@@ -554,13 +587,16 @@ impl<M: Medium> Renderer<M> {
                 *depth = hit.t;
             }
         };
-        for (c, radius, albedo) in &scene.balls {
+        for (i, (c, radius, albedo)) in scene.balls.iter().enumerate() {
             let c = Vector3::from(*c);
             if !scene.objects.is_empty() {
                 let front = c.norm() - radius;
                 while let Some((hit, a)) = pending.next_if(|(h, _)| h.t > front) {
                     layer(&mut colour, &mut depth, hit, *a);
                 }
+            }
+            if !may_meet(ball_mask, i) {
+                continue;
             }
             let along = d.dot(&c);
             if along <= 0.0 {

@@ -62,15 +62,16 @@ pub(crate) fn forward_scatter(image: &mut RadianceImage, b_f: [f32; 3], theta_px
                     (1.0 - (-n).exp(), k - 1, frac)
                 })
                 .collect();
-            let needed = mix
-                .iter()
-                .filter(|m| m.0 > 0.0)
-                .map(|m| m.1 + 1)
-                .max()
-                .unwrap_or(0);
+            // The levels some blurred pixel reads: only those are made (a
+            // scene at one range reads two or three of the ten).
+            let mut used = vec![false; sigmas.len()];
+            for m in mix.iter().filter(|m| m.0 > 0.0) {
+                used[m.1] = true;
+                used[m.1 + 1] = true;
+            }
             let mut blurred = vec![0.0f32; w * h];
-            for (level, &sigma) in sigmas.iter().enumerate().take(needed + 1) {
-                let layer = if sigma == 0.0 {
+            for (level, _) in used.iter().enumerate().filter(|(_, u)| **u) {
+                let layer = if level == 0 {
                     source.clone()
                 } else {
                     box3(&source, w, h, RADII[level - 1])
@@ -97,54 +98,67 @@ pub(crate) fn forward_scatter(image: &mut RadianceImage, b_f: [f32; 3], theta_px
 }
 
 /// Three passes of a box of radius `r` along rows and along columns, edges
-/// repeated. Columns are summed a whole row at a time (running sums per
-/// column), which reads memory in order.
+/// repeated. Rows are filtered four at a time (their running sums are
+/// independent, so the processor overlaps them); columns are summed a whole
+/// row at a time (running sums per column), which reads memory in order.
 fn box3(plane: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
     let mut a = plane.to_vec();
     let mut b = vec![0.0f32; w * h];
     let mut sums = vec![0.0f64; w];
     let norm = 1.0 / (2 * r + 1) as f64;
     let row = |y: isize| y.clamp(0, h as isize - 1) as usize * w;
-    let r = r as isize;
+    let ri = r as isize;
     for _ in 0..3 {
-        for y in 0..h {
-            box_line(
-                &a[y * w..(y + 1) * w],
-                &mut b[y * w..(y + 1) * w],
-                r as usize,
-            );
+        let mut quads_in = a.chunks_exact(4 * w);
+        let mut quads_out = b.chunks_exact_mut(4 * w);
+        for (input, out) in (&mut quads_in).zip(&mut quads_out) {
+            let [i0, i1, i2, i3] = std::array::from_fn(|k| &input[k * w..(k + 1) * w]);
+            let (o0, rest) = out.split_at_mut(w);
+            let (o1, rest) = rest.split_at_mut(w);
+            let (o2, o3) = rest.split_at_mut(w);
+            box_lines([i0, i1, i2, i3], [o0, o1, o2, o3], r);
+        }
+        for (input, out) in quads_in
+            .remainder()
+            .chunks_exact(w)
+            .zip(quads_out.into_remainder().chunks_exact_mut(w))
+        {
+            box_lines([input], [out], r);
         }
         sums.iter_mut().for_each(|s| *s = 0.0);
-        for y in -r..=r {
+        for y in -ri..=ri {
             let start = row(y);
             for (s, v) in sums.iter_mut().zip(&b[start..start + w]) {
                 *s += *v as f64;
             }
         }
         for y in 0..h as isize {
-            let (add, sub) = (row(y + r + 1), row(y - r));
+            let (add, sub) = (&b[row(y + ri + 1)..][..w], &b[row(y - ri)..][..w]);
             let out = &mut a[y as usize * w..(y as usize + 1) * w];
-            for x in 0..w {
-                out[x] = (sums[x] * norm) as f32;
-                sums[x] += b[add + x] as f64 - b[sub + x] as f64;
+            for (((o, s), p), m) in out.iter_mut().zip(sums.iter_mut()).zip(add).zip(sub) {
+                *o = (*s * norm) as f32;
+                *s += *p as f64 - *m as f64;
             }
         }
     }
     a
 }
 
-/// The mean of `input` over a window of radius `r` at each index, by a
-/// running sum (the window's ends clamped to the line).
-fn box_line(input: &[f32], out: &mut [f32], r: usize) {
-    let n = input.len();
-    let at = |i: isize| input[i.clamp(0, n as isize - 1) as usize];
+/// The mean of each of `K` lines of `inputs` over a window of radius `r` at
+/// each index, by running sums (the window's ends clamped to the line),
+/// into `outs`; the lines are interleaved so that their sums overlap.
+fn box_lines<const K: usize>(inputs: [&[f32]; K], outs: [&mut [f32]; K], r: usize) {
+    let n = inputs[0].len();
+    let at = |k: usize, i: isize| inputs[k][i.clamp(0, n as isize - 1) as usize];
     let r = r as isize;
-    let mut sum: f64 = (-r..=r).map(|i| at(i) as f64).sum();
+    let mut sums: [f64; K] = std::array::from_fn(|k| (-r..=r).map(|i| at(k, i) as f64).sum());
     let norm = 1.0 / (2 * r + 1) as f64;
-    for (x, o) in out.iter_mut().enumerate() {
-        let x = x as isize;
-        *o = (sum * norm) as f32;
-        sum += at(x + r + 1) as f64 - at(x - r) as f64;
+    for x in 0..n {
+        let xi = x as isize;
+        for k in 0..K {
+            outs[k][x] = (sums[k] * norm) as f32;
+            sums[k] += at(k, xi + r + 1) as f64 - at(k, xi - r) as f64;
+        }
     }
 }
 
@@ -217,7 +231,7 @@ mod tests {
         let mut out = vec![0.0; n];
         let mut line = spike.clone();
         for _ in 0..3 {
-            box_line(&line, &mut out, 8);
+            box_lines([&line], [&mut out], 8);
             line.copy_from_slice(&out);
         }
         let variance: f32 = line

@@ -154,6 +154,24 @@ struct CameraScene<'a> {
     focal_px: f32,
 }
 
+impl CameraScene<'_> {
+    /// The ray along unit `d` (optical frame) from the camera, in Σ_H.
+    #[inline]
+    fn ray(&self, d: &Vector3<f32>) -> Ray {
+        Ray {
+            origin_mm: self.origin_h,
+            direction: self.to_vehicle * d,
+        }
+    }
+
+    /// Whether a ray of a tile with `masks` ([`Tiles::masks`] of the balls
+    /// and of the objects) may meet any ball or object.
+    #[inline]
+    fn may_meet_any(&self, (balls, objects): (u64, u64)) -> bool {
+        balls != 0 || objects != 0 || self.balls.len() > 64 || self.objects.len() > 64
+    }
+}
+
 impl Renderer {
     /// A renderer of `scene`; precomputes every pixel's ray of both cameras.
     pub fn new(rig: StereoRig, marker: MarkerModel, scene: &SceneConfig) -> Self {
@@ -378,15 +396,36 @@ impl<M: Medium> Renderer<M> {
             .zip(radiance.distance_mm.par_chunks_mut(w as usize))
             .zip(rays.par_chunks(w as usize))
             .enumerate()
-            .for_each(|(v, ((rad, dist), rays))| {
-                let mut hits = Vec::with_capacity(scene.objects.len());
-                for (u, ((r, d), ray)) in rad.iter_mut().zip(dist.iter_mut()).zip(rays).enumerate()
-                {
-                    let tile = tiles.index(u, v);
-                    let masks = (ball_masks[tile], object_masks[tile]);
-                    (*r, *d) = self.shade(&scene, Vector3::from(*ray), masks, &mut hits);
-                }
-            });
+            .for_each_init(
+                || (Vec::with_capacity(scene.objects.len()), Vec::new()),
+                |(hits, panel), (v, ((rad, dist), rays))| {
+                    // The panel first, for the whole row: a short loop whose
+                    // pixels the processor overlaps, where inside the long
+                    // one below it waited on each pixel's division.
+                    panel.clear();
+                    panel.extend(rays.iter().map(|ray| {
+                        let d = Vector3::from(*ray);
+                        d.x.is_finite().then(|| self.panel_hit(&scene, d)).flatten()
+                    }));
+                    // Then what lies behind everything, the panel or open water.
+                    for (((r, d), ray), panel) in
+                        rad.iter_mut().zip(dist.iter_mut()).zip(rays).zip(&*panel)
+                    {
+                        (*r, *d) = self.background(&scene, Vector3::from(*ray), *panel);
+                    }
+                    // Then the balls and objects, where a tile may meet some.
+                    for (u, ((r, d), ray)) in
+                        rad.iter_mut().zip(dist.iter_mut()).zip(rays).enumerate()
+                    {
+                        let tile = tiles.index(u, v);
+                        let masks = (ball_masks[tile], object_masks[tile]);
+                        if scene.may_meet_any(masks) {
+                            (*r, *d) =
+                                self.shade(&scene, Vector3::from(*ray), (*r, *d), masks, hits);
+                        }
+                    }
+                },
+            );
         self.medium
             .across_pixels(self.rig.camera(side), &mut radiance);
         self.draw_particles(side, &scene, view.particles, &mut radiance);
@@ -530,44 +569,60 @@ impl<M: Medium> Renderer<M> {
         }
     }
 
-    /// The radiance reaching the camera along one ray, and the distance to the
-    /// surface that dominates the pixel; `masks` say which balls and which
-    /// objects the ray's tile may meet ([`Tiles::masks`]), `hits` is scratch
-    /// space for the frame's objects the ray meets.
-    fn shade(
+    /// The radiance reaching the camera along one ray from what lies behind
+    /// every ball and object, and its distance: the panel where the ray
+    /// meets it (`panel`, from [`Renderer::panel_hit`]), else open water.
+    fn background(
         &self,
         scene: &CameraScene<'_>,
         d: Vector3<f32>,
-        (ball_mask, object_mask): (u64, u64),
-        hits: &mut Vec<(Hit, Radiance)>,
+        panel: Option<(Radiance, f32, f32)>,
     ) -> (Radiance, f32) {
         if !d.x.is_finite() {
             return ([0.0; 3], f32::INFINITY);
         }
-        let ray = Ray {
-            origin_mm: scene.origin_h,
-            direction: scene.to_vehicle * d,
-        };
-        let medium = &self.medium;
-        let lighting = scene.lighting;
-        let (mut colour, mut depth) = match self.panel_hit(scene, d) {
+        let ray = scene.ray(&d);
+        match panel {
             Some((albedo, gain, t)) => {
                 let surface = self.lit(scene, &(d * t), &scene.panel_normal, &d, albedo, 0.0, gain);
-                (medium.path(&ray, t, lighting).seen(surface), t)
+                (self.medium.path(&ray, t, scene.lighting).seen(surface), t)
             }
-            None => (medium.open_water(&ray, lighting), f32::INFINITY),
-        };
+            None => (self.medium.open_water(&ray, scene.lighting), f32::INFINITY),
+        }
+    }
+
+    /// The radiance reaching the camera along one ray and the distance to the
+    /// surface that dominates the pixel: the balls and objects composited
+    /// over its `background` ([`Renderer::background`]); `masks` say which
+    /// balls and which objects the ray's tile may meet ([`Tiles::masks`]),
+    /// `hits` is scratch space for the frame's objects the ray meets.
+    fn shade(
+        &self,
+        scene: &CameraScene<'_>,
+        d: Vector3<f32>,
+        (mut colour, mut depth): (Radiance, f32),
+        (ball_mask, object_mask): (u64, u64),
+        hits: &mut Vec<(Hit, Radiance)>,
+    ) -> (Radiance, f32) {
+        if !d.x.is_finite() {
+            return (colour, depth);
+        }
+        let ray = scene.ray(&d);
+        let medium = &self.medium;
+        let lighting = scene.lighting;
         hits.clear();
-        hits.extend(
-            scene
-                .objects
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| may_meet(object_mask, *i))
-                .filter_map(|(_, (s, a))| s.hit(&d, scene.focal_px).map(|h| (h, *a))),
-        );
-        // Farthest first, like the balls, so that the nearest is on top.
-        hits.sort_by(|a, b| b.0.t.total_cmp(&a.0.t));
+        if object_mask != 0 || scene.objects.len() > 64 {
+            hits.extend(
+                scene
+                    .objects
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| may_meet(object_mask, *i))
+                    .filter_map(|(_, (s, a))| s.hit(&d, scene.focal_px).map(|h| (h, *a))),
+            );
+            // Farthest first, like the balls, so that the nearest is on top.
+            hits.sort_by(|a, b| b.0.t.total_cmp(&a.0.t));
+        }
         let mut pending = hits.iter().peekable();
         let layer = |colour: &mut Radiance, depth: &mut f32, hit: &Hit, albedo: Radiance| {
             let surface = self.lit(

@@ -910,10 +910,11 @@ impl Transfer {
     /// outside it (black, NaN, very dark).
     #[inline]
     fn approx(&self, linear: f32) -> Option<f32> {
-        let bits = linear.to_bits();
-        if !(linear <= 1.0) || bits < Self::BASE_BITS {
+        // Also refuses NaN and −0.0, whose bits would index past the table.
+        if !(f32::from_bits(Self::BASE_BITS)..=1.0).contains(&linear) {
             return None;
         }
+        let bits = linear.to_bits();
         let offset = bits - Self::BASE_BITS;
         let shift = 23 - Self::MANTISSA_BITS;
         let i = (offset >> shift) as usize;
@@ -942,7 +943,7 @@ impl Transfer {
 /// to 0 or 255 whichever way).
 #[inline]
 fn round_half_away(x: f32) -> (u8, f32) {
-    if !(x > -0.5) {
+    if x.is_nan() || x <= -0.5 {
         return (0, 0.0);
     }
     if x >= 255.5 {
@@ -1309,7 +1310,7 @@ mod tests {
             worst = worst.max((approx - Transfer::exact(x)).abs());
         }
         assert!(worst <= Transfer::MARGIN_DN / 4.0, "worst {worst} DN");
-        for outside in [0.0, 1e-9, f32::NAN, 1.5] {
+        for outside in [0.0, -0.0, -0.3, 1e-9, f32::NAN, 1.5] {
             assert_eq!(transfer.approx(outside), None, "{outside}");
         }
     }
@@ -1343,6 +1344,7 @@ mod tests {
         assert!(near > 10_000, "{near} cases near a boundary");
         for (x, n) in [
             (0.0, 0.0),
+            (-0.0, 0.7),
             (0.0, -3.0),
             (1.0, 3.0),
             (f32::NAN, 0.0),

@@ -147,6 +147,7 @@ fn box3(plane: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
 /// The mean of each of `K` lines of `inputs` over a window of radius `r` at
 /// each index, by running sums (the window's ends clamped to the line),
 /// into `outs`; the lines are interleaved so that their sums overlap.
+#[allow(clippy::needless_range_loop)] // `x` indexes K inputs and K outputs at once
 fn box_lines<const K: usize>(inputs: [&[f32]; K], outs: [&mut [f32]; K], r: usize) {
     let n = inputs[0].len();
     let at = |k: usize, i: isize| inputs[k][i.clamp(0, n as isize - 1) as usize];

@@ -11,6 +11,15 @@
 //! station and light, objects in the water composited with the balls by
 //! distance, the panel's finish, particles, and the sensor's shot noise,
 //! motion blur and JPEG compression.
+//!
+//! Where the time goes, and why the loops look as they do: a row is shaded
+//! in passes (where each ray meets the panel, then the panel or open water
+//! behind everything, then the balls and objects), because short loops let
+//! the processor overlap pixels; only the pixels of screen tiles whose cone
+//! of rays can meet a ball or an object test it ([`tiles`]); the sensor's
+//! gamma is a table that defers to `powf` wherever the two could round to
+//! different digital numbers. All of it computes the same numbers in the
+//! same order as one ray at a time would, so the images are unchanged.
 
 use image::RgbImage;
 use nalgebra::{Matrix3, Vector3};

@@ -11,6 +11,15 @@
 //! station and light, objects in the water composited with the balls by
 //! distance, the panel's finish, particles, and the sensor's shot noise,
 //! motion blur and JPEG compression.
+//!
+//! Where the time goes, and why the loops look as they do: a row is shaded
+//! in passes (where each ray meets the panel, then the panel or open water
+//! behind everything, then the balls and objects), because short loops let
+//! the processor overlap pixels; only the pixels of screen tiles whose cone
+//! of rays can meet a ball or an object test it ([`tiles`]); the sensor's
+//! gamma is a table that defers to `powf` wherever the two could round to
+//! different digital numbers. All of it computes the same numbers in the
+//! same order as one ray at a time would, so the images are unchanged.
 
 use image::RgbImage;
 use nalgebra::{Matrix3, Vector3};
@@ -28,6 +37,9 @@ use crate::water::{Medium, Radiance, RadianceImage, Ray, WaterConfig};
 use seadock_core::camera::{Camera, Pixel, Side, StereoRig};
 use seadock_core::geometry::{Marker, MarkerPose, Optical, Point};
 use seadock_core::marker::MarkerModel;
+
+mod tiles;
+use tiles::{Tiles, may_meet};
 
 /// What to render besides the pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -111,7 +123,10 @@ pub struct Renderer<M: Medium = WaterConfig> {
     /// Per camera, per pixel: the unit ray in the optical frame (NaN where the
     /// distortion model cannot be inverted).
     rays: [Vec<[f32; 3]>; 2],
+    /// Per camera, its screen tiles as cones of those rays.
+    tiles: [Tiles; 2],
     albedo: Vec<Radiance>,
+    transfer: Transfer,
 }
 
 /// What one frame draws: the station and light, and the extras of a
@@ -146,6 +161,24 @@ struct CameraScene<'a> {
     origin_h: Vector3<f32>,
     lights: CameraLights,
     focal_px: f32,
+}
+
+impl CameraScene<'_> {
+    /// The ray along unit `d` (optical frame) from the camera, in Σ_H.
+    #[inline]
+    fn ray(&self, d: &Vector3<f32>) -> Ray {
+        Ray {
+            origin_mm: self.origin_h,
+            direction: self.to_vehicle * d,
+        }
+    }
+
+    /// Whether a ray of a tile with `masks` ([`Tiles::masks`] of the balls
+    /// and of the objects) may meet any ball or object.
+    #[inline]
+    fn may_meet_any(&self, (balls, objects): (u64, u64)) -> bool {
+        balls != 0 || objects != 0 || self.balls.len() > 64 || self.objects.len() > 64
+    }
 }
 
 impl Renderer {
@@ -190,6 +223,8 @@ impl<M: Medium> Renderer<M> {
             .iter()
             .map(|b| albedo_of_hue(b.hue.hue_deg))
             .collect();
+        let tiles = Side::BOTH
+            .map(|side| Tiles::new(&rays[side as usize], rig.camera(side).width() as usize));
         Renderer {
             rig,
             marker,
@@ -197,7 +232,9 @@ impl<M: Medium> Renderer<M> {
             lighting,
             medium,
             rays,
+            tiles,
             albedo,
+            transfer: Transfer::new(),
         }
     }
 
@@ -339,6 +376,23 @@ impl<M: Medium> Renderer<M> {
         let (w, h) = (cam.width(), cam.height());
         let scene = self.camera_scene(side, pose, options, view);
         let rays = &self.rays[side as usize];
+        let tiles = &self.tiles[side as usize];
+        // Which balls and objects each tile's rays may meet.
+        let reach: Vec<_> = scene
+            .balls
+            .iter()
+            .map(|(c, r, _)| {
+                let c = Vector3::from(*c);
+                (c, r + 0.5 * c.norm() / scene.focal_px)
+            })
+            .collect();
+        let ball_masks = tiles.masks(&reach);
+        let reach: Vec<_> = scene
+            .objects
+            .iter()
+            .map(|(s, _)| s.reach(scene.focal_px))
+            .collect();
+        let object_masks = tiles.masks(&reach);
         let mut radiance = RadianceImage {
             width: w,
             height: h,
@@ -350,12 +404,37 @@ impl<M: Medium> Renderer<M> {
             .par_chunks_mut(w as usize)
             .zip(radiance.distance_mm.par_chunks_mut(w as usize))
             .zip(rays.par_chunks(w as usize))
-            .for_each(|((rad, dist), rays)| {
-                let mut hits = Vec::with_capacity(scene.objects.len());
-                for ((r, d), ray) in rad.iter_mut().zip(dist.iter_mut()).zip(rays) {
-                    (*r, *d) = self.shade(&scene, Vector3::from(*ray), &mut hits);
-                }
-            });
+            .enumerate()
+            .for_each_init(
+                || (Vec::with_capacity(scene.objects.len()), Vec::new()),
+                |(hits, panel), (v, ((rad, dist), rays))| {
+                    // The panel first, for the whole row: a short loop whose
+                    // pixels the processor overlaps, where inside the long
+                    // one below it waited on each pixel's division.
+                    panel.clear();
+                    panel.extend(rays.iter().map(|ray| {
+                        let d = Vector3::from(*ray);
+                        d.x.is_finite().then(|| self.panel_hit(&scene, d)).flatten()
+                    }));
+                    // Then what lies behind everything, the panel or open water.
+                    for (((r, d), ray), panel) in
+                        rad.iter_mut().zip(dist.iter_mut()).zip(rays).zip(&*panel)
+                    {
+                        (*r, *d) = self.background(&scene, Vector3::from(*ray), *panel);
+                    }
+                    // Then the balls and objects, where a tile may meet some.
+                    for (u, ((r, d), ray)) in
+                        rad.iter_mut().zip(dist.iter_mut()).zip(rays).enumerate()
+                    {
+                        let tile = tiles.index(u, v);
+                        let masks = (ball_masks[tile], object_masks[tile]);
+                        if scene.may_meet_any(masks) {
+                            (*r, *d) =
+                                self.shade(&scene, Vector3::from(*ray), (*r, *d), masks, hits);
+                        }
+                    }
+                },
+            );
         self.medium
             .across_pixels(self.rig.camera(side), &mut radiance);
         self.draw_particles(side, &scene, view.particles, &mut radiance);
@@ -372,6 +451,7 @@ impl<M: Medium> Renderer<M> {
         }
         sensor(
             &radiance,
+            &self.transfer,
             options,
             full_well,
             seed ^ (side as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15),
@@ -498,40 +578,60 @@ impl<M: Medium> Renderer<M> {
         }
     }
 
-    /// The radiance reaching the camera along one ray, and the distance to the
-    /// surface that dominates the pixel; `hits` is scratch space for the
-    /// frame's objects the ray meets.
-    fn shade(
+    /// The radiance reaching the camera along one ray from what lies behind
+    /// every ball and object, and its distance: the panel where the ray
+    /// meets it (`panel`, from [`Renderer::panel_hit`]), else open water.
+    fn background(
         &self,
         scene: &CameraScene<'_>,
         d: Vector3<f32>,
-        hits: &mut Vec<(Hit, Radiance)>,
+        panel: Option<(Radiance, f32, f32)>,
     ) -> (Radiance, f32) {
         if !d.x.is_finite() {
             return ([0.0; 3], f32::INFINITY);
         }
-        let ray = Ray {
-            origin_mm: scene.origin_h,
-            direction: scene.to_vehicle * d,
-        };
-        let medium = &self.medium;
-        let lighting = scene.lighting;
-        let (mut colour, mut depth) = match self.panel_hit(scene, d) {
+        let ray = scene.ray(&d);
+        match panel {
             Some((albedo, gain, t)) => {
                 let surface = self.lit(scene, &(d * t), &scene.panel_normal, &d, albedo, 0.0, gain);
-                (medium.path(&ray, t, lighting).seen(surface), t)
+                (self.medium.path(&ray, t, scene.lighting).seen(surface), t)
             }
-            None => (medium.open_water(&ray, lighting), f32::INFINITY),
-        };
+            None => (self.medium.open_water(&ray, scene.lighting), f32::INFINITY),
+        }
+    }
+
+    /// The radiance reaching the camera along one ray and the distance to the
+    /// surface that dominates the pixel: the balls and objects composited
+    /// over its `background` ([`Renderer::background`]); `masks` say which
+    /// balls and which objects the ray's tile may meet ([`Tiles::masks`]),
+    /// `hits` is scratch space for the frame's objects the ray meets.
+    fn shade(
+        &self,
+        scene: &CameraScene<'_>,
+        d: Vector3<f32>,
+        (mut colour, mut depth): (Radiance, f32),
+        (ball_mask, object_mask): (u64, u64),
+        hits: &mut Vec<(Hit, Radiance)>,
+    ) -> (Radiance, f32) {
+        if !d.x.is_finite() {
+            return (colour, depth);
+        }
+        let ray = scene.ray(&d);
+        let medium = &self.medium;
+        let lighting = scene.lighting;
         hits.clear();
-        hits.extend(
-            scene
-                .objects
-                .iter()
-                .filter_map(|(s, a)| s.hit(&d, scene.focal_px).map(|h| (h, *a))),
-        );
-        // Farthest first, like the balls, so that the nearest is on top.
-        hits.sort_by(|a, b| b.0.t.total_cmp(&a.0.t));
+        if object_mask != 0 || scene.objects.len() > 64 {
+            hits.extend(
+                scene
+                    .objects
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| may_meet(object_mask, *i))
+                    .filter_map(|(_, (s, a))| s.hit(&d, scene.focal_px).map(|h| (h, *a))),
+            );
+            // Farthest first, like the balls, so that the nearest is on top.
+            hits.sort_by(|a, b| b.0.t.total_cmp(&a.0.t));
+        }
         let mut pending = hits.iter().peekable();
         let layer = |colour: &mut Radiance, depth: &mut f32, hit: &Hit, albedo: Radiance| {
             let surface = self.lit(
@@ -551,13 +651,16 @@ impl<M: Medium> Renderer<M> {
                 *depth = hit.t;
             }
         };
-        for (c, radius, albedo) in &scene.balls {
+        for (i, (c, radius, albedo)) in scene.balls.iter().enumerate() {
             let c = Vector3::from(*c);
             if !scene.objects.is_empty() {
                 let front = c.norm() - radius;
                 while let Some((hit, a)) = pending.next_if(|(h, _)| h.t > front) {
                     layer(&mut colour, &mut depth, hit, *a);
                 }
+            }
+            if !may_meet(ball_mask, i) {
+                continue;
             }
             let along = d.dot(&c);
             if along <= 0.0 {
@@ -765,11 +868,108 @@ fn albedo_of_hue(h: f64) -> Radiance {
     [r + m, g + m, b + m].map(|ch| (ch as f32).powf(2.2))
 }
 
+/// The sensor's gamma 1/2.2 in digital numbers, `255 x^(1/2.2)`, by table:
+/// a `powf` per channel was a fifth of the render time.
+///
+/// The table holds the curve at [`Transfer::STEPS`] points per octave of the
+/// linear value (its `f32` exponent and top mantissa bits index it), from
+/// 2⁻²⁴ to 1, and interpolates linearly between them. The interpolation is
+/// off by at most ≈5·10⁻⁴ DN (`h² g''/8` for a step `h` of 1/128 of the
+/// value); [`Transfer::quantise`] uses it only where it cannot change the
+/// rounded digital number, and `powf` itself otherwise, so the image is
+/// exactly the one `powf` gives.
+struct Transfer {
+    /// `255 x^(1/2.2)` at the table's points, and one past the last.
+    table: Vec<f32>,
+}
+
+impl Transfer {
+    /// Table points per octave of the linear value: the top 7 mantissa bits.
+    const MANTISSA_BITS: u32 = 7;
+    const STEPS: usize = 1 << Self::MANTISSA_BITS;
+    /// Octaves below 1.0 the table covers; darker values use `powf`.
+    const OCTAVES: u32 = 24;
+    /// The `f32` bits of 2⁻²⁴, the table's first point.
+    const BASE_BITS: u32 = (127 - Self::OCTAVES) << 23;
+    /// How close to a rounding boundary (x.5 DN) the table's value may fall
+    /// before `powf` decides: eight times the interpolation's bound, which a
+    /// test checks.
+    const MARGIN_DN: f32 = 4e-3;
+    const GAMMA: f32 = 1.0 / 2.2;
+
+    fn new() -> Self {
+        let points = Self::OCTAVES as usize * Self::STEPS + 2;
+        let table = (0..points)
+            .map(|i| {
+                let x =
+                    f32::from_bits(Self::BASE_BITS + ((i as u32) << (23 - Self::MANTISSA_BITS)));
+                (255.0 * (x as f64).powf(Self::GAMMA as f64)) as f32
+            })
+            .collect();
+        Transfer { table }
+    }
+
+    /// The exact curve, as the sensor has always computed it.
+    #[inline]
+    fn exact(linear: f32) -> f32 {
+        linear.powf(Self::GAMMA) * 255.0
+    }
+
+    /// The curve by the table at a linear value in [2⁻²⁴, 1], or `None`
+    /// outside it (black, NaN, very dark).
+    #[inline]
+    fn approx(&self, linear: f32) -> Option<f32> {
+        // Also refuses NaN and −0.0, whose bits would index past the table.
+        if !(f32::from_bits(Self::BASE_BITS)..=1.0).contains(&linear) {
+            return None;
+        }
+        let bits = linear.to_bits();
+        let offset = bits - Self::BASE_BITS;
+        let shift = 23 - Self::MANTISSA_BITS;
+        let i = (offset >> shift) as usize;
+        let frac = (offset & ((1 << shift) - 1)) as f32 * (1.0 / (1 << shift) as f32);
+        let (a, b) = (self.table[i], self.table[i + 1]);
+        Some(a + (b - a) * frac)
+    }
+
+    /// The digital number of `linear` (in [0, 1]) plus `noise_dn`:
+    /// `(255 x^(1/2.2) + noise).round().clamp(0, 255)`, exactly.
+    #[inline]
+    fn quantise(&self, linear: f32, noise_dn: f32) -> u8 {
+        if let Some(dn) = self.approx(linear) {
+            let (rounded, frac) = round_half_away(dn + noise_dn);
+            if (frac - 0.5).abs() > Self::MARGIN_DN {
+                return rounded;
+            }
+        }
+        round_half_away(Self::exact(linear) + noise_dn).0
+    }
+}
+
+/// `x.round().clamp(0.0, 255.0) as u8` without the `roundf` call (the
+/// baseline x86-64 has no rounding instruction), and `x`'s distance above
+/// its integer part (in [0, 1) for x ≥ 0; below 0.5 for values that round
+/// to 0 or 255 whichever way).
+#[inline]
+fn round_half_away(x: f32) -> (u8, f32) {
+    if x.is_nan() || x <= -0.5 {
+        return (0, 0.0);
+    }
+    if x >= 255.5 {
+        return (255, 0.0);
+    }
+    let whole = x as i32;
+    // Exact: `whole` has `x`'s exponent or is 0 (Sterbenz).
+    let frac = x - whole as f32;
+    ((whole + (frac >= 0.5) as i32) as u8, frac)
+}
+
 /// The sensor: exposure, shot noise for a full well of `full_well`
 /// electrons (none without), gamma 1/2.2, Gaussian read noise, 8-bit
 /// quantisation.
 fn sensor(
     image: &RadianceImage,
+    transfer: &Transfer,
     options: &RenderOptions,
     full_well: Option<f32>,
     seed: u64,
@@ -799,8 +999,7 @@ fn sensor(
                     } else {
                         0.0
                     };
-                    let dn = linear.powf(1.0 / 2.2) * 255.0 + noise * options.noise_sigma_dn;
-                    dst[ch] = dn.round().clamp(0.0, 255.0) as u8;
+                    dst[ch] = transfer.quantise(linear, noise * options.noise_sigma_dn);
                 }
             }
         });
@@ -1106,6 +1305,70 @@ mod tests {
             r.render_scene(&still(), &options, &noisy, 4).unwrap_err(),
             RenderError::JpegQuality(0)
         );
+    }
+
+    #[test]
+    fn the_transfer_table_stays_within_its_margin_of_powf() {
+        let transfer = Transfer::new();
+        let mut worst = 0.0f32;
+        // Every 61st `f32` from 2⁻²⁴ to 1, and 1 itself.
+        let end = 1.0f32.to_bits();
+        for bits in (Transfer::BASE_BITS..=end).step_by(61).chain([end]) {
+            let x = f32::from_bits(bits);
+            let approx = transfer.approx(x).expect("in the table's range");
+            worst = worst.max((approx - Transfer::exact(x)).abs());
+        }
+        assert!(worst <= Transfer::MARGIN_DN / 4.0, "worst {worst} DN");
+        for outside in [0.0, -0.0, -0.3, 1e-9, f32::NAN, 1.5] {
+            assert_eq!(transfer.approx(outside), None, "{outside}");
+        }
+    }
+
+    #[test]
+    fn quantisation_is_exactly_rounding_powf() {
+        let transfer = Transfer::new();
+        let reference = |x: f32, n: f32| (Transfer::exact(x) + n).round().clamp(0.0, 255.0) as u8;
+        let mut rng = Pcg64Mcg::seed_from_u64(3);
+        let mut near = 0;
+        for i in 0..2_000_000u32 {
+            let x: f32 = match i % 4 {
+                0 => rand::RngExt::random(&mut rng),
+                // Dark values, where the curve is steepest.
+                1 => rand::RngExt::random::<f32>(&mut rng).powi(6),
+                // Values whose curve lands on a rounding boundary.
+                _ => {
+                    let dn = rand::RngExt::random_range(&mut rng, 0..255) as f32 + 0.5;
+                    (dn / 255.0).powf(2.2) * (1.0 + (i % 7) as f32 * 1e-7)
+                }
+            };
+            let noise = if i % 3 == 0 {
+                0.0
+            } else {
+                StandardNormal.sample(&mut rng)
+            };
+            let dn = transfer.quantise(x, noise);
+            near += ((Transfer::exact(x) + noise).fract() - 0.5).abs().lt(&1e-3) as u32;
+            assert_eq!(dn, reference(x, noise), "x {x}, noise {noise}");
+        }
+        assert!(near > 10_000, "{near} cases near a boundary");
+        for (x, n) in [
+            (0.0, 0.0),
+            (-0.0, 0.7),
+            (0.0, -3.0),
+            (1.0, 3.0),
+            (f32::NAN, 0.0),
+            (1e-12, 0.4),
+        ] {
+            assert_eq!(transfer.quantise(x, n), reference(x, n), "{x}, {n}");
+        }
+        for k in -2000..=2800 {
+            let x = k as f32 * 0.125 - 0.0625 * (k % 3) as f32;
+            assert_eq!(
+                round_half_away(x).0,
+                x.round().clamp(0.0, 255.0) as u8,
+                "{x}"
+            );
+        }
     }
 
     #[test]

@@ -8,8 +8,15 @@
 //! of different lengths. Its frames come as paths ([`StereoSequence::iter`])
 //! or decoded ([`StereoSequence::decode`]) as [`SequenceFrame`]s, the item any
 //! frame source yields (a renderer's too, with the true pose).
+//!
+//! [`FrameSource`] is the seam a tracker reads frames through, whatever
+//! makes them: [`Frames`] adapts any iterator of decoded frames (an image
+//! directory, a renderer) and `seadock-io` implements it for video files,
+//! streams and devices, whose frames also carry [`FrameTiming`] and whose
+//! pairing is counted in [`SourceCounters`].
 
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 use image::RgbImage;
 
@@ -231,6 +238,99 @@ impl StereoSequence {
                 truth: None,
             })
         })
+    }
+}
+
+/// When a frame became available, for latency: capture → decoded → pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameTiming {
+    /// When the pair was handed to the tracker (both images decoded).
+    pub decoded: Instant,
+    /// From the frame's capture to `decoded`, where the source knows the
+    /// capture time on this machine's clock (a live stream or device);
+    /// `None` for a recording, whose capture clock is not ours.
+    pub capture_to_decoded: Option<Duration>,
+}
+
+/// One frame from a [`FrameSource`], with its timing where the source has one.
+#[derive(Debug, Clone)]
+pub struct SourcedFrame {
+    /// The decoded pair.
+    pub frame: SequenceFrame,
+    /// When it was captured and decoded; `None` for sources with no clock
+    /// of their own (images on disk, a renderer).
+    pub timing: Option<FrameTiming>,
+}
+
+/// What a source left out: frames that found no partner within the pairing
+/// tolerance, and frames dropped to keep a live source's latency bounded.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SourceCounters {
+    /// Left frames with no right frame within the tolerance.
+    pub unpaired_left: u64,
+    /// Right frames with no left frame within the tolerance.
+    pub unpaired_right: u64,
+    /// Frames (of either camera) skipped because newer ones had arrived.
+    pub dropped: u64,
+}
+
+/// Where a tracker's stereo frames come from, one at a time.
+pub trait FrameSource {
+    /// What can go wrong reading a frame.
+    type Error;
+
+    /// The next frame, `None` at the end of the source.
+    fn next_frame(&mut self) -> Option<Result<SourcedFrame, Self::Error>>;
+
+    /// The number of frames still to come, where it is known.
+    fn remaining(&self) -> Option<usize>;
+
+    /// Unpaired and dropped frames so far.
+    fn counters(&self) -> SourceCounters {
+        SourceCounters::default()
+    }
+}
+
+/// Any iterator of decoded frames (a [`StereoSequence::decode`], a renderer)
+/// as a [`FrameSource`] without timing or losses.
+///
+/// ```
+/// use seadock_core::sequence::{FrameSource, Frames, SequenceFrame};
+/// let frame = |index| Ok::<_, ()>(SequenceFrame {
+///     index, t_s: 0.0, left: Default::default(), right: Default::default(), truth: None,
+/// });
+/// let mut source = Frames::new((0..2).map(frame));
+/// assert_eq!(source.remaining(), Some(2));
+/// assert_eq!(source.next_frame().unwrap().unwrap().frame.index, 0);
+/// assert!(source.next_frame().unwrap().unwrap().timing.is_none());
+/// assert!(source.next_frame().is_none());
+/// ```
+pub struct Frames<I>(I);
+
+impl<I> Frames<I> {
+    /// The frames of `frames`.
+    pub fn new(frames: I) -> Self {
+        Frames(frames)
+    }
+}
+
+impl<I, E> FrameSource for Frames<I>
+where
+    I: ExactSizeIterator<Item = Result<SequenceFrame, E>>,
+{
+    type Error = E;
+
+    fn next_frame(&mut self) -> Option<Result<SourcedFrame, E>> {
+        self.0.next().map(|f| {
+            f.map(|frame| SourcedFrame {
+                frame,
+                timing: None,
+            })
+        })
+    }
+
+    fn remaining(&self) -> Option<usize> {
+        Some(self.0.len())
     }
 }
 

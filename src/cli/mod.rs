@@ -8,6 +8,7 @@ mod estimate;
 mod experiment;
 mod render;
 mod track;
+mod video;
 
 use std::process::ExitCode;
 

@@ -4,6 +4,7 @@
 use std::io::ErrorKind;
 use std::num::NonZeroUsize;
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use super::errors::{CliError, Result};
 use clap::Args;
@@ -15,11 +16,14 @@ use seadock_core::report::summary::TrackSummary;
 use seadock_core::report::{
     EstimateRecord, FrameRecord, JsonLines, RecordSink, TruthRecord, file_sink,
 };
-use seadock_core::sequence::{ImageSource, SequenceError, SequenceFrame, StereoSequence};
+use seadock_core::sequence::{
+    FrameSource, Frames, ImageSource, SequenceError, SourcedFrame, StereoSequence,
+};
 use seadock_lab::plot::track_png;
 use seadock_sim::{Motion, RenderOptions, RenderedSequence, Renderer, SceneConfig, Trajectory};
 
 use super::args::{BudgetArgs, RigArgs, SearchArgs, positive};
+use super::video::{self, CliSource, RunLog, VideoArgs};
 
 /// Tracks the marker through a stereo sequence and prints one JSON object
 /// per frame. Without --left/--right it tracks the built-in rendered approach
@@ -27,13 +31,17 @@ use super::args::{BudgetArgs, RigArgs, SearchArgs, positive};
 #[derive(Debug, Args)]
 #[command(allow_negative_numbers = true)]
 pub struct TrackArgs {
-    /// Left images: a directory (sorted by file name) or a glob
+    /// Left images: a directory (sorted by file name) or a glob; or a video
+    /// (file, rtsp:// or udp:// URL, .sdp, /dev/videoN)
     #[arg(long, value_name = "SRC", requires = "right")]
     pub left: Option<String>,
 
-    /// Right images: a directory or a glob, as many as the left
+    /// Right images: a directory or a glob, as many as the left; or a video
     #[arg(long, value_name = "SRC", requires = "left")]
     pub right: Option<String>,
+
+    #[command(flatten)]
+    pub video: VideoArgs,
 
     #[command(flatten)]
     pub rig: RigArgs,
@@ -70,13 +78,21 @@ pub fn run(args: &TrackArgs) -> Result<()> {
     // The frames borrow the sequence or the renderer they come from.
     let (sequence, renderer);
     let options = RenderOptions::default();
-    let frames: Box<dyn ExactSizeIterator<Item = seadock_core::Result<SequenceFrame>>> =
-        match (&args.left, &args.right) {
-            (Some(l), Some(r)) => {
+    let video_input = video::input(&args.video, args.left.as_deref(), args.right.as_deref())?;
+    let mut frames: Box<dyn FrameSource<Error = CliError>> =
+        match (&video_input, &args.left, &args.right) {
+            (Some(input), _, _) => {
+                let source = video::open(&args.video, input, &rig)?;
+                Box::new(CliSource(source, |e| video::video_error(input, e)))
+            }
+            (None, Some(l), Some(r)) => {
                 let (left, right) = (image_source("--left", l)?, image_source("--right", r)?);
                 sequence = StereoSequence::new(&left, &right, args.fps)
                     .map_err(|e| sequence_error(e, l, r))?;
-                Box::new(sequence.decode(&rig))
+                Box::new(CliSource(
+                    Frames::new(sequence.decode(&rig)),
+                    CliError::from,
+                ))
             }
             _ => {
                 let frames = NonZeroUsize::new(args.frames)
@@ -90,11 +106,14 @@ pub fn run(args: &TrackArgs) -> Result<()> {
                     .frames(args.fps, args.search.seed, &rig, &marker)
                     .map_err(|e| CliError::flag("--fps", e.message))?;
                 renderer = Renderer::new(rig.clone(), marker.clone(), &SceneConfig::default());
-                Box::new(
-                    RenderedSequence::new(&renderer, planned, options, args.search.seed).map(Ok),
-                )
+                let rendered = RenderedSequence::new(&renderer, planned, options, args.search.seed);
+                Box::new(CliSource(
+                    Frames::new(rendered.map(Ok::<_, Error>)),
+                    CliError::from,
+                ))
             }
         };
+    let mut log = RunLog::open(&args.video)?;
     let mut sink: Box<dyn RecordSink> = match &args.out {
         Some(path) => file_sink(path).map_err(|e| match e {
             // An extension that names no record format is the flag's fault.
@@ -107,17 +126,17 @@ pub fn run(args: &TrackArgs) -> Result<()> {
     };
     let mut estimator = args.search.pose_method(rig.clone(), marker.clone())?;
     let method = args.search.method.recorded(estimator.as_ref());
-    let progress = ProgressBar::new(frames.len() as u64).with_style(
+    let progress = ProgressBar::new(frames.remaining().unwrap_or(0) as u64).with_style(
         ProgressStyle::with_template(
             "{spinner} tracking [{bar:30}] {pos}/{len} frames, {per_sec}, eta {eta}",
         )
         .expect("valid template")
         .progress_chars("=> "),
     );
-    let mut records = Vec::with_capacity(frames.len());
+    let mut records = Vec::new();
     let mut truths = Vec::new();
-    for frame in frames {
-        let frame = frame?;
+    while let Some(sourced) = frames.next_frame() {
+        let SourcedFrame { frame, timing } = sourced?;
         if let Some(pose) = &frame.truth {
             truths.push(TruthRecord::at_pose(
                 frame.index,
@@ -129,6 +148,7 @@ pub fn run(args: &TrackArgs) -> Result<()> {
             ));
         }
         let estimate = estimator.track(&frame.left, &frame.right, budget)?;
+        let pose_done = Instant::now();
         let record = FrameRecord {
             frame: frame.index,
             t_s: (frame.t_s * 1e6).round() / 1e6,
@@ -138,10 +158,14 @@ pub fn run(args: &TrackArgs) -> Result<()> {
             },
         };
         sink.write(&record)?;
+        if let Some(timing) = &timing {
+            log.frame(frame.index, record.t_s, timing, pose_done, None)?;
+        }
         records.push(record);
         progress.inc(1);
     }
     progress.finish_and_clear();
+    log.finish(frames.counters());
     let truth = (!truths.is_empty()).then_some(truths.as_slice());
     if let Some(path) = &args.plot {
         track_png(path, &records, truth).map_err(super::experiment::lab_error("--plot"))?;

@@ -1,0 +1,20 @@
+//! # seadock-io
+//!
+//! seadock on a vehicle: what connects the estimator of `seadock-core` to
+//! cameras, recordings, log viewers and the vehicle, kept out of the core so
+//! that it stays free of these dependencies.
+//!
+//! - [`ffmpeg`]: FFmpeg as a process, decoding any file, stream or V4L2
+//!   device to RGB frames with their timestamps, and encoding RGB frames;
+//! - [`stereo`]: stereo video as a `FrameSource` (two sources paired by
+//!   timestamp, or one packed side by side or top-bottom), bounded queues
+//!   and newest-pair tracking for live sources;
+//! - [`latency`]: per-frame latency (capture → decoded → pose → command)
+//!   and its p50/p99 summary.
+
+pub mod error;
+pub mod ffmpeg;
+pub mod latency;
+pub mod stereo;
+
+pub use error::VideoError;

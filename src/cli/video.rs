@@ -1,0 +1,219 @@
+//! `seadock track` on a vehicle: video input (files, streams, cameras), and
+//! what a run writes beside its records (the latency of each frame). The
+//! library side is `seadock-io`; here are the flags and their errors.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::{Args, ValueEnum};
+use seadock_core::Error;
+use seadock_core::camera::StereoRig;
+use seadock_core::sequence::{FrameSource, FrameTiming, SourceCounters, SourcedFrame};
+use seadock_io::VideoError;
+use seadock_io::ffmpeg::Input;
+use seadock_io::latency::{FrameLatency, LatencySummary};
+use seadock_io::stereo::{Layout, StereoInput, VideoOptions, VideoStereo};
+
+use super::args::positive;
+use super::errors::{CliError, Result};
+
+/// How a `--stereo` source packs the two images.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LayoutArg {
+    /// Side by side: left image on the left half
+    Sbs,
+    /// Top-bottom: left image on the top half
+    Tb,
+}
+
+/// The video flags of `track`.
+#[derive(Debug, Args)]
+pub struct VideoArgs {
+    /// One video carrying both images (file, rtsp:// or udp:// URL, .sdp,
+    /// /dev/videoN), packed as --layout says
+    #[arg(long, value_name = "SRC", conflicts_with_all = ["left", "right"], requires = "layout")]
+    pub stereo: Option<String>,
+
+    /// How --stereo packs the images: sbs (side by side) or tb (top-bottom)
+    #[arg(long, value_enum, requires = "stereo")]
+    pub layout: Option<LayoutArg>,
+
+    /// Largest difference of timestamps, ms, at which a left and a right
+    /// video frame are one pair (others are counted as unpaired)
+    #[arg(long, value_name = "MS", default_value_t = 15.0, value_parser = positive, allow_hyphen_values = true)]
+    pub pair_tolerance_ms: f64,
+
+    /// Frames queued per video source; a live source drops its oldest
+    /// beyond this and the newest pair is tracked
+    #[arg(long, value_name = "N", default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub queue: u32,
+
+    /// Write each frame's latency (capture → decoded → pose → command, ms)
+    /// to this CSV
+    #[arg(long, value_name = "FILE")]
+    pub latency: Option<PathBuf>,
+}
+
+/// Whether `src` of `--left`/`--right` is a video rather than images: not a
+/// directory and not a glob (a URL's `?` options are not a glob).
+pub fn is_video(src: &str) -> bool {
+    !Path::new(src).is_dir() && (src.contains("://") || !src.contains(['*', '?', '[']))
+}
+
+/// The video input the flags name, if they name one: `--stereo`, or
+/// `--left`/`--right` both videos.
+pub fn input(
+    args: &VideoArgs,
+    left: Option<&str>,
+    right: Option<&str>,
+) -> Result<Option<StereoInput>> {
+    let checked = |flag: &str, src: &str| {
+        let input = Input::parse(src);
+        match &input {
+            Input::File(p) if !p.is_file() => Err(CliError::flag(
+                flag,
+                format!("{src}: no such file, directory or glob"),
+            )),
+            _ => Ok(input),
+        }
+    };
+    if let (Some(src), Some(layout)) = (&args.stereo, args.layout) {
+        let layout = match layout {
+            LayoutArg::Sbs => Layout::SideBySide,
+            LayoutArg::Tb => Layout::TopBottom,
+        };
+        return Ok(Some(StereoInput::Packed {
+            input: checked("--stereo", src)?,
+            layout,
+        }));
+    }
+    match (left, right) {
+        (Some(l), Some(r)) if is_video(l) || is_video(r) => {
+            if !(is_video(l) && is_video(r)) {
+                let flag = if is_video(l) { "--right" } else { "--left" };
+                return Err(CliError::flag(
+                    flag,
+                    "give videos for both --left and --right, or images for both",
+                ));
+            }
+            Ok(Some(StereoInput::Pair {
+                left: checked("--left", l)?,
+                right: checked("--right", r)?,
+            }))
+        }
+        _ => Ok(None),
+    }
+}
+
+/// Opens `input` for `rig`.
+pub fn open(args: &VideoArgs, input: &StereoInput, rig: &StereoRig) -> Result<VideoStereo> {
+    let options = VideoOptions {
+        tolerance_s: args.pair_tolerance_ms / 1000.0,
+        queue: args.queue as usize,
+    };
+    VideoStereo::open(input, rig, options).map_err(|e| video_error(input, e))
+}
+
+/// A video error as one line naming the flag of the source it is about.
+pub fn video_error(input: &StereoInput, e: VideoError) -> CliError {
+    let about = |i: &Input| e.to_string().starts_with(&i.name());
+    let flag = match input {
+        StereoInput::Packed { .. } => "--stereo",
+        StereoInput::Pair { right, .. } if about(right) => "--right",
+        StereoInput::Pair { .. } => "--left",
+    };
+    CliError::flag(flag, e.to_string())
+}
+
+/// Any frame source with its errors as the command line's.
+pub struct CliSource<S, F>(pub S, pub F);
+
+impl<S: FrameSource, F: FnMut(S::Error) -> CliError> FrameSource for CliSource<S, F> {
+    type Error = CliError;
+
+    fn next_frame(&mut self) -> Option<Result<SourcedFrame>> {
+        self.0.next_frame().map(|f| f.map_err(&mut self.1))
+    }
+
+    fn remaining(&self) -> Option<usize> {
+        self.0.remaining()
+    }
+
+    fn counters(&self) -> SourceCounters {
+        self.0.counters()
+    }
+}
+
+/// What a run measures beside its records: each frame's latency.
+pub struct RunLog {
+    latencies: Vec<FrameLatency>,
+    csv: Option<(PathBuf, std::io::BufWriter<std::fs::File>)>,
+}
+
+impl RunLog {
+    /// Opens the files the flags name.
+    pub fn open(args: &VideoArgs) -> Result<RunLog> {
+        let csv = match &args.latency {
+            Some(path) => {
+                let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+                let mut out = std::io::BufWriter::new(file);
+                writeln!(
+                    out,
+                    "frame,t_s,capture_to_decoded_ms,decoded_to_pose_ms,pose_to_command_ms,total_ms"
+                )
+                .map_err(|e| Error::io(path, e))?;
+                Some((path.clone(), out))
+            }
+            None => None,
+        };
+        Ok(RunLog {
+            latencies: Vec::new(),
+            csv,
+        })
+    }
+
+    /// Records frame `index` at `t_s`, decoded as `timing` says, its pose
+    /// done at `pose`, its command sent at `command`.
+    pub fn frame(
+        &mut self,
+        index: usize,
+        t_s: f64,
+        timing: &FrameTiming,
+        pose: Instant,
+        command: Option<Instant>,
+    ) -> Result<FrameLatency> {
+        let l = FrameLatency::new(timing, pose, command);
+        self.latencies.push(l);
+        if let Some((path, out)) = &mut self.csv {
+            let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.3}"));
+            writeln!(
+                out,
+                "{index},{t_s},{},{:.3},{},{:.3}",
+                opt(l.capture_to_decoded_ms),
+                l.decoded_to_pose_ms,
+                opt(l.pose_to_command_ms),
+                l.total_ms
+            )
+            .and_then(|()| out.flush())
+            .map_err(|e| Error::io(&*path, e))?;
+        }
+        Ok(l)
+    }
+
+    /// The end of a run: the latency summary and what the source left out,
+    /// one line each on stderr (nothing for a source without timing).
+    pub fn finish(self, counters: SourceCounters) {
+        if self.latencies.is_empty() {
+            return;
+        }
+        eprintln!("seadock: {}", LatencySummary::new(&self.latencies));
+        eprintln!(
+            "seadock: video: {} pairs tracked, {} left and {} right frames unpaired, {} dropped",
+            self.latencies.len(),
+            counters.unpaired_left,
+            counters.unpaired_right,
+            counters.dropped
+        );
+    }
+}

@@ -134,7 +134,19 @@ fn videos_track_as_their_frames_do_as_two_files_and_side_by_side() {
     let (ls, rs) = (l.display().to_string(), r.display().to_string());
     let latency = dir.path().join("latency.csv");
     let lat = latency.display().to_string();
-    let pair = ["track", "--left", &ls, "--right", &rs, "--latency", &lat];
+    let overlay = dir.path().join("overlay.mp4");
+    let ov = overlay.display().to_string();
+    let pair = [
+        "track",
+        "--left",
+        &ls,
+        "--right",
+        &rs,
+        "--latency",
+        &lat,
+        "--overlay",
+        &ov,
+    ];
     let out = seadock(&[&pair[..], &track].concat());
     assert!(
         out.status.success(),
@@ -149,6 +161,20 @@ fn videos_track_as_their_frames_do_as_two_files_and_side_by_side() {
     assert!(stderr.contains("decoded→pose"), "{stderr}");
     let video = json_lines(&String::from_utf8(out.stdout).unwrap());
     assert_same_track(&video, &png);
+    // The overlay decodes, one frame per pair, both images side by side
+    // under the banner.
+    let probe = Command::new("ffprobe")
+        .args(["-v", "error", "-count_frames", "-select_streams", "v:0"])
+        .args([
+            "-show_entries",
+            "stream=nb_read_frames,width,height",
+            "-of",
+            "csv=p=0",
+        ])
+        .arg(&overlay)
+        .output()
+        .expect("ffprobe runs");
+    assert_eq!(String::from_utf8_lossy(&probe.stdout).trim(), "1280,524,12");
     // The latency CSV: a header and a row per frame, no capture time for a
     // recording.
     let csv = std::fs::read_to_string(&latency).unwrap();

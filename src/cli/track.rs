@@ -113,7 +113,7 @@ pub fn run(args: &TrackArgs) -> Result<()> {
                 ))
             }
         };
-    let mut log = RunLog::open(&args.video)?;
+    let mut log = RunLog::open(&args.video, &rig, &marker, args.fps)?;
     let mut sink: Box<dyn RecordSink> = match &args.out {
         Some(path) => file_sink(path).map_err(|e| match e {
             // An extension that names no record format is the flag's fault.
@@ -159,13 +159,14 @@ pub fn run(args: &TrackArgs) -> Result<()> {
         };
         sink.write(&record)?;
         if let Some(timing) = &timing {
-            log.frame(frame.index, record.t_s, timing, pose_done, None)?;
+            log.latency(frame.index, record.t_s, timing, pose_done, None)?;
         }
+        log.overlay(&args.video, &frame, &estimate)?;
         records.push(record);
         progress.inc(1);
     }
     progress.finish_and_clear();
-    log.finish(frames.counters());
+    log.finish(&args.video, frames.counters())?;
     let truth = (!truths.is_empty()).then_some(truths.as_slice());
     if let Some(path) = &args.plot {
         track_png(path, &records, truth).map_err(super::experiment::lab_error("--plot"))?;

@@ -1,5 +1,6 @@
 //! `seadock track` on a vehicle: video input (files, streams, cameras), and
-//! what a run writes beside its records (the latency of each frame). The
+//! what a run writes beside its records (the latency of each frame, the
+//! overlay). The
 //! library side is `seadock-io`; here are the flags and their errors.
 
 use std::io::Write;
@@ -9,10 +10,15 @@ use std::time::Instant;
 use clap::{Args, ValueEnum};
 use seadock_core::Error;
 use seadock_core::camera::StereoRig;
-use seadock_core::sequence::{FrameSource, FrameTiming, SourceCounters, SourcedFrame};
+use seadock_core::estimator::Estimate;
+use seadock_core::marker::MarkerModel;
+use seadock_core::sequence::{
+    FrameSource, FrameTiming, SequenceFrame, SourceCounters, SourcedFrame,
+};
 use seadock_io::VideoError;
 use seadock_io::ffmpeg::Input;
 use seadock_io::latency::{FrameLatency, LatencySummary};
+use seadock_io::overlay::{Overlay, OverlayWriter};
 use seadock_io::stereo::{Layout, StereoInput, VideoOptions, VideoStereo};
 
 use super::args::positive;
@@ -53,6 +59,15 @@ pub struct VideoArgs {
     /// to this CSV
     #[arg(long, value_name = "FILE")]
     pub latency: Option<PathBuf>,
+
+    /// Write an overlay video (both images, the estimated balls and axes,
+    /// fitness, frame and time) to FILE (.mp4, .mkv), at --fps, by FFmpeg
+    #[arg(long, value_name = "FILE")]
+    pub overlay: Option<PathBuf>,
+
+    /// Write each frame's overlay as DIR/NNNNNN.png
+    #[arg(long, value_name = "DIR")]
+    pub overlay_dir: Option<PathBuf>,
 }
 
 /// Whether `src` of `--left`/`--right` is a video rather than images: not a
@@ -145,15 +160,45 @@ impl<S: FrameSource, F: FnMut(S::Error) -> CliError> FrameSource for CliSource<S
     }
 }
 
-/// What a run measures beside its records: each frame's latency.
+/// What a run writes beside its records: each frame's latency and overlay.
 pub struct RunLog {
     latencies: Vec<FrameLatency>,
     csv: Option<(PathBuf, std::io::BufWriter<std::fs::File>)>,
+    overlay: Option<(Overlay, OverlayWriter)>,
+}
+
+/// An overlay error named by its flag.
+fn overlay_error(args: &VideoArgs, e: VideoError) -> CliError {
+    let flag = match (&args.overlay, &e) {
+        (_, VideoError::Io { .. }) if args.overlay_dir.is_some() => "--overlay-dir",
+        (Some(_), _) => "--overlay",
+        _ => "--overlay-dir",
+    };
+    CliError::flag(flag, e.to_string())
 }
 
 impl RunLog {
-    /// Opens the files the flags name.
-    pub fn open(args: &VideoArgs) -> Result<RunLog> {
+    /// Opens the files the flags name; overlays are of `marker` seen by
+    /// `rig`, the video at `fps`.
+    pub fn open(
+        args: &VideoArgs,
+        rig: &StereoRig,
+        marker: &MarkerModel,
+        fps: f64,
+    ) -> Result<RunLog> {
+        let overlay = if args.overlay.is_some() || args.overlay_dir.is_some() {
+            let overlay = Overlay::new(rig.clone(), marker.clone());
+            let writer = OverlayWriter::create(
+                args.overlay.as_deref(),
+                args.overlay_dir.as_deref(),
+                overlay.size(),
+                fps,
+            )
+            .map_err(|e| overlay_error(args, e))?;
+            Some((overlay, writer))
+        } else {
+            None
+        };
         let csv = match &args.latency {
             Some(path) => {
                 let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
@@ -170,12 +215,28 @@ impl RunLog {
         Ok(RunLog {
             latencies: Vec::new(),
             csv,
+            overlay,
         })
     }
 
-    /// Records frame `index` at `t_s`, decoded as `timing` says, its pose
-    /// done at `pose`, its command sent at `command`.
-    pub fn frame(
+    /// Draws the overlay of `frame` with its `estimate`, where one is asked.
+    pub fn overlay(
+        &mut self,
+        args: &VideoArgs,
+        frame: &SequenceFrame,
+        estimate: &Estimate,
+    ) -> Result<()> {
+        if let Some((overlay, writer)) = &mut self.overlay {
+            writer
+                .write(frame.index, &overlay.draw(frame, estimate))
+                .map_err(|e| overlay_error(args, e))?;
+        }
+        Ok(())
+    }
+
+    /// Records the latency of frame `index` at `t_s`, decoded as `timing`
+    /// says, its pose done at `pose`, its command sent at `command`.
+    pub fn latency(
         &mut self,
         index: usize,
         t_s: f64,
@@ -201,11 +262,15 @@ impl RunLog {
         Ok(l)
     }
 
-    /// The end of a run: the latency summary and what the source left out,
-    /// one line each on stderr (nothing for a source without timing).
-    pub fn finish(self, counters: SourceCounters) {
+    /// The end of a run: the overlay video finished, the latency summary
+    /// and what the source left out, one line each on stderr (nothing for a
+    /// source without timing).
+    pub fn finish(self, args: &VideoArgs, counters: SourceCounters) -> Result<()> {
+        if let Some((_, writer)) = self.overlay {
+            writer.finish().map_err(|e| overlay_error(args, e))?;
+        }
         if self.latencies.is_empty() {
-            return;
+            return Ok(());
         }
         eprintln!("seadock: {}", LatencySummary::new(&self.latencies));
         eprintln!(
@@ -215,5 +280,6 @@ impl RunLog {
             counters.unpaired_right,
             counters.dropped
         );
+        Ok(())
     }
 }

@@ -9,12 +9,15 @@
 //! - [`stereo`]: stereo video as a `FrameSource` (two sources paired by
 //!   timestamp, or one packed side by side or top-bottom), bounded queues
 //!   and newest-pair tracking for live sources;
+//! - [`overlay`]: both images with the estimated balls and axes, as PNGs or
+//!   a video;
 //! - [`latency`]: per-frame latency (capture → decoded → pose → command)
 //!   and its p50/p99 summary.
 
 pub mod error;
 pub mod ffmpeg;
 pub mod latency;
+pub mod overlay;
 pub mod stereo;
 
 pub use error::VideoError;

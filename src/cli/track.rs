@@ -158,10 +158,12 @@ pub fn run(args: &TrackArgs) -> Result<()> {
             },
         };
         sink.write(&record)?;
-        if let Some(timing) = &timing {
-            log.latency(frame.index, record.t_s, timing, pose_done, None)?;
-        }
+        let latency = match &timing {
+            Some(timing) => Some(log.latency(frame.index, record.t_s, timing, pose_done, None)?),
+            None => None,
+        };
         log.overlay(&args.video, &frame, &estimate)?;
+        log.mcap(&frame, &estimate, latency.as_ref(), frames.counters())?;
         records.push(record);
         progress.inc(1);
     }

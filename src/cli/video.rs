@@ -1,6 +1,6 @@
 //! `seadock track` on a vehicle: video input (files, streams, cameras), and
 //! what a run writes beside its records (the latency of each frame, the
-//! overlay). The
+//! overlay, the MCAP log). The
 //! library side is `seadock-io`; here are the flags and their errors.
 
 use std::io::Write;
@@ -18,6 +18,7 @@ use seadock_core::sequence::{
 use seadock_io::VideoError;
 use seadock_io::ffmpeg::Input;
 use seadock_io::latency::{FrameLatency, LatencySummary};
+use seadock_io::mcap_log::{McapError, McapLog};
 use seadock_io::overlay::{Overlay, OverlayWriter};
 use seadock_io::stereo::{Layout, StereoInput, VideoOptions, VideoStereo};
 
@@ -68,6 +69,11 @@ pub struct VideoArgs {
     /// Write each frame's overlay as DIR/NNNNNN.png
     #[arg(long, value_name = "DIR")]
     pub overlay_dir: Option<PathBuf>,
+
+    /// Log the run to FILE.mcap for Foxglove: transforms, pose, images,
+    /// balls, telemetry (written in chunks as it runs)
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
 }
 
 /// Whether `src` of `--left`/`--right` is a video rather than images: not a
@@ -165,6 +171,7 @@ pub struct RunLog {
     latencies: Vec<FrameLatency>,
     csv: Option<(PathBuf, std::io::BufWriter<std::fs::File>)>,
     overlay: Option<(Overlay, OverlayWriter)>,
+    mcap: Option<McapLog>,
 }
 
 /// An overlay error named by its flag.
@@ -175,6 +182,10 @@ fn overlay_error(args: &VideoArgs, e: VideoError) -> CliError {
         _ => "--overlay-dir",
     };
     CliError::flag(flag, e.to_string())
+}
+
+fn mcap_error(e: McapError) -> CliError {
+    CliError::flag("--mcap", e.to_string())
 }
 
 impl RunLog {
@@ -212,11 +223,33 @@ impl RunLog {
             }
             None => None,
         };
+        let mcap = match &args.mcap {
+            Some(path) => Some(McapLog::create(path, rig, marker).map_err(mcap_error)?),
+            None => None,
+        };
         Ok(RunLog {
             latencies: Vec::new(),
             csv,
             overlay,
+            mcap,
         })
+    }
+
+    /// Logs `frame`, its `estimate` and `latency`, and the source's
+    /// `counters` so far to the MCAP log, where one is asked.
+    pub fn mcap(
+        &mut self,
+        frame: &SequenceFrame,
+        estimate: &Estimate,
+        latency: Option<&FrameLatency>,
+        counters: SourceCounters,
+    ) -> Result<()> {
+        match &mut self.mcap {
+            Some(log) => log
+                .frame(frame, estimate, latency, counters)
+                .map_err(mcap_error),
+            None => Ok(()),
+        }
     }
 
     /// Draws the overlay of `frame` with its `estimate`, where one is asked.
@@ -268,6 +301,9 @@ impl RunLog {
     pub fn finish(self, args: &VideoArgs, counters: SourceCounters) -> Result<()> {
         if let Some((_, writer)) = self.overlay {
             writer.finish().map_err(|e| overlay_error(args, e))?;
+        }
+        if let Some(log) = self.mcap {
+            log.finish().map_err(mcap_error)?;
         }
         if self.latencies.is_empty() {
             return Ok(());

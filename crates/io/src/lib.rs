@@ -11,12 +11,14 @@
 //!   and newest-pair tracking for live sources;
 //! - [`overlay`]: both images with the estimated balls and axes, as PNGs or
 //!   a video;
+//! - [`mcap_log`]: MCAP logs in Foxglove's well-known schemas;
 //! - [`latency`]: per-frame latency (capture → decoded → pose → command)
 //!   and its p50/p99 summary.
 
 pub mod error;
 pub mod ffmpeg;
 pub mod latency;
+pub mod mcap_log;
 pub mod overlay;
 pub mod stereo;
 

@@ -39,20 +39,24 @@ fn register_font() {
     });
 }
 
-/// The RGB colour of a hue, full saturation and value.
-fn hue_colour(hue_deg: f64) -> RGBColor {
+/// The red, green and blue (0–1) of a hue (degrees), full saturation and
+/// value: a ball's paint as drawn and logged.
+pub fn hue_rgb(hue_deg: f64) -> [f64; 3] {
     let h = hue_deg.rem_euclid(360.0) / 60.0;
     let x = 1.0 - (h % 2.0 - 1.0).abs();
-    let (r, g, b) = match h as u32 {
-        0 => (1.0, x, 0.0),
-        1 => (x, 1.0, 0.0),
-        2 => (0.0, 1.0, x),
-        3 => (0.0, x, 1.0),
-        4 => (x, 0.0, 1.0),
-        _ => (1.0, 0.0, x),
-    };
-    let c = |v: f64| (v * 255.0).round() as u8;
-    RGBColor(c(r), c(g), c(b))
+    match h as u32 {
+        0 => [1.0, x, 0.0],
+        1 => [x, 1.0, 0.0],
+        2 => [0.0, 1.0, x],
+        3 => [0.0, x, 1.0],
+        4 => [x, 0.0, 1.0],
+        _ => [1.0, 0.0, x],
+    }
+}
+
+fn hue_colour(hue_deg: f64) -> RGBColor {
+    let [r, g, b] = hue_rgb(hue_deg).map(|v| (v * 255.0).round() as u8);
+    RGBColor(r, g, b)
 }
 
 /// Draws overlays for one rig and marker.

@@ -158,8 +158,11 @@ pub fn run(args: &TrackArgs) -> Result<()> {
             },
         };
         sink.write(&record)?;
+        let command = log.command(&frame, &estimate)?;
         let latency = match &timing {
-            Some(timing) => Some(log.latency(frame.index, record.t_s, timing, pose_done, None)?),
+            Some(timing) => {
+                Some(log.latency(frame.index, record.t_s, timing, pose_done, command)?)
+            }
             None => None,
         };
         log.overlay(&args.video, &frame, &estimate)?;

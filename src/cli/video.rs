@@ -1,6 +1,6 @@
 //! `seadock track` on a vehicle: video input (files, streams, cameras), and
 //! what a run writes beside its records (the latency of each frame, the
-//! overlay, the MCAP log). The
+//! overlay, the MCAP log) and sends (MAVLink). The
 //! library side is `seadock-io`; here are the flags and their errors.
 
 use std::io::Write;
@@ -18,6 +18,7 @@ use seadock_core::sequence::{
 use seadock_io::VideoError;
 use seadock_io::ffmpeg::Input;
 use seadock_io::latency::{FrameLatency, LatencySummary};
+use seadock_io::mavlink_link::{Link, LinkConfig};
 use seadock_io::mcap_log::{McapError, McapLog};
 use seadock_io::overlay::{Overlay, OverlayWriter};
 use seadock_io::stereo::{Layout, StereoInput, VideoOptions, VideoStereo};
@@ -74,6 +75,18 @@ pub struct VideoArgs {
     /// balls, telemetry (written in chunks as it runs)
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
+
+    /// Act as the companion computer of an ArduSub vehicle on this MAVLink
+    /// link (udpout:HOST:PORT, udpin:HOST:PORT, tcpout:HOST:PORT,
+    /// serial:/dev/ttyACM0:115200): heartbeats, and the marker's relative
+    /// pose as VISION_POSITION_ESTIMATE for each detected frame
+    #[arg(long, value_name = "URL")]
+    pub mavlink: Option<String>,
+
+    /// With --mavlink: open nothing, print each message it would send on
+    /// stderr
+    #[arg(long, requires = "mavlink")]
+    pub dry_run: bool,
 }
 
 /// Whether `src` of `--left`/`--right` is a video rather than images: not a
@@ -172,6 +185,7 @@ pub struct RunLog {
     csv: Option<(PathBuf, std::io::BufWriter<std::fs::File>)>,
     overlay: Option<(Overlay, OverlayWriter)>,
     mcap: Option<McapLog>,
+    link: Option<Link>,
 }
 
 /// An overlay error named by its flag.
@@ -227,12 +241,42 @@ impl RunLog {
             Some(path) => Some(McapLog::create(path, rig, marker).map_err(mcap_error)?),
             None => None,
         };
+        let link = match &args.mavlink {
+            Some(url) => {
+                let mut config = LinkConfig::new(url);
+                config.dry_run = args.dry_run;
+                let link = Link::open(config, Box::new(std::io::stderr()))
+                    .map_err(|e| CliError::flag("--mavlink", e.to_string()))?;
+                Some(link)
+            }
+            None => None,
+        };
         Ok(RunLog {
             latencies: Vec::new(),
             csv,
             overlay,
             mcap,
+            link,
         })
+    }
+
+    /// Sends what follows from `estimate` on the MAVLink link, where one is
+    /// open: the marker's relative pose when it is detected. Returns when it
+    /// was sent.
+    pub fn command(
+        &mut self,
+        frame: &SequenceFrame,
+        estimate: &Estimate,
+    ) -> Result<Option<Instant>> {
+        match &self.link {
+            Some(link) if estimate.detected => {
+                let usec = (frame.t_s.max(0.0) * 1e6).round() as u64;
+                link.send_vision_position_estimate(&estimate.pose, usec)
+                    .map_err(|e| CliError::flag("--mavlink", e.to_string()))?;
+                Ok(Some(Instant::now()))
+            }
+            _ => Ok(None),
+        }
     }
 
     /// Logs `frame`, its `estimate` and `latency`, and the source's

@@ -12,12 +12,16 @@
 //! - [`overlay`]: both images with the estimated balls and axes, as PNGs or
 //!   a video;
 //! - [`mcap_log`]: MCAP logs in Foxglove's well-known schemas;
+//! - [`mavlink_link`]: the MAVLink link to an ArduSub vehicle (heartbeats,
+//!   the vehicle's state, MANUAL_CONTROL from the paper's voltages,
+//!   VISION_POSITION_ESTIMATE);
 //! - [`latency`]: per-frame latency (capture → decoded → pose → command)
 //!   and its p50/p99 summary.
 
 pub mod error;
 pub mod ffmpeg;
 pub mod latency;
+pub mod mavlink_link;
 pub mod mcap_log;
 pub mod overlay;
 pub mod stereo;

@@ -148,6 +148,7 @@ pub struct RawFrame {
 }
 
 /// What the stderr reader found in one line.
+#[derive(Clone, Copy)]
 enum Logged {
     /// `config in time_base: N/D`.
     TimeBase(f64),
@@ -231,11 +232,9 @@ impl Decoder {
             for line in BufReader::new(stderr).lines() {
                 let Ok(line) = line else { break };
                 match parse_line(&line) {
-                    Some(l) => {
-                        if tx.send(l).is_err() {
-                            break;
-                        }
-                    }
+                    // The decoder is gone: nothing reads on.
+                    Some(l) if tx.send(l).is_err() => break,
+                    Some(_) => {}
                     None if !line.contains("Parsed_showinfo") => {
                         let mut tail = lock(&keep);
                         tail.push_back(line.trim().to_string());

@@ -10,6 +10,7 @@ mod output;
 mod progress;
 mod render;
 mod track;
+mod video;
 
 use std::process::ExitCode;
 

@@ -14,6 +14,7 @@ use seadock_core::ga::{GaParams, GeneCoding, RmGa};
 use seadock_core::marker::MarkerModel;
 use seadock_core::method::PoseMethod;
 use seadock_core::optim::{Budget, Interval, SearchSpace};
+use seadock_core::refine::RefineMethod;
 use seadock_core::vision::ColourModel;
 use seadock_sim::Keyframe;
 
@@ -76,6 +77,26 @@ pub enum Method {
     Blob,
 }
 
+/// Which refinement runs after the estimator (`--refine`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Refine {
+    /// None: the search's (or the blob fit's) pose is reported
+    None,
+    /// Every ball's sub-pixel silhouette edges in both images, fitted over
+    /// the pose, with its uncertainty (default)
+    Edges,
+}
+
+impl Refine {
+    /// The library's refinement method.
+    pub fn method(self) -> RefineMethod {
+        match self {
+            Refine::None => RefineMethod::None,
+            Refine::Edges => RefineMethod::Edges,
+        }
+    }
+}
+
 impl Method {
     /// The `"method"` field of its records: absent for the default, so that
     /// RM-GA's records stay as they always were.
@@ -91,6 +112,11 @@ pub struct SearchArgs {
     /// flags and the budget)
     #[arg(long, value_enum, default_value_t = Method::Rmga)]
     pub method: Method,
+
+    /// The refinement after the estimator: sub-pixel silhouette edges, or
+    /// none
+    #[arg(long, value_enum, default_value_t = Refine::Edges)]
+    pub refine: Refine,
 
     /// Seed of every random stream (GA, rendered noise)
     #[arg(long, default_value_t = 0)]
@@ -168,6 +194,7 @@ impl SearchArgs {
                 let config = BlobConfig {
                     threshold: self.threshold,
                     colour: self.colour_model(),
+                    refine: self.refine.method(),
                     ..BlobConfig::default()
                 };
                 Box::new(BlobEstimator::new(rig, marker, config)?)
@@ -214,6 +241,7 @@ impl SearchArgs {
             threshold: self.threshold,
             colour: self.colour_model(),
             acquisition,
+            refine: self.refine.method(),
             ..EstimatorConfig::default()
         };
         let solver = RmGa::new(ga, space, self.seed)?;

@@ -47,7 +47,7 @@ use crate::fitness::{FitnessModel, SamplePattern};
 use crate::geometry::{Marker, MarkerPose, Point, PoseParams, Vehicle};
 use crate::marker::MarkerModel;
 use crate::optim::Stop;
-use crate::refine::Refinement;
+use crate::refine::{FrameEvidence, RefineMethod, Refinement, RefinementPolicy, Refiner};
 use crate::vision::{ColourModel, HueClassMap, Labeller, StereoFrame, Vision};
 
 /// Settings of the baseline; [`BlobConfig::default`] is what `--method blob`
@@ -81,6 +81,8 @@ pub struct BlobConfig {
     pub max_distance_error_mm: f64,
     /// Geometrically consistent combinations scored by Eq. (1), best fitting first.
     pub scored_combinations: usize,
+    /// The refiner run on the pose found (kept by [`RefinementPolicy::default`]).
+    pub refine: RefineMethod,
 }
 
 impl Default for BlobConfig {
@@ -97,6 +99,7 @@ impl Default for BlobConfig {
             max_size_ratio: 1.5,
             max_distance_error_mm: 10.0,
             scored_combinations: 4,
+            refine: RefineMethod::default(),
         }
     }
 }
@@ -233,6 +236,8 @@ pub struct BlobEstimator {
     labels: Labeller,
     /// The last pose found, reported (undetected) when a frame gives none.
     last: Option<MarkerPose>,
+    refiner: Option<Box<dyn Refiner>>,
+    policy: RefinementPolicy,
 }
 
 impl BlobEstimator {
@@ -250,6 +255,8 @@ impl BlobEstimator {
             model_points: marker.balls().iter().map(|b| b.center).collect(),
             labels: Labeller::default(),
             last: None,
+            refiner: config.refine.build(&rig, &marker),
+            policy: RefinementPolicy::default(),
             rig,
             marker,
             config,
@@ -267,7 +274,7 @@ impl BlobEstimator {
         // The maps leave `self` while the rest of it works on them.
         let mut frame = std::mem::replace(&mut self.frame, empty_frame());
         let prepared = self.vision.prepare(left, right, &mut frame);
-        let estimate = prepared.map(|()| self.estimate_frame(&frame));
+        let estimate = prepared.map(|()| self.estimate_with(&frame, Some([left, right])));
         self.frame = frame;
         let mut estimate = estimate?;
         estimate.elapsed = start.elapsed();
@@ -277,14 +284,47 @@ impl BlobEstimator {
     /// The pose in a frame already classified. When no combination of blobs
     /// fits the marker, the last pose found (the identity before any) is
     /// reported with its Eq. (1) fitness on this frame, below the threshold
-    /// unless the marker is still there.
+    /// unless the marker is still there. Without the raw images there is no
+    /// refinement.
     pub fn estimate_frame(&mut self, frame: &StereoFrame) -> Estimate {
+        self.estimate_with(frame, None)
+    }
+
+    /// [`BlobEstimator::estimate_frame`], refined on `images` when given.
+    fn estimate_with(&mut self, frame: &StereoFrame, images: Option<[&RgbImage; 2]>) -> Estimate {
         let start = Instant::now();
         let (found, mut evaluations) = self.best_pose(frame);
+        let (mut refinement, mut uncertainty, mut visibility) =
+            (Refinement::NotRun, None, Vec::new());
         let (pose, fitness) = match found {
-            Some(found) => {
-                self.last = Some(found.0);
-                found
+            Some((mut pose, mut fitness)) => {
+                if let Some(refiner) = self.refiner.as_mut()
+                    && fitness >= self.config.threshold
+                {
+                    let evidence = FrameEvidence {
+                        images,
+                        classes: frame,
+                    };
+                    refinement = match refiner.refine(&evidence, &pose) {
+                        None => Refinement::Declined,
+                        Some(refined) => {
+                            let f = self
+                                .model
+                                .evaluate(frame, &PoseParams::from_pose(&refined.pose));
+                            evaluations += 1;
+                            if self.policy.keeps(fitness, f) {
+                                (pose, fitness) = (refined.pose, f);
+                                (uncertainty, visibility) =
+                                    (refined.uncertainty, refined.visibility);
+                                Refinement::Accepted
+                            } else {
+                                Refinement::Rejected
+                            }
+                        }
+                    };
+                }
+                self.last = Some(pose);
+                (pose, fitness)
             }
             None => {
                 let pose = self.last.unwrap_or_else(MarkerPose::identity);
@@ -308,7 +348,9 @@ impl BlobEstimator {
             elapsed: start.elapsed(),
             // The baseline does a fixed amount of work: its budget is spent.
             stop: Stop::Budget,
-            refinement: Refinement::NotRun,
+            refinement,
+            uncertainty,
+            visibility,
         }
     }
 

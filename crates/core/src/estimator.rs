@@ -20,7 +20,10 @@ use crate::ga::RmGa;
 use crate::geometry::{LeftOptical, MarkerPose, Point, PoseParams};
 use crate::marker::MarkerModel;
 use crate::optim::{Budget, Executor, Observer, Solver, Spend, Stop, Termination};
-use crate::refine::{FrameEvidence, Refinement, RefinementPolicy, Refiner};
+use crate::refine::{
+    BallVisibility, FrameEvidence, PoseUncertainty, RefineMethod, Refinement, RefinementPolicy,
+    Refiner,
+};
 use crate::vision::{ColourModel, StereoFrame, Vision};
 
 /// The paper's detection threshold: below it the pose is not used (section 6.1.4).
@@ -52,6 +55,12 @@ pub struct Estimate {
     pub stop: Stop,
     /// What the refinement stage did.
     pub refinement: Refinement,
+    /// The reported pose's uncertainty, when a refiner measured it (a
+    /// refined pose that was kept).
+    pub uncertainty: Option<PoseUncertainty>,
+    /// How much of each ball the refiner saw, in the marker's ball order;
+    /// empty when no refined pose was kept.
+    pub visibility: Vec<BallVisibility>,
 }
 
 /// Settings of the estimator, whatever its solver.
@@ -67,6 +76,8 @@ pub struct EstimatorConfig {
     pub acquisition: AcquisitionConfig,
     /// When a refined pose is kept.
     pub refinement: RefinementPolicy,
+    /// The refiner [`PoseEstimator::new`] installs after the search.
+    pub refine: RefineMethod,
 }
 
 impl Default for EstimatorConfig {
@@ -77,6 +88,7 @@ impl Default for EstimatorConfig {
             colour: ColourModel::default(),
             acquisition: AcquisitionConfig::default(),
             refinement: RefinementPolicy::default(),
+            refine: RefineMethod::default(),
         }
     }
 }
@@ -147,6 +159,7 @@ impl<S: Solver> PoseEstimator<S> {
         config.validate()?;
         let acquisition = &config.acquisition;
         let scales = &acquisition.coarse_scales_px;
+        let refiner = config.refine.build(&rig, &marker);
         Ok(PoseEstimator {
             vision: Vision::with_colour(&rig, &marker, config.colour),
             frame: PreparedFrame::new(StereoFrame::for_rig(&rig), scales),
@@ -158,14 +171,15 @@ impl<S: Solver> PoseEstimator<S> {
                 marker,
                 solver,
                 threshold: config.threshold,
-                refiner: None,
+                refiner,
                 policy: config.refinement,
                 observer: None,
             },
         })
     }
 
-    /// Adds a refinement stage after the search.
+    /// Sets the refinement stage after the search, replacing the one of
+    /// [`EstimatorConfig::refine`].
     pub fn set_refiner(&mut self, refiner: Box<dyn Refiner>) {
         self.core.refiner = Some(refiner);
     }
@@ -328,6 +342,7 @@ impl<S: Solver> Core<S> {
             .expect("ε = 0 is valid")
         });
         let mut refinement = Refinement::NotRun;
+        let (mut uncertainty, mut visibility) = (None, Vec::new());
         if let Some(refiner) = self.refiner.as_mut()
             && fitness >= self.threshold
         {
@@ -338,11 +353,12 @@ impl<S: Solver> Core<S> {
             refinement = match refiner.refine(&evidence, &pose) {
                 None => Refinement::Declined,
                 Some(refined) => {
-                    let phi = PoseParams::from_pose(&refined);
+                    let phi = PoseParams::from_pose(&refined.pose);
                     let f = self.model.evaluate(frame.fine(), &phi);
                     extra += 1;
                     if self.policy.keeps(fitness, f) {
-                        (pose, fitness) = (refined, f);
+                        (pose, fitness) = (refined.pose, f);
+                        (uncertainty, visibility) = (refined.uncertainty, refined.visibility);
                         // The refined pose joins the population for the next frame.
                         self.solver.seed(&phi);
                         Refinement::Accepted
@@ -365,6 +381,8 @@ impl<S: Solver> Core<S> {
             elapsed: start.elapsed(),
             stop,
             refinement,
+            uncertainty,
+            visibility,
         }
     }
 }

@@ -13,7 +13,7 @@ use seadock_core::ga::{GaParams, RmGa};
 use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
 use seadock_core::marker::MarkerModel;
 use seadock_core::optim::{Budget, Progress, SearchSpace, Stop, Termination};
-use seadock_core::refine::{FrameEvidence, Refinement, Refiner};
+use seadock_core::refine::{FrameEvidence, RefineMethod, Refined, Refinement, Refiner};
 use seadock_core::vision::ColourModel;
 use seadock_sim::{RenderOptions, Renderer, SceneConfig, StereoPair};
 
@@ -32,12 +32,15 @@ fn render(truth: &MarkerPose, seed: u64) -> StereoPair {
 
 /// The estimator these tests exercise, by the clear-water hue windows: the
 /// mechanics tested here (re-acquisition, refinement, budgets, floods of a
-/// ball's colour) are the colour model's inputs, not its work.
+/// ball's colour) are the colour model's inputs, not its work. Nor do they
+/// refine: what is tested is the search (the refinement seam has its own
+/// refiner below), and a prepared frame has no images to refine on.
 fn estimator(acquisition: AcquisitionConfig, seed: u64) -> PoseEstimator {
     let solver = RmGa::new(GaParams::default(), SearchSpace::default(), seed).unwrap();
     let config = EstimatorConfig {
         colour: ColourModel::HueWindows,
         acquisition,
+        refine: RefineMethod::None,
         ..EstimatorConfig::default()
     };
     PoseEstimator::new(StereoRig::paper(), MarkerModel::default(), config, solver).unwrap()
@@ -106,13 +109,13 @@ fn a_lost_marker_is_acquired_again_and_not_without_reacquisition() {
 struct Propose(MarkerPose, Arc<Mutex<u32>>);
 
 impl Refiner for Propose {
-    fn refine(&mut self, evidence: &FrameEvidence<'_>, _start: &MarkerPose) -> Option<MarkerPose> {
+    fn refine(&mut self, evidence: &FrameEvidence<'_>, _start: &MarkerPose) -> Option<Refined> {
         assert!(
             evidence.images.is_some(),
             "a tracked frame comes with its images"
         );
         *self.1.lock().unwrap() += 1;
-        Some(self.0)
+        Some(Refined::pose_only(self.0))
     }
 }
 

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::estimator::Estimate;
 use crate::geometry::{LeftOptical, MarkerPose, Point};
+use crate::refine::{BallVisibility, PoseUncertainty};
 
 /// A pose as the contract writes it: Σ_M in Σ_H.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -38,6 +39,11 @@ pub struct BallRecord {
     pub name: String,
     /// Its centre, millimetres, left camera optical frame.
     pub center_mm: [f64; 3],
+    /// Whether the refinement found enough of the ball's outline in at
+    /// least one camera ([`BallVisibility::visible`]); absent when no
+    /// refined pose was kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub visible: Option<bool>,
 }
 
 impl BallRecord {
@@ -45,6 +51,27 @@ impl BallRecord {
         BallRecord {
             name: name.to_string(),
             center_mm: p.to_array().map(|v| round(v, 3)),
+            visible: None,
+        }
+    }
+}
+
+/// A pose's uncertainty as the records write it: standard deviations of
+/// the position of Σ_M's origin along Σ_H's axes and of the orientation
+/// about them (the diagonal of [`PoseUncertainty::covariance`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UncertaintyRecord {
+    /// Along Σ_H's x, y, z, millimetres.
+    pub position_sd_mm: [f64; 3],
+    /// About Σ_H's x, y, z, degrees.
+    pub orientation_sd_deg: [f64; 3],
+}
+
+impl From<&PoseUncertainty> for UncertaintyRecord {
+    fn from(u: &PoseUncertainty) -> Self {
+        UncertaintyRecord {
+            position_sd_mm: u.position_sd_mm().map(|v| round(v, 4)),
+            orientation_sd_deg: u.orientation_sd_deg().map(|v| round(v, 5)),
         }
     }
 }
@@ -70,6 +97,11 @@ pub struct EstimateRecord {
     /// default, RM-GA, whose records stay as they always were.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub method: Option<String>,
+    /// The pose's uncertainty, when the refinement measured it; absent
+    /// otherwise (`--refine none`, a frame without a detection, a refined
+    /// pose rejected by Eq. (1)).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<UncertaintyRecord>,
 }
 
 impl From<&Estimate> for EstimateRecord {
@@ -78,11 +110,20 @@ impl From<&Estimate> for EstimateRecord {
             detected: e.detected,
             fitness: round(e.fitness, 6),
             pose: PoseRecord::from(&e.pose),
-            balls: e.balls.iter().map(|(n, p)| BallRecord::new(n, p)).collect(),
+            balls: e
+                .balls
+                .iter()
+                .enumerate()
+                .map(|(i, (n, p))| BallRecord {
+                    visible: e.visibility.get(i).map(BallVisibility::visible),
+                    ..BallRecord::new(n, p)
+                })
+                .collect(),
             generations: e.generations,
             evaluations: e.evaluations,
             elapsed_ms: round(e.elapsed.as_secs_f64() * 1000.0, 3),
             method: None,
+            uncertainty: e.uncertainty.as_ref().map(UncertaintyRecord::from),
         }
     }
 }
@@ -187,6 +228,16 @@ impl<W: Write> RecordSink for JsonLines<W> {
     }
 }
 
+/// The CSV columns of [`UncertaintyRecord`].
+const UNCERTAINTY_COLUMNS: [&str; 6] = [
+    "x_sd_mm",
+    "y_sd_mm",
+    "z_sd_mm",
+    "rx_sd_deg",
+    "ry_sd_deg",
+    "rz_sd_deg",
+];
+
 /// CSV with a header naming every column, ball columns by the balls' names
 /// (`red_x_mm`, …), written by the csv crate: a name with a comma or a quote
 /// is quoted as CSV requires. Numbers are written as Rust prints them.
@@ -218,6 +269,9 @@ impl<W: Write> Csv<W> {
             columns.extend(["x", "y", "z"].map(|axis| format!("{}_{axis}_mm", b.name)));
         }
         columns.extend(["generations", "evaluations", "elapsed_ms"].map(String::from));
+        // The optional fields last, empty where a record has none.
+        columns.extend(UNCERTAINTY_COLUMNS.map(String::from));
+        columns.extend(e.balls.iter().map(|b| format!("{}_visible", b.name)));
         columns
     }
 }
@@ -246,6 +300,20 @@ impl<W: Write> RecordSink for Csv<W> {
             e.evaluations.to_string(),
             e.elapsed_ms.to_string(),
         ]);
+        match &e.uncertainty {
+            Some(u) => row.extend(
+                u.position_sd_mm
+                    .iter()
+                    .chain(&u.orientation_sd_deg)
+                    .map(f64::to_string),
+            ),
+            None => row.extend(UNCERTAINTY_COLUMNS.map(|_| String::new())),
+        }
+        row.extend(
+            e.balls
+                .iter()
+                .map(|b| b.visible.map(|v| v.to_string()).unwrap_or_default()),
+        );
         self.out.write_record(&row).map_err(io)?;
         self.out.flush().map_err(|e| Error::io(&self.name, e))
     }
@@ -280,9 +348,9 @@ mod tests {
     use super::*;
     use std::time::Duration;
 
-    fn record() -> FrameRecord {
+    fn estimate() -> Estimate {
         let pose = MarkerPose::identity();
-        let est = Estimate {
+        Estimate {
             detected: true,
             fitness: 0.8765432,
             pose,
@@ -292,11 +360,16 @@ mod tests {
             elapsed: Duration::from_micros(1234),
             stop: crate::optim::Stop::Budget,
             refinement: crate::refine::Refinement::NotRun,
-        };
+            uncertainty: None,
+            visibility: Vec::new(),
+        }
+    }
+
+    fn record() -> FrameRecord {
         FrameRecord {
             frame: 3,
             t_s: 0.1,
-            estimate: EstimateRecord::from(&est),
+            estimate: EstimateRecord::from(&estimate()),
         }
     }
 
@@ -334,13 +407,61 @@ mod tests {
         assert_eq!(lines.len(), 3);
         assert_eq!(
             lines[0],
-            "frame,t_s,detected,fitness,x_mm,y_mm,z_mm,qw,qx,qy,qz,red_x_mm,red_y_mm,red_z_mm,generations,evaluations,elapsed_ms"
+            "frame,t_s,detected,fitness,x_mm,y_mm,z_mm,qw,qx,qy,qz,red_x_mm,red_y_mm,red_z_mm,generations,evaluations,elapsed_ms,\
+             x_sd_mm,y_sd_mm,z_sd_mm,rx_sd_deg,ry_sd_deg,rz_sd_deg,red_visible"
         );
         assert_eq!(
             lines[1],
-            "3,0.1,true,0.876543,0,0,0,1,0,0,0,1,2,3,10,400,1.234"
+            "3,0.1,true,0.876543,0,0,0,1,0,0,0,1,2,3,10,400,1.234,,,,,,,"
         );
         assert_eq!(lines[1], lines[2]);
+    }
+
+    #[test]
+    fn a_measured_uncertainty_and_visibility_are_written() {
+        use crate::refine::{BallVisibility, PoseUncertainty};
+        let mut covariance = nalgebra::Matrix6::zeros();
+        for (i, v) in [0.04, 0.01, 0.0025].into_iter().enumerate() {
+            covariance[(i, i)] = v;
+            covariance[(i + 3, i + 3)] = (0.1f64 * (i + 1) as f64).to_radians().powi(2);
+        }
+        let e = Estimate {
+            uncertainty: Some(PoseUncertainty { covariance }),
+            visibility: vec![BallVisibility {
+                edge_share: [0.1, 0.2],
+            }],
+            ..estimate()
+        };
+        let r = EstimateRecord::from(&e);
+        let v: serde_json::Value = serde_json::to_value(&r).unwrap();
+        assert_eq!(
+            v["uncertainty"]["position_sd_mm"],
+            serde_json::json!([0.2, 0.1, 0.05])
+        );
+        assert_eq!(
+            v["uncertainty"]["orientation_sd_deg"],
+            serde_json::json!([0.1, 0.2, 0.3])
+        );
+        assert_eq!(v["balls"][0]["visible"], false, "a fifth of its outline");
+        let mut buf = Vec::new();
+        let frame = FrameRecord {
+            frame: 0,
+            t_s: 0.0,
+            estimate: r,
+        };
+        Csv::new(&mut buf, "mem").write(&frame).unwrap();
+        let text = String::from_utf8(buf).unwrap();
+        assert!(
+            text.lines()
+                .nth(1)
+                .unwrap()
+                .ends_with(",0.2,0.1,0.05,0.1,0.2,0.3,false"),
+            "{text}"
+        );
+        // Without them the JSON has neither field.
+        let plain = serde_json::to_value(EstimateRecord::from(&estimate())).unwrap();
+        assert!(plain.get("uncertainty").is_none());
+        assert!(plain["balls"][0].get("visible").is_none());
     }
 
     #[test]

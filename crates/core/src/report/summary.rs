@@ -73,6 +73,7 @@ pub struct ErrorSummary {
 ///         evaluations: 4000,
 ///         elapsed_ms: 1.0,
 ///         method: None,
+///         uncertainty: None,
 ///     },
 /// };
 /// let records = [record(0, 0.1), record(1, 0.9), record(2, 0.8), record(3, 0.95)];
@@ -176,11 +177,13 @@ mod tests {
                 balls: vec![BallRecord {
                     name: "red".into(),
                     center_mm: [x_mm, 0.0, 600.0],
+                    visible: None,
                 }],
                 generations: 10 * frame as u64,
                 evaluations: 400,
                 elapsed_ms: 1.0,
                 method: None,
+                uncertainty: None,
             },
         }
     }
@@ -197,6 +200,7 @@ mod tests {
             balls: vec![BallRecord {
                 name: "red".into(),
                 center_mm: [0.0, 0.0, 600.0],
+                visible: None,
             }],
         }
     }

@@ -1,0 +1,570 @@
+//! The edge refiner: every ball's silhouette edge, found to a fraction of a
+//! pixel in the raw images of both cameras, fitted over the 6-DOF pose.
+//!
+//! **Measurement.** At the current pose each ball is a sphere of known
+//! radius whose silhouette is the cone of rays tangent to it. For each of
+//! [`EdgeConfig::normals_per_ball`] rays around that cone the refiner takes
+//! the outline's pixel in the raw image (through the camera's distortion)
+//! and the outline's normal there, and samples the raw colour bilinearly
+//! along the normal, inside to outside. The profile is read relative to its
+//! own two ends: the colour inside the ball and the colour of the local
+//! background beyond it, whatever the water, the panel or the light make
+//! them. The edge is where the colour, projected on the line from the
+//! background's to the ball's, is half way between them: for any symmetric
+//! blur (optics, forward scatter, anti-aliasing) that is the silhouette. Its
+//! sub-pixel position comes from the interpolated profile.
+//!
+//! **Outliers are not evidence.** A normal is dropped where its profile
+//! leaves the image (a ball cut by the border), where a nearer ball covers
+//! it, where the two ends differ by less than sensor noise (a ball's shaded
+//! side against dark water), or where the colour inside looks more like the
+//! ball's background than like the ball (an occluder across the outline).
+//! The fit then rejects residuals beyond a few robust standard deviations
+//! and weighs the rest by Huber's loss.
+//!
+//! **Residual.** A found edge pixel is a ray `d`; the sphere at centre `C`
+//! (optical frame) and radius `r` is tangent to it when the angle between
+//! `d` and `C` equals `asin(r / |C|)`. The residual is the difference of
+//! the two angles, in pixels (times the focal length): exact under
+//! perspective and for any lens model the camera can invert, and defined
+//! for a ball seen in one camera only, which still constrains the pose.
+//!
+//! **Fit.** The residuals of all balls in both cameras are minimised over
+//! the pose by [`super::solver`]; the edges are measured again around the
+//! new pose and the fit repeated, for [`EdgeConfig::rounds`]. The
+//! covariance is `s² (Jᵀ W J)⁻¹` of the last round, widened by the
+//! correlation of neighbouring normals (their profiles overlap, so they are
+//! not independent measurements).
+
+use image::RgbImage;
+use nalgebra::{Matrix3, Point3, Vector3, Vector6};
+
+use super::solver::{self, Loss, Pose, Residuals};
+use super::{BallVisibility, FrameEvidence, PoseUncertainty, Refined, Refiner};
+use crate::camera::{Camera, Pixel, Side, StereoRig};
+use crate::geometry::MarkerPose;
+use crate::marker::MarkerModel;
+
+/// Settings of the [`EdgeRefiner`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct EdgeConfig {
+    /// Normals sampled around each ball's outline in each camera.
+    pub normals_per_ball: usize,
+    /// Times the edges are measured again around the refined pose.
+    pub rounds: usize,
+    /// Gauss–Newton steps per round.
+    pub iterations: usize,
+    /// Half-length of a profile as a share of the ball's apparent radius…
+    pub search_share: f64,
+    /// …but at least this many pixels…
+    pub min_search_px: f64,
+    /// …and at most this many.
+    pub max_search_px: f64,
+    /// The least colour difference between a profile's two ends, 8-bit
+    /// levels (Euclidean over the channels), that is an edge, not noise.
+    pub min_contrast_levels: f64,
+    /// Where the loss turns from quadratic to linear, pixels.
+    pub huber_px: f64,
+    /// Residuals beyond this many robust standard deviations are outliers…
+    pub outlier_sigmas: f64,
+    /// …and never fewer pixels than this.
+    pub min_outlier_px: f64,
+    /// Length along the outline over which neighbouring edge measurements
+    /// are correlated, pixels: normals closer than this count as one in the
+    /// covariance.
+    pub correlation_px: f64,
+}
+
+impl Default for EdgeConfig {
+    fn default() -> Self {
+        EdgeConfig {
+            normals_per_ball: 64,
+            rounds: 3,
+            iterations: 8,
+            search_share: 0.3,
+            min_search_px: 3.0,
+            max_search_px: 8.0,
+            min_contrast_levels: 6.0,
+            huber_px: 0.5,
+            outlier_sigmas: 3.0,
+            min_outlier_px: 1.0,
+            correlation_px: 2.0,
+        }
+    }
+}
+
+/// Profile samples per pixel along a normal.
+const SAMPLES_PER_PX: f64 = 2.0;
+/// Half-width of the window around the steepest fall of a profile whose
+/// centroid is the edge, pixels: wide enough for a blurred edge, narrow
+/// enough to leave a neighbouring edge out.
+const EDGE_WINDOW_PX: f64 = 2.0;
+
+/// One camera as the refiner uses it.
+#[derive(Debug, Clone)]
+struct View {
+    camera: Camera,
+    /// Σ_H → optical.
+    rotation: Matrix3<f64>,
+    translation: Vector3<f64>,
+    /// √(fx fy): radians to pixels.
+    f_px: f64,
+}
+
+/// One found edge: the ray through it, in its camera's optical frame.
+#[derive(Debug, Clone, Copy)]
+struct Edge {
+    ball: usize,
+    side: usize,
+    ray: Vector3<f64>,
+}
+
+/// The refiner on sub-pixel silhouette edges (see the module documentation).
+///
+/// ```
+/// use seadock_core::camera::StereoRig;
+/// use seadock_core::marker::MarkerModel;
+/// use seadock_core::refine::{EdgeConfig, EdgeRefiner, FrameEvidence, Refiner};
+/// use seadock_core::vision::StereoFrame;
+/// use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
+///
+/// let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
+/// let mut refiner = EdgeRefiner::new(&rig, &marker, EdgeConfig::default());
+/// // Blank images have no edges: nothing to refine.
+/// let blank = image::RgbImage::new(640, 480);
+/// let classes = StereoFrame::for_rig(&rig);
+/// let evidence = FrameEvidence { images: Some([&blank, &blank]), classes: &classes };
+/// let pose = MarkerPose::from_parts(
+///     nalgebra::Vector3::new(500.0, 0.0, 0.0),
+///     rotation_from_rpy_deg(0.0, 0.0, 0.0),
+/// );
+/// assert!(refiner.refine(&evidence, &pose).is_none());
+/// ```
+pub struct EdgeRefiner {
+    views: [View; 2],
+    /// Ball centres in Σ_M, millimetres, and radii.
+    balls: Vec<(Vector3<f64>, f64)>,
+    config: EdgeConfig,
+    edges: Vec<Edge>,
+    profile: Vec<[f32; 3]>,
+}
+
+impl EdgeRefiner {
+    /// A refiner for `rig` and `marker`.
+    pub fn new(rig: &StereoRig, marker: &MarkerModel, config: EdgeConfig) -> Self {
+        let view = |side: Side| {
+            let camera = rig.camera(side).clone();
+            let k = *camera.intrinsics();
+            let pose = rig.camera_from_vehicle(side);
+            View {
+                camera,
+                rotation: pose.rotation_matrix(),
+                translation: pose.translation_mm(),
+                f_px: (k.fx * k.fy).sqrt(),
+            }
+        };
+        EdgeRefiner {
+            views: [view(Side::Left), view(Side::Right)],
+            balls: marker
+                .balls()
+                .iter()
+                .map(|b| (b.center.mm().coords, b.radius_mm()))
+                .collect(),
+            config,
+            edges: Vec::new(),
+            profile: Vec::new(),
+        }
+    }
+
+    /// Each ball's centre in each camera's optical frame at `pose`.
+    fn centres(&self, pose: &Pose) -> Vec<[Vector3<f64>; 2]> {
+        self.balls
+            .iter()
+            .map(|(m, _)| {
+                let h = pose.rotation * m + pose.translation;
+                std::array::from_fn(|s| self.views[s].rotation * h + self.views[s].translation)
+            })
+            .collect()
+    }
+
+    /// Measures every ball's edges in both images around `pose` into
+    /// `self.edges`.
+    fn measure(&mut self, images: [&RgbImage; 2], pose: &Pose) {
+        self.edges.clear();
+        let centres = self.centres(pose);
+        for side in 0..2 {
+            for ball in 0..self.balls.len() {
+                self.measure_ball(images[side], side, ball, &centres);
+            }
+        }
+    }
+
+    fn measure_ball(
+        &mut self,
+        image: &RgbImage,
+        side: usize,
+        ball: usize,
+        centres: &[[Vector3<f64>; 2]],
+    ) {
+        let view = &self.views[side];
+        let c = centres[ball][side];
+        let r = self.balls[ball].1;
+        let dist = c.norm();
+        if !(c.z > r && dist > r) {
+            return;
+        }
+        let alpha = (r / dist).asin();
+        let axis = c / dist;
+        let e1 = axis
+            .cross(&if axis.x.abs() < 0.9 {
+                Vector3::x()
+            } else {
+                Vector3::y()
+            })
+            .normalize();
+        let e2 = axis.cross(&e1);
+        let rho_px = view.f_px * alpha.tan();
+        let cfg = &self.config;
+        let half = (cfg.search_share * rho_px).clamp(cfg.min_search_px, cfg.max_search_px);
+        let n_samples = (2.0 * half * SAMPLES_PER_PX).round() as usize + 1;
+        let step = 2.0 * half / (n_samples - 1) as f64;
+        // Nearer balls whose silhouettes may cover this one's outline.
+        let nearer: Vec<(Vector3<f64>, f64)> = (0..self.balls.len())
+            .filter(|&o| o != ball && centres[o][side].norm() < dist)
+            .filter_map(|o| {
+                let co = centres[o][side];
+                let d = co.norm();
+                (d > self.balls[o].1).then(|| (co / d, (self.balls[o].1 / d).asin()))
+            })
+            .collect();
+        let margin = (half + 1.0) / view.f_px;
+        let first = self.edges.len();
+        let mut insides: Vec<[f32; 3]> = Vec::with_capacity(cfg.normals_per_ball);
+        let mut outsides: Vec<[f32; 3]> = Vec::with_capacity(cfg.normals_per_ball);
+        let eps = 1.0 / view.f_px;
+        for k in 0..cfg.normals_per_ball {
+            let phi = k as f64 / cfg.normals_per_ball as f64 * std::f64::consts::TAU;
+            let u = e1 * phi.cos() + e2 * phi.sin();
+            let ray_at = |beta: f64| axis * beta.cos() + u * beta.sin();
+            let d0 = ray_at(alpha);
+            if nearer
+                .iter()
+                .any(|(a, alpha_o)| d0.dot(a).clamp(-1.0, 1.0).acos() < alpha_o + margin)
+            {
+                continue;
+            }
+            let (Some(p0), Some(p1)) = (project(view, &d0), project(view, &ray_at(alpha + eps)))
+            else {
+                continue;
+            };
+            let (nu, nv) = (p1.u - p0.u, p1.v - p0.v);
+            let len = nu.hypot(nv);
+            if !(len > 1e-6) {
+                continue;
+            }
+            let (nu, nv) = (nu / len, nv / len);
+            let at = |s: f64| (p0.u + s * nu, p0.v + s * nv);
+            let (a, b) = (at(-half), at(half));
+            if !(inside_image(image, a) && inside_image(image, b)) {
+                continue;
+            }
+            self.profile.clear();
+            for j in 0..n_samples {
+                let (x, y) = at(-half + j as f64 * step);
+                self.profile.push(bilinear(image, x, y));
+            }
+            let Some((s, inside, outside)) = edge_in_profile(
+                &self.profile,
+                step,
+                half,
+                self.config.min_contrast_levels as f32,
+            ) else {
+                continue;
+            };
+            let (x, y) = at(s);
+            let Some(ray) = view.camera.ray(Pixel { u: x, v: y }) else {
+                continue;
+            };
+            self.edges.push(Edge { ball, side, ray });
+            insides.push(inside);
+            outsides.push(outside);
+        }
+        // An edge whose inside looks more like the background than like the
+        // ball is an occluder's or a distractor's.
+        if insides.is_empty() {
+            return;
+        }
+        let (ball_colour, background) = (median_colour(&insides), median_colour(&outsides));
+        let mut kept = first;
+        for i in 0..insides.len() {
+            let inside = insides[i];
+            if distance(inside, ball_colour) <= distance(inside, background) {
+                self.edges[kept] = self.edges[first + i];
+                kept += 1;
+            }
+        }
+        self.edges.truncate(kept);
+    }
+
+    /// The pose fitted to the measured edges from `start`, with the robust
+    /// loss's outlier cut set from the residuals there.
+    fn fit(&self, start: Pose) -> Option<(solver::Solution, f64)> {
+        let problem = EdgeResiduals {
+            refiner: self,
+            edges: &self.edges,
+        };
+        // The outlier cut from the residuals' median absolute value.
+        let mut residuals = Vec::with_capacity(self.edges.len());
+        problem.each(&start, &mut |e, _| residuals.push(e.abs()));
+        if residuals.len() < 6 {
+            return None;
+        }
+        let mid = residuals.len() / 2;
+        let mad = *residuals.select_nth_unstable_by(mid, f64::total_cmp).1;
+        let loss = Loss {
+            huber: self.config.huber_px,
+            cut: (self.config.outlier_sigmas * 1.4826 * mad).max(self.config.min_outlier_px),
+        };
+        let solution = solver::minimise(&problem, start, &loss, self.config.iterations)?;
+        Some((solution, loss.cut))
+    }
+
+    /// Inlier edges per ball and camera at `pose` for the loss's cut.
+    fn visibility(&self, pose: &Pose, cut: f64) -> Vec<BallVisibility> {
+        let problem = EdgeResiduals {
+            refiner: self,
+            edges: &self.edges,
+        };
+        let mut counts = vec![[0usize; 2]; self.balls.len()];
+        let mut k = 0;
+        problem.each(pose, &mut |e, _| {
+            if e.abs() <= cut {
+                let edge = &self.edges[k];
+                counts[edge.ball][edge.side] += 1;
+            }
+            k += 1;
+        });
+        let n = self.config.normals_per_ball as f64;
+        counts
+            .iter()
+            .map(|c| BallVisibility {
+                edge_share: c.map(|c| c as f64 / n),
+            })
+            .collect()
+    }
+}
+
+/// The found edges' residuals over a pose.
+struct EdgeResiduals<'a> {
+    refiner: &'a EdgeRefiner,
+    edges: &'a [Edge],
+}
+
+impl Residuals for EdgeResiduals<'_> {
+    fn each(&self, pose: &Pose, sink: &mut dyn FnMut(f64, &Vector6<f64>)) {
+        let r = self.refiner;
+        // Each ball's centre in Σ_H, and its offset from the marker's origin.
+        let placed: Vec<(Vector3<f64>, Vector3<f64>)> = r
+            .balls
+            .iter()
+            .map(|(m, _)| {
+                let rm = pose.rotation * m;
+                (rm + pose.translation, rm)
+            })
+            .collect();
+        for edge in self.edges {
+            let view = &r.views[edge.side];
+            let (h, rm) = placed[edge.ball];
+            let radius = r.balls[edge.ball].1;
+            let c = view.rotation * h + view.translation;
+            let dist = c.norm();
+            let cos = (edge.ray.dot(&c) / dist).clamp(-1.0, 1.0);
+            let sin = (1.0 - cos * cos).sqrt().max(1e-12);
+            let ratio = (radius / dist).min(1.0 - 1e-12);
+            let residual = view.f_px * (cos.acos() - ratio.asin());
+            // d θ / d C and d α / d C (θ the ray's angle to the centre, α
+            // the cone's half-angle).
+            let d_cos = edge.ray / dist - c * (edge.ray.dot(&c) / (dist * dist * dist));
+            let d_theta = -d_cos / sin;
+            let d_alpha = -c * (radius / (dist * dist * dist * (1.0 - ratio * ratio).sqrt()));
+            let d_c = (d_theta - d_alpha) * view.f_px;
+            // C = R_s (R m + t) + t_s: d C / d δ = R_s, d C / d ω = −R_s [R m]×.
+            let d_h = view.rotation.transpose() * d_c;
+            let d_omega = rm.cross(&d_h);
+            let j = Vector6::new(d_h.x, d_h.y, d_h.z, d_omega.x, d_omega.y, d_omega.z);
+            sink(residual, &j);
+        }
+    }
+}
+
+impl Refiner for EdgeRefiner {
+    fn refine(&mut self, evidence: &FrameEvidence<'_>, start: &MarkerPose) -> Option<Refined> {
+        let images = evidence.images?;
+        let mut pose = Pose {
+            rotation: start.rotation(),
+            translation: start.translation_mm(),
+        };
+        for _ in 0..self.config.rounds.max(1) {
+            self.measure(images, &pose);
+            pose = self.fit(pose)?.0.pose;
+        }
+        // The covariance and visibility from the edges found at the final pose.
+        self.measure(images, &pose);
+        let (final_fit, cut) = self.fit(pose)?;
+        let visibility = self.visibility(&final_fit.pose, cut);
+        let seen = visibility.iter().filter(|v| v.visible()).count();
+        if seen < 3.min(self.balls.len()) {
+            return None;
+        }
+        let inflation = self.correlation_inflation(&final_fit.pose);
+        let refined = MarkerPose::from_parts(final_fit.pose.translation, final_fit.pose.rotation);
+        Some(Refined {
+            pose: refined,
+            uncertainty: Some(PoseUncertainty {
+                covariance: final_fit.covariance * inflation,
+            }),
+            visibility,
+        })
+    }
+}
+
+impl EdgeRefiner {
+    /// How many normals measure one independent edge: the outline of the
+    /// nearest ball divided among its normals, against the correlation
+    /// length, at least 1.
+    fn correlation_inflation(&self, pose: &Pose) -> f64 {
+        let centres = self.centres(pose);
+        let rho = centres
+            .iter()
+            .zip(&self.balls)
+            .flat_map(|(c, (_, r))| {
+                (0..2).map(move |s| self.views[s].f_px * r / c[s].norm().max(*r))
+            })
+            .fold(0.0, f64::max);
+        let spacing = std::f64::consts::TAU * rho / self.config.normals_per_ball as f64;
+        (self.config.correlation_px / spacing).max(1.0)
+    }
+}
+
+/// The raw pixel of ray `d` (optical frame), distortion included.
+fn project(view: &View, d: &Vector3<f64>) -> Option<Pixel> {
+    view.camera
+        .project(&crate::geometry::Point::<crate::geometry::Optical>::from_mm(Point3::from(*d)))
+}
+
+/// Whether bilinear sampling at `(x, y)` stays on the image.
+fn inside_image(image: &RgbImage, (x, y): (f64, f64)) -> bool {
+    x >= 0.0 && y >= 0.0 && x < (image.width() - 1) as f64 && y < (image.height() - 1) as f64
+}
+
+/// The colour at `(x, y)` (pixel centres at integers), interpolated
+/// bilinearly; the caller keeps `(x, y)` inside the image.
+fn bilinear(image: &RgbImage, x: f64, y: f64) -> [f32; 3] {
+    let (x0, y0) = (x.floor(), y.floor());
+    let (fx, fy) = ((x - x0) as f32, (y - y0) as f32);
+    let (x0, y0) = (x0 as usize, y0 as usize);
+    let w = image.width() as usize;
+    let raw = image.as_raw();
+    let px = |x: usize, y: usize, k: usize| raw[(y * w + x) * 3 + k] as f32;
+    std::array::from_fn(|k| {
+        let top = px(x0, y0, k) * (1.0 - fx) + px(x0 + 1, y0, k) * fx;
+        let bottom = px(x0, y0 + 1, k) * (1.0 - fx) + px(x0 + 1, y0 + 1, k) * fx;
+        top * (1.0 - fy) + bottom * fy
+    })
+}
+
+/// The edge in a profile sampled every `step` pixels from `-half` (inside)
+/// to `half` (outside): the offset where the colour, projected on the line
+/// from the outer quarter's mean to the inner quarter's, crosses half way,
+/// nearest the predicted edge; with the two means. `None` when the ends
+/// differ by less than `min_contrast` levels or the profile never crosses.
+fn edge_in_profile(
+    profile: &[[f32; 3]],
+    step: f64,
+    half: f64,
+    min_contrast: f32,
+) -> Option<(f64, [f32; 3], [f32; 3])> {
+    let n = profile.len();
+    let quarter = (n / 4).max(1);
+    let mean = |s: &[[f32; 3]]| -> [f32; 3] {
+        let k = s.len() as f32;
+        std::array::from_fn(|c| s.iter().map(|p| p[c]).sum::<f32>() / k)
+    };
+    let (inside, outside) = (mean(&profile[..quarter]), mean(&profile[n - quarter..]));
+    let delta: [f32; 3] = std::array::from_fn(|c| inside[c] - outside[c]);
+    let norm2: f32 = delta.iter().map(|d| d * d).sum();
+    if norm2 < min_contrast * min_contrast {
+        return None;
+    }
+    let level = |p: &[f32; 3]| -> f32 {
+        (0..3).map(|c| (p[c] - outside[c]) * delta[c]).sum::<f32>() / norm2
+    };
+    // The fall of the level between neighbouring samples, at their middle.
+    let levels: Vec<f32> = profile.iter().map(level).collect();
+    let fall: Vec<f32> = levels.windows(2).map(|w| w[0] - w[1]).collect();
+    let (peak, &top) = fall.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
+    if top <= 0.0 {
+        return None;
+    }
+    // The centroid of the fall over a window around its peak, above the
+    // profile's slow slope (shading inside the ball, a gradient in the
+    // water): for a symmetric blur it is the edge, wherever in the window
+    // the peak sample happens to lie.
+    let window = (EDGE_WINDOW_PX / step).round() as usize;
+    let (lo, hi) = (
+        peak.saturating_sub(window),
+        (peak + window).min(fall.len() - 1),
+    );
+    let mut sorted = fall.clone();
+    sorted.sort_by(f32::total_cmp);
+    let slope = sorted[sorted.len() / 2].max(0.0);
+    let (mut sum, mut moment) = (0.0f64, 0.0f64);
+    for (j, &g) in fall.iter().enumerate().take(hi + 1).skip(lo) {
+        let g = (g - slope).max(0.0) as f64;
+        sum += g;
+        moment += g * (-half + (j as f64 + 0.5) * step);
+    }
+    let best = (sum > 0.0).then(|| moment / sum);
+    best.map(|s| (s, inside, outside))
+}
+
+/// The per-channel median of colours.
+fn median_colour(colours: &[[f32; 3]]) -> [f32; 3] {
+    let mut channel = Vec::with_capacity(colours.len());
+    std::array::from_fn(|k| {
+        channel.clear();
+        channel.extend(colours.iter().map(|c| c[k]));
+        let mid = channel.len() / 2;
+        *channel.select_nth_unstable_by(mid, f32::total_cmp).1
+    })
+}
+
+fn distance(a: [f32; 3], b: [f32; 3]) -> f32 {
+    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f32>().sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_blurred_step_is_found_between_samples() {
+        // A ball colour giving way to water over a ramp centred at +0.3 px.
+        let (ball, water) = ([200.0f32, 40.0, 40.0], [40.0f32, 90.0, 120.0]);
+        let half = 4.0;
+        let step = 0.5;
+        let profile: Vec<[f32; 3]> = (0..17)
+            .map(|j| {
+                let s = -half + j as f64 * step;
+                let t = ((s - 0.3) / 2.0 + 0.5).clamp(0.0, 1.0) as f32;
+                std::array::from_fn(|k| ball[k] * (1.0 - t) + water[k] * t)
+            })
+            .collect();
+        let (s, inside, _) = edge_in_profile(&profile, step, half, 6.0).unwrap();
+        assert!((s - 0.3).abs() < 1e-6, "edge at {s}");
+        assert_eq!(inside, ball);
+        // Flat: no edge.
+        let flat = vec![water; 17];
+        assert!(edge_in_profile(&flat, step, half, 6.0).is_none());
+    }
+}

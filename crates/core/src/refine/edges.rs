@@ -147,6 +147,8 @@ pub struct EdgeRefiner {
     config: EdgeConfig,
     edges: Vec<Edge>,
     profile: Vec<[f32; 3]>,
+    /// 8-bit sRGB values in linear light, 0–255.
+    linear: [f32; 256],
 }
 
 impl EdgeRefiner {
@@ -173,6 +175,7 @@ impl EdgeRefiner {
             config,
             edges: Vec::new(),
             profile: Vec::new(),
+            linear: srgb_to_linear(),
         }
     }
 
@@ -271,7 +274,7 @@ impl EdgeRefiner {
             self.profile.clear();
             for j in 0..n_samples {
                 let (x, y) = at(-half + j as f64 * step);
-                self.profile.push(bilinear(image, x, y));
+                self.profile.push(bilinear(image, &self.linear, x, y));
             }
             let Some((s, inside, outside)) = edge_in_profile(
                 &self.profile,
@@ -457,19 +460,35 @@ fn inside_image(image: &RgbImage, (x, y): (f64, f64)) -> bool {
     x >= 0.0 && y >= 0.0 && x < (image.width() - 1) as f64 && y < (image.height() - 1) as f64
 }
 
-/// The colour at `(x, y)` (pixel centres at integers), interpolated
-/// bilinearly; the caller keeps `(x, y)` inside the image.
-fn bilinear(image: &RgbImage, x: f64, y: f64) -> [f32; 3] {
+/// The colour at `(x, y)` (pixel centres at integers) in linear light,
+/// interpolated bilinearly; the caller keeps `(x, y)` inside the image.
+fn bilinear(image: &RgbImage, linear: &[f32; 256], x: f64, y: f64) -> [f32; 3] {
     let (x0, y0) = (x.floor(), y.floor());
     let (fx, fy) = ((x - x0) as f32, (y - y0) as f32);
     let (x0, y0) = (x0 as usize, y0 as usize);
     let w = image.width() as usize;
     let raw = image.as_raw();
-    let px = |x: usize, y: usize, k: usize| raw[(y * w + x) * 3 + k] as f32;
+    let px = |x: usize, y: usize, k: usize| linear[raw[(y * w + x) * 3 + k] as usize];
     std::array::from_fn(|k| {
         let top = px(x0, y0, k) * (1.0 - fx) + px(x0 + 1, y0, k) * fx;
         let bottom = px(x0, y0 + 1, k) * (1.0 - fx) + px(x0 + 1, y0 + 1, k) * fx;
         top * (1.0 - fy) + bottom * fy
+    })
+}
+
+/// The sRGB transfer function undone (IEC 61966-2-1: linear below 0.04045,
+/// a 2.4 power above), on the 0–255 scale: a lens's blur and a pixel's area
+/// mix light, so an edge is half way in linear light, not in the encoded
+/// values an 8-bit camera writes.
+fn srgb_to_linear() -> [f32; 256] {
+    std::array::from_fn(|v| {
+        let c = v as f32 / 255.0;
+        let l = if c <= 0.04045 {
+            c / 12.92
+        } else {
+            ((c + 0.055) / 1.055).powf(2.4)
+        };
+        255.0 * l
     })
 }
 

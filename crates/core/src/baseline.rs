@@ -312,7 +312,7 @@ impl BlobEstimator {
                                 .model
                                 .evaluate(frame, &PoseParams::from_pose(&refined.pose));
                             evaluations += 1;
-                            if self.policy.keeps(fitness, f) {
+                            if self.policy.keeps(fitness, f) && f >= self.config.threshold {
                                 (pose, fitness) = (refined.pose, f);
                                 (uncertainty, visibility) =
                                     (refined.uncertainty, refined.visibility);

@@ -356,7 +356,7 @@ impl<S: Solver> Core<S> {
                     let phi = PoseParams::from_pose(&refined.pose);
                     let f = self.model.evaluate(frame.fine(), &phi);
                     extra += 1;
-                    if self.policy.keeps(fitness, f) {
+                    if self.policy.keeps(fitness, f) && f >= self.threshold {
                         (pose, fitness) = (refined.pose, f);
                         (uncertainty, visibility) = (refined.uncertainty, refined.visibility);
                         // The refined pose joins the population for the next frame.

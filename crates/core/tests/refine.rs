@@ -181,7 +181,11 @@ fn explore() {
         .unwrap_or_else(|_| "edges".into())
         .parse()
         .unwrap();
-    let [rmga, blob] = run(&water, n, [350.0, 800.0], 100, refine);
+    let far: f64 = std::env::var("FAR")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(800.0);
+    let [rmga, blob] = run(&water, n, [350.0, far], 100, refine);
     summary("rmga", &rmga);
     summary("blob", &blob);
     coverage("rmga", &rmga);
@@ -194,13 +198,25 @@ fn debug_direct() {
     use seadock_core::refine::{EdgeConfig, EdgeRefiner, FrameEvidence, Refiner};
     use seadock_core::vision::StereoFrame;
     let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
-    let renderer = Renderer::new(rig.clone(), marker.clone(), &SceneConfig::default());
+    let water = std::env::var("WATER").unwrap_or_else(|_| "clear".into());
+    let scene = SceneConfig {
+        water: water.parse::<WaterConfig>().unwrap(),
+        ..SceneConfig::default()
+    };
+    let renderer = Renderer::new(rig.clone(), marker.clone(), &scene);
     let mut refiner = EdgeRefiner::new(&rig, &marker, EdgeConfig::default());
     let classes = StereoFrame::for_rig(&rig);
     for k in 0..8u64 {
         let mut rng = Pcg64Mcg::seed_from_u64(100 + k);
-        let truth = PoseSampler::default().sample(&mut rng, &rig, &marker);
+        let truth = PoseSampler {
+            x_mm: [350.0, 600.0],
+            ..PoseSampler::default()
+        }
+        .sample(&mut rng, &rig, &marker);
         let pair = renderer.render(&truth, &RenderOptions::default(), k);
+        if k == 0 {
+            pair.left.save("/tmp/dbg_left.png").unwrap();
+        }
         let start = MarkerPose::from_parts(
             truth.translation_mm() + nalgebra::Vector3::new(1.0, -0.8, 0.6),
             nalgebra::UnitQuaternion::from_scaled_axis(nalgebra::Vector3::new(0.01, -0.01, 0.005))

@@ -73,6 +73,12 @@ pub struct EdgeConfig {
     /// are correlated, pixels: normals closer than this count as one in the
     /// covariance.
     pub correlation_px: f64,
+    /// Whether each ball's outline in each camera may be larger or smaller
+    /// than the sphere's (a blur, a halo, another camera's tone curve move
+    /// the found edge by the same amount all round): its size offset is
+    /// then a free parameter of that outline, and depth comes from the two
+    /// cameras' disagreement on the ball's centre alone.
+    pub free_outline_size: bool,
 }
 
 impl Default for EdgeConfig {
@@ -88,7 +94,8 @@ impl Default for EdgeConfig {
             huber_px: 0.5,
             outlier_sigmas: 3.0,
             min_outlier_px: 1.0,
-            correlation_px: 2.0,
+            correlation_px: 5.0,
+            free_outline_size: true,
         }
     }
 }
@@ -99,6 +106,21 @@ const SAMPLES_PER_PX: f64 = 2.0;
 /// centroid is the edge, pixels: wide enough for a blurred edge, narrow
 /// enough to leave a neighbouring edge out.
 const EDGE_WINDOW_PX: f64 = 2.0;
+
+/// How far from the predicted outline an edge is looked for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Reach {
+    /// The configured profile: a sharp or mildly blurred edge.
+    Sharp,
+    /// [`BLURRED_REACH`] times longer, with a wider window and half the
+    /// contrast: an edge spread by forward scatter.
+    Blurred,
+}
+
+/// How much longer a profile is for an edge that the sharp profile missed.
+const BLURRED_REACH: f64 = 2.5;
+/// Offset of the lines beside a blurred edge's normal, pixels.
+const BESIDE_PX: f64 = 1.5;
 
 /// One camera as the refiner uses it.
 #[derive(Debug, Clone)]
@@ -146,6 +168,8 @@ pub struct EdgeRefiner {
     balls: Vec<(Vector3<f64>, f64)>,
     config: EdgeConfig,
     edges: Vec<Edge>,
+    /// Whether the last measurement looked for a blurred edge anywhere.
+    blurred: bool,
     profile: Vec<[f32; 3]>,
     /// 8-bit sRGB values in linear light, 0–255.
     linear: [f32; 256],
@@ -174,6 +198,7 @@ impl EdgeRefiner {
                 .collect(),
             config,
             edges: Vec::new(),
+            blurred: false,
             profile: Vec::new(),
             linear: srgb_to_linear(),
         }
@@ -194,10 +219,20 @@ impl EdgeRefiner {
     /// `self.edges`.
     fn measure(&mut self, images: [&RgbImage; 2], pose: &Pose) {
         self.edges.clear();
+        self.blurred = false;
         let centres = self.centres(pose);
+        let enough = (BallVisibility::MIN_SHARE * self.config.normals_per_ball as f64) as usize;
         for side in 0..2 {
             for ball in 0..self.balls.len() {
-                self.measure_ball(images[side], side, ball, &centres);
+                let before = self.edges.len();
+                self.measure_ball(images[side], side, ball, &centres, Reach::Sharp);
+                if self.edges.len() - before < enough {
+                    // Too little found: perhaps an edge blurred wider than
+                    // the profile (turbid water), looked for again.
+                    self.edges.truncate(before);
+                    self.blurred = true;
+                    self.measure_ball(images[side], side, ball, &centres, Reach::Blurred);
+                }
             }
         }
     }
@@ -208,6 +243,7 @@ impl EdgeRefiner {
         side: usize,
         ball: usize,
         centres: &[[Vector3<f64>; 2]],
+        reach: Reach,
     ) {
         let view = &self.views[side];
         let c = centres[ball][side];
@@ -228,7 +264,20 @@ impl EdgeRefiner {
         let e2 = axis.cross(&e1);
         let rho_px = view.f_px * alpha.tan();
         let cfg = &self.config;
-        let half = (cfg.search_share * rho_px).clamp(cfg.min_search_px, cfg.max_search_px);
+        let (half, window_px, min_contrast) = match reach {
+            Reach::Sharp => (
+                (cfg.search_share * rho_px).clamp(cfg.min_search_px, cfg.max_search_px),
+                EDGE_WINDOW_PX,
+                cfg.min_contrast_levels,
+            ),
+            Reach::Blurred => {
+                let half = (BLURRED_REACH * cfg.search_share * rho_px).clamp(
+                    BLURRED_REACH * cfg.min_search_px,
+                    BLURRED_REACH * cfg.max_search_px,
+                );
+                (half, 0.5 * half, 0.5 * cfg.min_contrast_levels)
+            }
+        };
         let n_samples = (2.0 * half * SAMPLES_PER_PX).round() as usize + 1;
         let step = 2.0 * half / (n_samples - 1) as f64;
         // Nearer balls whose silhouettes may cover this one's outline.
@@ -272,15 +321,33 @@ impl EdgeRefiner {
                 continue;
             }
             self.profile.clear();
+            // A blurred edge is averaged over lines beside the normal too.
+            let lines: &[f64] = match reach {
+                Reach::Sharp => &[0.0],
+                Reach::Blurred => &[-BESIDE_PX, 0.0, BESIDE_PX],
+            };
+            if lines.iter().any(|&o| {
+                !(inside_image(image, (a.0 - o * nv, a.1 + o * nu))
+                    && inside_image(image, (b.0 - o * nv, b.1 + o * nu)))
+            }) {
+                continue;
+            }
             for j in 0..n_samples {
                 let (x, y) = at(-half + j as f64 * step);
-                self.profile.push(bilinear(image, &self.linear, x, y));
+                let mut sum = [0.0f32; 3];
+                for &o in lines {
+                    let c = bilinear(image, &self.linear, x - o * nv, y + o * nu);
+                    (0..3).for_each(|k| sum[k] += c[k]);
+                }
+                self.profile.push(sum.map(|v| v / lines.len() as f32));
             }
             let Some((s, inside, outside)) = edge_in_profile(
                 &self.profile,
                 step,
                 half,
-                self.config.min_contrast_levels as f32,
+                min_contrast as f32,
+                window_px,
+                reach,
             ) else {
                 continue;
             };
@@ -375,27 +442,62 @@ impl Residuals for EdgeResiduals<'_> {
                 (rm + pose.translation, rm)
             })
             .collect();
-        for edge in self.edges {
-            let view = &r.views[edge.side];
-            let (h, rm) = placed[edge.ball];
-            let radius = r.balls[edge.ball].1;
-            let c = view.rotation * h + view.translation;
-            let dist = c.norm();
-            let cos = (edge.ray.dot(&c) / dist).clamp(-1.0, 1.0);
-            let sin = (1.0 - cos * cos).sqrt().max(1e-12);
-            let ratio = (radius / dist).min(1.0 - 1e-12);
-            let residual = view.f_px * (cos.acos() - ratio.asin());
-            // d θ / d C and d α / d C (θ the ray's angle to the centre, α
-            // the cone's half-angle).
-            let d_cos = edge.ray / dist - c * (edge.ray.dot(&c) / (dist * dist * dist));
-            let d_theta = -d_cos / sin;
-            let d_alpha = -c * (radius / (dist * dist * dist * (1.0 - ratio * ratio).sqrt()));
-            let d_c = (d_theta - d_alpha) * view.f_px;
-            // C = R_s (R m + t) + t_s: d C / d δ = R_s, d C / d ω = −R_s [R m]×.
-            let d_h = view.rotation.transpose() * d_c;
-            let d_omega = rm.cross(&d_h);
-            let j = Vector6::new(d_h.x, d_h.y, d_h.z, d_omega.x, d_omega.y, d_omega.z);
-            sink(residual, &j);
+        let rows: Vec<(f64, Vector6<f64>)> = self
+            .edges
+            .iter()
+            .map(|edge| {
+                let view = &r.views[edge.side];
+                let (h, rm) = placed[edge.ball];
+                let radius = r.balls[edge.ball].1;
+                let c = view.rotation * h + view.translation;
+                let dist = c.norm();
+                let cos = (edge.ray.dot(&c) / dist).clamp(-1.0, 1.0);
+                let sin = (1.0 - cos * cos).sqrt().max(1e-12);
+                let ratio = (radius / dist).min(1.0 - 1e-12);
+                let residual = view.f_px * (cos.acos() - ratio.asin());
+                // d θ / d C and d α / d C (θ the ray's angle to the centre,
+                // α the cone's half-angle).
+                let d_cos = edge.ray / dist - c * (edge.ray.dot(&c) / (dist * dist * dist));
+                let d_theta = -d_cos / sin;
+                let d_alpha = if r.config.free_outline_size {
+                    Vector3::zeros()
+                } else {
+                    -c * (radius / (dist * dist * dist * (1.0 - ratio * ratio).sqrt()))
+                };
+                let d_c = (d_theta - d_alpha) * view.f_px;
+                // C = R_s (R m + t) + t_s: d C / d δ = R_s, d C / d ω = −R_s [R m]×.
+                let d_h = view.rotation.transpose() * d_c;
+                let d_omega = rm.cross(&d_h);
+                let j = Vector6::new(d_h.x, d_h.y, d_h.z, d_omega.x, d_omega.y, d_omega.z);
+                (residual, j)
+            })
+            .collect();
+        if !r.config.free_outline_size {
+            rows.iter().for_each(|(e, j)| sink(*e, j));
+            return;
+        }
+        // Each outline's own size offset, eliminated: the median residual of
+        // the ball in that camera is its offset (robust to the outliers), the
+        // mean Jacobian its dependence on the pose.
+        let mut start = 0;
+        let mut scratch = Vec::new();
+        while start < rows.len() {
+            let key = (self.edges[start].side, self.edges[start].ball);
+            let end = start
+                + self.edges[start..]
+                    .iter()
+                    .take_while(|e| (e.side, e.ball) == key)
+                    .count();
+            let group = &rows[start..end];
+            scratch.clear();
+            scratch.extend(group.iter().map(|(e, _)| *e));
+            let mid = scratch.len() / 2;
+            let offset = *scratch.select_nth_unstable_by(mid, f64::total_cmp).1;
+            let mean_j = group.iter().map(|(_, j)| j).sum::<Vector6<f64>>() / group.len() as f64;
+            for (e, j) in group {
+                sink(e - offset, &(j - mean_j));
+            }
+            start = end;
         }
     }
 }
@@ -432,9 +534,9 @@ impl Refiner for EdgeRefiner {
 }
 
 impl EdgeRefiner {
-    /// How many normals measure one independent edge: the outline of the
-    /// nearest ball divided among its normals, against the correlation
-    /// length, at least 1.
+    /// How many normals measure one independent edge: the correlation
+    /// length against the spacing of the normals on the nearest ball's
+    /// outline, at least 1.
     fn correlation_inflation(&self, pose: &Pose) -> f64 {
         let centres = self.centres(pose);
         let rho = centres
@@ -445,7 +547,16 @@ impl EdgeRefiner {
             })
             .fold(0.0, f64::max);
         let spacing = std::f64::consts::TAU * rho / self.config.normals_per_ball as f64;
-        (self.config.correlation_px / spacing).max(1.0)
+        // A blurred edge is smoothed over half its profile: neighbours share
+        // that much of the image.
+        let length = if self.blurred {
+            self.config
+                .correlation_px
+                .max(0.5 * BLURRED_REACH * self.config.max_search_px)
+        } else {
+            self.config.correlation_px
+        };
+        (length / spacing).max(1.0)
     }
 }
 
@@ -502,6 +613,8 @@ fn edge_in_profile(
     step: f64,
     half: f64,
     min_contrast: f32,
+    window_px: f64,
+    reach: Reach,
 ) -> Option<(f64, [f32; 3], [f32; 3])> {
     let n = profile.len();
     let quarter = (n / 4).max(1);
@@ -518,18 +631,26 @@ fn edge_in_profile(
     let level = |p: &[f32; 3]| -> f32 {
         (0..3).map(|c| (p[c] - outside[c]) * delta[c]).sum::<f32>() / norm2
     };
-    // The fall of the level between neighbouring samples, at their middle.
     let levels: Vec<f32> = profile.iter().map(level).collect();
+    let best = match reach {
+        Reach::Sharp => steepest_fall(&levels, step, half, window_px),
+        Reach::Blurred => half_way(&levels, step, half, window_px),
+    };
+    best.map(|s| (s, inside, outside))
+}
+
+/// A sharp edge: the centroid of the level's fall over a window around its
+/// steepest point, above the profile's slow slope (shading inside the ball,
+/// a gradient in the water). For a symmetric blur it is the edge, wherever
+/// in the window the steepest sample happens to lie.
+fn steepest_fall(levels: &[f32], step: f64, half: f64, window_px: f64) -> Option<f64> {
+    // The fall between neighbouring samples, at their middle.
     let fall: Vec<f32> = levels.windows(2).map(|w| w[0] - w[1]).collect();
     let (peak, &top) = fall.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
     if top <= 0.0 {
         return None;
     }
-    // The centroid of the fall over a window around its peak, above the
-    // profile's slow slope (shading inside the ball, a gradient in the
-    // water): for a symmetric blur it is the edge, wherever in the window
-    // the peak sample happens to lie.
-    let window = (EDGE_WINDOW_PX / step).round() as usize;
+    let window = (window_px / step).round() as usize;
     let (lo, hi) = (
         peak.saturating_sub(window),
         (peak + window).min(fall.len() - 1),
@@ -543,8 +664,32 @@ fn edge_in_profile(
         sum += g;
         moment += g * (-half + (j as f64 + 0.5) * step);
     }
-    let best = (sum > 0.0).then(|| moment / sum);
-    best.map(|s| (s, inside, outside))
+    (sum > 0.0).then(|| moment / sum)
+}
+
+/// A blurred edge, where single samples are noise: the level smoothed over
+/// `window_px`, and where it crosses half way from the ball down to the
+/// background, nearest the predicted edge.
+fn half_way(levels: &[f32], step: f64, half: f64, window_px: f64) -> Option<f64> {
+    let w = ((0.5 * window_px / step).round() as usize).max(1);
+    let n = levels.len();
+    let smooth: Vec<f32> = (0..n)
+        .map(|j| {
+            let (lo, hi) = (j.saturating_sub(w), (j + w).min(n - 1));
+            levels[lo..=hi].iter().sum::<f32>() / (hi - lo + 1) as f32
+        })
+        .collect();
+    let mut best: Option<f64> = None;
+    for j in 1..n {
+        let (a, b) = (smooth[j - 1] - 0.5, smooth[j] - 0.5);
+        if a >= 0.0 && b < 0.0 {
+            let s = -half + ((j - 1) as f64 + (a / (a - b)) as f64) * step;
+            if best.is_none_or(|x| s.abs() < x.abs()) {
+                best = Some(s);
+            }
+        }
+    }
+    best
 }
 
 /// The per-channel median of colours.
@@ -579,11 +724,12 @@ mod tests {
                 std::array::from_fn(|k| ball[k] * (1.0 - t) + water[k] * t)
             })
             .collect();
-        let (s, inside, _) = edge_in_profile(&profile, step, half, 6.0).unwrap();
+        let (s, inside, _) =
+            edge_in_profile(&profile, step, half, 6.0, EDGE_WINDOW_PX, Reach::Sharp).unwrap();
         assert!((s - 0.3).abs() < 1e-6, "edge at {s}");
         assert_eq!(inside, ball);
         // Flat: no edge.
         let flat = vec![water; 17];
-        assert!(edge_in_profile(&flat, step, half, 6.0).is_none());
+        assert!(edge_in_profile(&flat, step, half, 6.0, EDGE_WINDOW_PX, Reach::Sharp).is_none());
     }
 }

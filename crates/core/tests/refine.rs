@@ -61,10 +61,13 @@ fn outcome(e: &Estimate, rig: &StereoRig, marker: &MarkerModel, truth: &MarkerPo
     }
 }
 
-/// RM-GA and the blob baseline, both refined, on `n` seeded random scenes
-/// in `water` at depths `x_mm`.
+/// RM-GA (600 generations) and the blob baseline, both refined by
+/// `refine`, on `n` seeded poses in `water` at depths `x_mm`: plain scenes,
+/// or random ones with open water, distractors, occluders and sensor
+/// effects.
 fn run(
     water: &str,
+    cluttered: bool,
     n: usize,
     x_mm: [f64; 2],
     seed: u64,
@@ -87,7 +90,7 @@ fn run(
             let seed = seed + k as u64;
             let mut rng = Pcg64Mcg::seed_from_u64(seed);
             let truth = sampler.sample(&mut rng, &rig, &marker);
-            let pair = if std::env::var("PLAIN").is_ok() {
+            let pair = if !cluttered {
                 renderer.render(&truth, &RenderOptions::default(), seed)
             } else {
                 let frame = randomizer.scene(seed, &truth, &rig, &marker);
@@ -169,89 +172,83 @@ fn coverage(name: &str, outcomes: &[Outcome]) -> ([f64; 6], [f64; 6]) {
     (one, two)
 }
 
-#[test]
-#[ignore]
-fn explore() {
-    let n: usize = std::env::var("N")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(12);
-    let water = std::env::var("WATER").unwrap_or_else(|_| "clear".into());
-    let refine: RefineMethod = std::env::var("REFINE")
-        .unwrap_or_else(|_| "edges".into())
-        .parse()
-        .unwrap();
-    let far: f64 = std::env::var("FAR")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(800.0);
-    let [rmga, blob] = run(&water, n, [350.0, far], 100, refine);
-    summary("rmga", &rmga);
-    summary("blob", &blob);
-    coverage("rmga", &rmga);
-    coverage("blob", &blob);
+/// The pooled share of all six axes within 1σ and 2σ.
+fn pooled(one: [f64; 6], two: [f64; 6]) -> (f64, f64) {
+    (one.iter().sum::<f64>() / 6.0, two.iter().sum::<f64>() / 6.0)
 }
 
 #[test]
+fn clear_water_to_a_tenth_of_a_millimetre_with_a_calibrated_uncertainty() {
+    let [rmga, blob] = run("clear", false, 12, [350.0, 800.0], 100, RefineMethod::Edges);
+    let (median, p90, detected) = summary("rmga + edges, clear", &rmga);
+    assert_eq!(detected, 12);
+    assert!(median <= 0.3, "median {median:.3} mm");
+    assert!(p90 <= 0.8, "p90 {p90:.3} mm");
+    let (median, _, _) = summary("blob + edges, clear", &blob);
+    assert!(median <= 0.3, "blob median {median:.3} mm");
+    assert!(
+        rmga.iter().all(|o| o.refined),
+        "every clear pose is refined"
+    );
+    let (one, two) = coverage("rmga + edges, clear", &rmga);
+    let (one, two) = pooled(one, two);
+    assert!((0.5..=0.85).contains(&one), "1σ coverage {one:.2}");
+    assert!((0.8..=1.0).contains(&two), "2σ coverage {two:.2}");
+}
+
+#[test]
+fn coastal_water_under_half_a_millimetre() {
+    let [rmga, _] = run("3C", false, 8, [350.0, 800.0], 200, RefineMethod::Edges);
+    let (median, _, detected) = summary("rmga + edges, 3C", &rmga);
+    assert!(detected >= 7);
+    assert!(median <= 0.5, "median {median:.3} mm");
+}
+
+#[test]
+fn refinement_never_makes_a_cluttered_scene_worse() {
+    // Random scenes: open water, distractors, occluders. Where the search
+    // finds the marker, the refined pose is at least as close; where it
+    // fits another object, the refinement keeps the error it found.
+    let refined = run("clear", true, 6, [350.0, 800.0], 300, RefineMethod::Edges);
+    let plain = run("clear", true, 6, [350.0, 800.0], 300, RefineMethod::None);
+    for m in 0..2 {
+        for (r, p) in refined[m].iter().zip(&plain[m]) {
+            if p.detected && p.ball_error_mm < 5.0 {
+                assert!(
+                    r.detected && r.ball_error_mm <= p.ball_error_mm + 0.1,
+                    "method {m}: refined {r:?} against {p:?}"
+                );
+            }
+        }
+    }
+    summary("rmga + edges, clear, cluttered", &refined[0]);
+    summary("rmga, clear, cluttered", &plain[0]);
+}
+
+/// The README's figures: 40 poses per water, plain and cluttered, with
+/// their coverage (`cargo test --release -p seadock-core --test refine --
+/// --ignored --nocapture`).
+#[test]
 #[ignore]
-fn debug_direct() {
-    use seadock_core::refine::{EdgeConfig, EdgeRefiner, FrameEvidence, Refiner};
-    use seadock_core::vision::StereoFrame;
-    let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
-    let water = std::env::var("WATER").unwrap_or_else(|_| "clear".into());
-    let scene = SceneConfig {
-        water: water.parse::<WaterConfig>().unwrap(),
-        ..SceneConfig::default()
-    };
-    let renderer = Renderer::new(rig.clone(), marker.clone(), &scene);
-    let mut refiner = EdgeRefiner::new(&rig, &marker, EdgeConfig::default());
-    let classes = StereoFrame::for_rig(&rig);
-    for k in 0..8u64 {
-        let mut rng = Pcg64Mcg::seed_from_u64(100 + k);
-        let truth = PoseSampler {
-            x_mm: [350.0, 600.0],
-            ..PoseSampler::default()
-        }
-        .sample(&mut rng, &rig, &marker);
-        let pair = renderer.render(&truth, &RenderOptions::default(), k);
-        if k == 0 {
-            pair.left.save("/tmp/dbg_left.png").unwrap();
-        }
-        let start = MarkerPose::from_parts(
-            truth.translation_mm() + nalgebra::Vector3::new(1.0, -0.8, 0.6),
-            nalgebra::UnitQuaternion::from_scaled_axis(nalgebra::Vector3::new(0.01, -0.01, 0.005))
-                * truth.rotation(),
-        );
-        let evidence = FrameEvidence {
-            images: Some([&pair.left, &pair.right]),
-            classes: &classes,
-        };
-        let err = |p: &MarkerPose| {
-            let a = marker.centres_in(&(rig.left_from_vehicle() * *p));
-            let b = marker.centres_in(&(rig.left_from_vehicle() * truth));
-            a.iter()
-                .zip(&b)
-                .map(|(a, b)| a.distance(b))
-                .fold(0.0, f64::max)
-        };
-        match refiner.refine(&evidence, &start) {
-            None => eprintln!("{k}: declined (start {:.2})", err(&start)),
-            Some(r) => eprintln!(
-                "{k}: x {:.0} dt {:?} start {:.2} -> {:.3} mm, sd {:?} deg {:?} vis {:?}",
-                truth.translation_mm().x,
-                (r.pose.translation_mm() - truth.translation_mm())
-                    .map(|v| (v * 1000.0).round() / 1000.0)
-                    .as_slice()
-                    .to_vec(),
-                err(&start),
-                err(&r.pose),
-                r.uncertainty.unwrap().position_sd_mm(),
-                r.uncertainty.unwrap().orientation_sd_deg(),
-                r.visibility
-                    .iter()
-                    .map(|v| v.edge_share)
-                    .collect::<Vec<_>>()
-            ),
+fn full_figures() {
+    let waters = [
+        ("clear", [350.0, 800.0]),
+        ("3C", [350.0, 800.0]),
+        ("10ftu", [350.0, 600.0]),
+    ];
+    for (water, x_mm) in waters {
+        for cluttered in [false, true] {
+            let scene = if cluttered { "cluttered" } else { "plain" };
+            for refine in [RefineMethod::None, RefineMethod::Edges] {
+                let [rmga, blob] = run(water, cluttered, 40, x_mm, 1000, refine);
+                let name = |m: &str| format!("{m} + {}, {water}, {scene}", refine.name());
+                summary(&name("rmga"), &rmga);
+                summary(&name("blob"), &blob);
+                if refine == RefineMethod::Edges {
+                    coverage(&name("rmga"), &rmga);
+                    coverage(&name("blob"), &blob);
+                }
+            }
         }
     }
 }

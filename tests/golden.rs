@@ -61,10 +61,24 @@ fn without_timing_json(text: &str) -> String {
         .collect()
 }
 
-/// CSV rows without their last column (`elapsed_ms`).
-fn without_last_column(text: &str) -> String {
+/// CSV rows without their `elapsed_ms` column (found by the header; the
+/// records' optional columns follow it).
+fn without_elapsed_column(text: &str) -> String {
+    let column = text
+        .lines()
+        .next()
+        .and_then(|h| h.split(',').position(|c| c == "elapsed_ms"));
     text.lines()
-        .map(|l| l.rsplit_once(',').map_or(l, |(head, _)| head).to_owned() + "\n")
+        .map(|l| {
+            let cells: Vec<&str> = l.split(',').collect();
+            let kept: Vec<&str> = cells
+                .iter()
+                .enumerate()
+                .filter(|&(i, _)| Some(i) != column)
+                .map(|(_, c)| *c)
+                .collect();
+            kept.join(",") + "\n"
+        })
         .collect()
 }
 
@@ -199,7 +213,7 @@ fn render_estimate_and_track_outputs_are_unchanged() {
     ]);
     check(
         "track_no_seeding.csv",
-        &without_last_column(&std::fs::read_to_string(&csv).unwrap()),
+        &without_elapsed_column(&std::fs::read_to_string(&csv).unwrap()),
     );
 }
 

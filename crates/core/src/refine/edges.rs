@@ -6,13 +6,16 @@
 //! [`EdgeConfig::normals_per_ball`] rays around that cone the refiner takes
 //! the outline's pixel in the raw image (through the camera's distortion)
 //! and the outline's normal there, and samples the raw colour bilinearly
-//! along the normal, inside to outside. The profile is read relative to its
-//! own two ends: the colour inside the ball and the colour of the local
-//! background beyond it, whatever the water, the panel or the light make
-//! them. The edge is where the colour, projected on the line from the
-//! background's to the ball's, is half way between them: for any symmetric
-//! blur (optics, forward scatter, anti-aliasing) that is the silhouette. Its
-//! sub-pixel position comes from the interpolated profile.
+//! along the normal, inside to outside, in linear light (the sRGB curve
+//! undone: blur and pixel area mix light, not encoded values). The profile
+//! is read relative to its own two ends: the colour inside the ball and the
+//! colour of the local background beyond it, whatever the water, the panel
+//! or the light make them, projected on the line between them. A sharp edge
+//! is the centroid of the steepest fall of that level; where too little of
+//! a ball's outline is found so, the edge is looked for again on a profile
+//! [`BLURRED_REACH`] times longer, averaged over lines beside the normal,
+//! as the point where the smoothed level crosses half way (forward scatter
+//! in turbid water). For any symmetric blur both are the silhouette.
 //!
 //! **Outliers are not evidence.** A normal is dropped where its profile
 //! leaves the image (a ball cut by the border), where a nearer ball covers
@@ -237,6 +240,9 @@ impl EdgeRefiner {
         }
     }
 
+    /// Measures ball `ball`'s edges in camera `side` into `self.edges`,
+    /// looking as far as `reach` says; drops the edges whose inside looks
+    /// more like the background than like the ball.
     fn measure_ball(
         &mut self,
         image: &RgbImage,
@@ -604,10 +610,11 @@ fn srgb_to_linear() -> [f32; 256] {
 }
 
 /// The edge in a profile sampled every `step` pixels from `-half` (inside)
-/// to `half` (outside): the offset where the colour, projected on the line
-/// from the outer quarter's mean to the inner quarter's, crosses half way,
-/// nearest the predicted edge; with the two means. `None` when the ends
-/// differ by less than `min_contrast` levels or the profile never crosses.
+/// to `half` (outside), on the colour projected on the line from the outer
+/// quarter's mean to the inner quarter's (0 outside, 1 inside): by
+/// [`steepest_fall`] or [`half_way`] as `reach` says, within `window_px`;
+/// with the two means. `None` when the ends differ by less than
+/// `min_contrast` levels or no edge is found.
 fn edge_in_profile(
     profile: &[[f32; 3]],
     step: f64,

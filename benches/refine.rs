@@ -3,7 +3,10 @@
 //! pose at 600 mm in clear water, the marker at 350 mm (the largest
 //! outlines), and 10 FTU at 450 mm (every edge blurred, looked for twice).
 //! Besides criterion's estimate, each case prints the median and the 99th
-//! percentile of 300 single refinements.
+//! percentile of the wall time of 300 single refinements, and their mean in
+//! the thread's CPU time (Linux's `/proc/thread-self/schedstat`, counted in
+//! scheduler ticks, so only a mean), which other work on a shared machine
+//! does not inflate.
 
 mod common;
 
@@ -50,6 +53,16 @@ fn cases() -> Vec<(&'static str, MarkerPose, StereoPair)> {
     ]
 }
 
+/// The calling thread's time on a CPU, nanoseconds, where Linux tells it.
+fn thread_cpu_ns() -> Option<u64> {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
 fn bench(c: &mut Criterion) {
     let (rig, marker) = common::rig_and_marker();
     let classes = StereoFrame::for_rig(&rig);
@@ -61,6 +74,7 @@ fn bench(c: &mut Criterion) {
             classes: &classes,
         };
         let start = off(&truth);
+        let cpu_start = thread_cpu_ns();
         let times: Vec<f64> = (0..300)
             .map(|_| {
                 let t = Instant::now();
@@ -68,8 +82,12 @@ fn bench(c: &mut Criterion) {
                 t.elapsed().as_secs_f64() * 1e3
             })
             .collect();
+        let cpu_ms = match (cpu_start, thread_cpu_ns()) {
+            (Some(a), Some(b)) => format!("{:.3} ms", (b - a) as f64 * 1e-6 / 300.0),
+            _ => "unknown".into(),
+        };
         eprintln!(
-            "refine/{name}: median {:.3} ms, p99 {:.3} ms over 300 refinements",
+            "refine/{name}: wall median {:.3} ms, p99 {:.3} ms over 300 refinements; CPU mean {cpu_ms}",
             quantile(&times, 0.5).unwrap(),
             quantile(&times, 0.99).unwrap()
         );

@@ -87,9 +87,9 @@ pub struct EdgeConfig {
 impl Default for EdgeConfig {
     fn default() -> Self {
         EdgeConfig {
-            normals_per_ball: 64,
-            rounds: 3,
-            iterations: 8,
+            normals_per_ball: 48,
+            rounds: 2,
+            iterations: 5,
             search_share: 0.3,
             min_search_px: 3.0,
             max_search_px: 8.0,
@@ -103,7 +103,7 @@ impl Default for EdgeConfig {
     }
 }
 
-/// Profile samples per pixel along a normal.
+/// Profile samples per pixel along a normal (a sharp edge's).
 const SAMPLES_PER_PX: f64 = 2.0;
 /// Half-width of the window around the steepest fall of a profile whose
 /// centroid is the edge, pixels: wide enough for a blurred edge, narrow
@@ -284,7 +284,12 @@ impl EdgeRefiner {
                 (half, 0.5 * half, 0.5 * cfg.min_contrast_levels)
             }
         };
-        let n_samples = (2.0 * half * SAMPLES_PER_PX).round() as usize + 1;
+        // A blurred edge varies slowly: a sample per pixel is enough.
+        let per_px = match reach {
+            Reach::Sharp => SAMPLES_PER_PX,
+            Reach::Blurred => 0.5 * SAMPLES_PER_PX,
+        };
+        let n_samples = (2.0 * half * per_px).round() as usize + 1;
         let step = 2.0 * half / (n_samples - 1) as f64;
         // Nearer balls whose silhouettes may cover this one's outline.
         let nearer: Vec<(Vector3<f64>, f64)> = (0..self.balls.len())
@@ -663,8 +668,11 @@ fn steepest_fall(levels: &[f32], step: f64, half: f64, window_px: f64) -> Option
         (peak + window).min(fall.len() - 1),
     );
     let mut sorted = fall.clone();
-    sorted.sort_by(f32::total_cmp);
-    let slope = sorted[sorted.len() / 2].max(0.0);
+    let mid = sorted.len() / 2;
+    let slope = sorted
+        .select_nth_unstable_by(mid, f32::total_cmp)
+        .1
+        .max(0.0);
     let (mut sum, mut moment) = (0.0f64, 0.0f64);
     for (j, &g) in fall.iter().enumerate().take(hi + 1).skip(lo) {
         let g = (g - slope).max(0.0) as f64;

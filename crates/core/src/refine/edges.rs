@@ -225,16 +225,16 @@ impl EdgeRefiner {
         self.blurred = false;
         let centres = self.centres(pose);
         let enough = (BallVisibility::MIN_SHARE * self.config.normals_per_ball as f64) as usize;
-        for side in 0..2 {
+        for (side, image) in images.into_iter().enumerate() {
             for ball in 0..self.balls.len() {
                 let before = self.edges.len();
-                self.measure_ball(images[side], side, ball, &centres, Reach::Sharp);
+                self.measure_ball(image, side, ball, &centres, Reach::Sharp);
                 if self.edges.len() - before < enough {
                     // Too little found: perhaps an edge blurred wider than
                     // the profile (turbid water), looked for again.
                     self.edges.truncate(before);
                     self.blurred = true;
-                    self.measure_ball(images[side], side, ball, &centres, Reach::Blurred);
+                    self.measure_ball(image, side, ball, &centres, Reach::Blurred);
                 }
             }
         }
@@ -322,7 +322,7 @@ impl EdgeRefiner {
             };
             let (nu, nv) = (p1.u - p0.u, p1.v - p0.v);
             let len = nu.hypot(nv);
-            if !(len > 1e-6) {
+            if len.is_nan() || len <= 1e-6 {
                 continue;
             }
             let (nu, nv) = (nu / len, nv / len);
@@ -377,8 +377,7 @@ impl EdgeRefiner {
         }
         let (ball_colour, background) = (median_colour(&insides), median_colour(&outsides));
         let mut kept = first;
-        for i in 0..insides.len() {
-            let inside = insides[i];
+        for (i, &inside) in insides.iter().enumerate() {
             if distance(inside, ball_colour) <= distance(inside, background) {
                 self.edges[kept] = self.edges[first + i];
                 kept += 1;

@@ -135,9 +135,7 @@ pub(super) fn minimise(
         for i in 0..6 {
             damped[(i, i)] += lambda * current.hessian[(i, i)].max(1e-12);
         }
-        let Some(delta) = damped.cholesky().map(|c| -c.solve(&current.gradient)) else {
-            return None;
-        };
+        let delta = damped.cholesky().map(|c| -c.solve(&current.gradient))?;
         let candidate = pose.moved(&delta);
         let next = normal(problem, &candidate, loss);
         if next.cost < current.cost {

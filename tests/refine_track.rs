@@ -68,3 +68,34 @@ fn the_approach_is_tracked_below_a_third_of_a_millimetre_from_the_first_frame() 
     eprintln!("unrefined approach: worst-ball error median {plain_median:.3} mm");
     assert!(plain_median > median, "the refinement is what gets there");
 }
+
+#[test]
+fn the_blob_baseline_is_refined_too_and_a_bad_refine_value_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap();
+    seadock_ok(&["render", "--out", d, "--pose", "600,0,0,0,0,10"]);
+    let (left, right) = (
+        format!("{d}/left/000000.png"),
+        format!("{d}/right/000000.png"),
+    );
+    let blob = |refine: &str| {
+        json_lines(&seadock_ok(&[
+            "estimate", &left, &right, "--method", "blob", "--refine", refine,
+        ]))
+        .remove(0)
+    };
+    let refined = blob("edges");
+    assert_eq!(refined["method"], "blob");
+    assert!(
+        refined["uncertainty"]["orientation_sd_deg"][2]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
+    assert!(blob("none").get("uncertainty").is_none());
+    let out = seadock(&["estimate", &left, &right, "--refine", "sharpest"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("--refine"), "{stderr}");
+}

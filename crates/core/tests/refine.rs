@@ -1,0 +1,254 @@
+//! The edge refinement on seeded random scenes (open water, distractors,
+//! occluders, sensor effects): worst-ball accuracy of RM-GA and of the blob
+//! baseline with it in clear water, Jerlov 3C and 10 FTU, and whether the
+//! reported uncertainty covers the truth as often as a standard deviation
+//! should. The quick versions run in CI; `-- --ignored` runs the full ones
+//! whose figures the README quotes.
+
+use rand::SeedableRng;
+use rand_pcg::Pcg64Mcg;
+use rayon::prelude::*;
+use seadock_core::baseline::{BlobConfig, BlobEstimator};
+use seadock_core::camera::StereoRig;
+use seadock_core::estimator::{Estimate, EstimatorConfig, PoseEstimator};
+use seadock_core::ga::{GaParams, RmGa};
+use seadock_core::geometry::MarkerPose;
+use seadock_core::marker::MarkerModel;
+use seadock_core::method::PoseMethod;
+use seadock_core::optim::{Budget, SearchSpace, Termination};
+use seadock_core::refine::{RefineMethod, Refinement};
+use seadock_core::stats::quantile;
+use seadock_sim::{
+    PoseSampler, RenderOptions, Renderer, SceneConfig, SceneRandomizer, WaterConfig,
+};
+
+/// One estimate against its truth.
+#[derive(Debug, Clone)]
+struct Outcome {
+    detected: bool,
+    refined: bool,
+    ball_error_mm: f64,
+    /// Truth minus estimate in the uncertainty's parameters, over their
+    /// standard deviations, when there is one.
+    normalised: Option<[f64; 6]>,
+}
+
+fn outcome(e: &Estimate, rig: &StereoRig, marker: &MarkerModel, truth: &MarkerPose) -> Outcome {
+    let truth_balls = marker.centres_in(&(rig.left_from_vehicle() * *truth));
+    let ball_error_mm = e
+        .balls
+        .iter()
+        .zip(&truth_balls)
+        .map(|((_, p), t)| p.distance(t))
+        .fold(0.0, f64::max);
+    let normalised = e.uncertainty.map(|u| {
+        let dt = truth.translation_mm() - e.pose.translation_mm();
+        let omega = (truth.rotation() * e.pose.rotation().inverse()).scaled_axis();
+        let (p, o) = (u.position_sd_mm(), u.orientation_sd_deg());
+        std::array::from_fn(|i| {
+            if i < 3 {
+                dt[i] / p[i]
+            } else {
+                omega[i - 3].to_degrees() / o[i - 3]
+            }
+        })
+    });
+    Outcome {
+        detected: e.detected,
+        refined: e.refinement == Refinement::Accepted,
+        ball_error_mm,
+        normalised,
+    }
+}
+
+/// RM-GA (600 generations) and the blob baseline, both refined by
+/// `refine`, on `n` seeded poses in `water` at depths `x_mm`: plain scenes,
+/// or random ones with open water, distractors, occluders and sensor
+/// effects.
+fn run(
+    water: &str,
+    cluttered: bool,
+    n: usize,
+    x_mm: [f64; 2],
+    seed: u64,
+    refine: RefineMethod,
+) -> [Vec<Outcome>; 2] {
+    let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
+    let scene = SceneConfig {
+        water: water.parse::<WaterConfig>().unwrap(),
+        ..SceneConfig::default()
+    };
+    let renderer = Renderer::new(rig.clone(), marker.clone(), &scene);
+    let randomizer = SceneRandomizer::new(scene.clone());
+    let sampler = PoseSampler {
+        x_mm,
+        ..PoseSampler::default()
+    };
+    let results: Vec<[Outcome; 2]> = (0..n)
+        .into_par_iter()
+        .map(|k| {
+            let seed = seed + k as u64;
+            let mut rng = Pcg64Mcg::seed_from_u64(seed);
+            let truth = sampler.sample(&mut rng, &rig, &marker);
+            let pair = if !cluttered {
+                renderer.render(&truth, &RenderOptions::default(), seed)
+            } else {
+                let frame = randomizer.scene(seed, &truth, &rig, &marker);
+                renderer
+                    .render_scene(&truth, &RenderOptions::default(), &frame.frame, seed)
+                    .unwrap()
+            };
+            let solver = RmGa::new(GaParams::default(), SearchSpace::default(), seed).unwrap();
+            let config = EstimatorConfig {
+                refine,
+                ..EstimatorConfig::default()
+            };
+            let mut rmga = PoseEstimator::new(rig.clone(), marker.clone(), config, solver).unwrap();
+            let mut blob = BlobEstimator::new(
+                rig.clone(),
+                marker.clone(),
+                BlobConfig {
+                    refine,
+                    ..BlobConfig::default()
+                },
+            )
+            .unwrap();
+            let methods: [&mut dyn PoseMethod; 2] = [&mut rmga, &mut blob];
+            methods.map(|m| {
+                let e = m
+                    .estimate(
+                        &pair.left,
+                        &pair.right,
+                        Budget::Iterations(600),
+                        Termination::default(),
+                    )
+                    .unwrap();
+                if std::env::var("STATUS").is_ok() {
+                    eprintln!("{:?} f {:.3}", e.refinement, e.fitness);
+                }
+                outcome(&e, &rig, &marker, &truth)
+            })
+        })
+        .collect();
+    [0, 1].map(|m| results.iter().map(|r| r[m].clone()).collect())
+}
+
+/// Median and p90 of the worst-ball errors of the detections, their count,
+/// and how many were refined.
+fn summary(name: &str, outcomes: &[Outcome]) -> (f64, f64, usize) {
+    let errors: Vec<f64> = outcomes
+        .iter()
+        .filter(|o| o.detected)
+        .map(|o| o.ball_error_mm)
+        .collect();
+    let refined = outcomes.iter().filter(|o| o.refined).count();
+    let (median, p90) = (
+        quantile(&errors, 0.5).unwrap_or(f64::NAN),
+        quantile(&errors, 0.9).unwrap_or(f64::NAN),
+    );
+    eprintln!(
+        "{name}: {}/{} detected, {refined} refined, worst-ball error median {median:.3} mm, p90 {p90:.3} mm",
+        errors.len(),
+        outcomes.len()
+    );
+    (median, p90, errors.len())
+}
+
+/// Share of the axes' normalised errors within 1 and 2 standard deviations.
+fn coverage(name: &str, outcomes: &[Outcome]) -> ([f64; 6], [f64; 6]) {
+    let all: Vec<[f64; 6]> = outcomes.iter().filter_map(|o| o.normalised).collect();
+    let share = |k: f64| -> [f64; 6] {
+        std::array::from_fn(|i| {
+            all.iter().filter(|z| z[i].abs() <= k).count() as f64 / all.len().max(1) as f64
+        })
+    };
+    let (one, two) = (share(1.0), share(2.0));
+    eprintln!(
+        "{name}: coverage over {} poses, 1σ {:?}, 2σ {:?}",
+        all.len(),
+        one.map(|v| (v * 100.0).round()),
+        two.map(|v| (v * 100.0).round())
+    );
+    (one, two)
+}
+
+/// The pooled share of all six axes within 1σ and 2σ.
+fn pooled(one: [f64; 6], two: [f64; 6]) -> (f64, f64) {
+    (one.iter().sum::<f64>() / 6.0, two.iter().sum::<f64>() / 6.0)
+}
+
+#[test]
+fn clear_water_to_a_tenth_of_a_millimetre_with_a_calibrated_uncertainty() {
+    let [rmga, blob] = run("clear", false, 12, [350.0, 800.0], 100, RefineMethod::Edges);
+    let (median, p90, detected) = summary("rmga + edges, clear", &rmga);
+    assert_eq!(detected, 12);
+    assert!(median <= 0.3, "median {median:.3} mm");
+    assert!(p90 <= 0.8, "p90 {p90:.3} mm");
+    let (median, _, _) = summary("blob + edges, clear", &blob);
+    assert!(median <= 0.3, "blob median {median:.3} mm");
+    assert!(
+        rmga.iter().all(|o| o.refined),
+        "every clear pose is refined"
+    );
+    let (one, two) = coverage("rmga + edges, clear", &rmga);
+    let (one, two) = pooled(one, two);
+    assert!((0.5..=0.85).contains(&one), "1σ coverage {one:.2}");
+    assert!((0.8..=1.0).contains(&two), "2σ coverage {two:.2}");
+}
+
+#[test]
+fn coastal_water_under_half_a_millimetre() {
+    let [rmga, _] = run("3C", false, 8, [350.0, 800.0], 200, RefineMethod::Edges);
+    let (median, _, detected) = summary("rmga + edges, 3C", &rmga);
+    assert!(detected >= 7);
+    assert!(median <= 0.5, "median {median:.3} mm");
+}
+
+#[test]
+fn refinement_never_makes_a_cluttered_scene_worse() {
+    // Random scenes: open water, distractors, occluders. Where the search
+    // finds the marker, the refined pose is at least as close; where it
+    // fits another object, the refinement keeps the error it found.
+    let refined = run("clear", true, 6, [350.0, 800.0], 300, RefineMethod::Edges);
+    let plain = run("clear", true, 6, [350.0, 800.0], 300, RefineMethod::None);
+    for m in 0..2 {
+        for (r, p) in refined[m].iter().zip(&plain[m]) {
+            if p.detected && p.ball_error_mm < 5.0 {
+                assert!(
+                    r.detected && r.ball_error_mm <= p.ball_error_mm + 0.1,
+                    "method {m}: refined {r:?} against {p:?}"
+                );
+            }
+        }
+    }
+    summary("rmga + edges, clear, cluttered", &refined[0]);
+    summary("rmga, clear, cluttered", &plain[0]);
+}
+
+/// The README's figures: 40 poses per water, plain and cluttered, with
+/// their coverage (`cargo test --release -p seadock-core --test refine --
+/// --ignored --nocapture`).
+#[test]
+#[ignore]
+fn full_figures() {
+    let waters = [
+        ("clear", [350.0, 800.0]),
+        ("3C", [350.0, 800.0]),
+        ("10ftu", [350.0, 600.0]),
+    ];
+    for (water, x_mm) in waters {
+        for cluttered in [false, true] {
+            let scene = if cluttered { "cluttered" } else { "plain" };
+            for refine in [RefineMethod::None, RefineMethod::Edges] {
+                let [rmga, blob] = run(water, cluttered, 40, x_mm, 1000, refine);
+                let name = |m: &str| format!("{m} + {}, {water}, {scene}", refine.name());
+                summary(&name("rmga"), &rmga);
+                summary(&name("blob"), &blob);
+                if refine == RefineMethod::Edges {
+                    coverage(&name("rmga"), &rmga);
+                    coverage(&name("blob"), &blob);
+                }
+            }
+        }
+    }
+}

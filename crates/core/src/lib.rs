@@ -32,6 +32,7 @@ pub mod estimator;
 pub mod fitness;
 pub mod ga;
 pub mod geometry;
+pub mod health;
 pub mod marker;
 pub mod method;
 pub mod optim;

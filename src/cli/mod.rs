@@ -3,6 +3,7 @@
 //! stderr with exit status 2.
 
 mod args;
+mod dock;
 mod errors;
 mod estimate;
 mod experiment;
@@ -36,6 +37,8 @@ enum Command {
     Sweep(experiment::SweepArgs),
     /// Detection and error per water, scene and method (RM-GA, blob)
     Robustness(experiment::RobustnessArgs),
+    /// Simulate a sea docking (section 6), or a campaign with --runs
+    Dock(dock::DockArgs),
 }
 
 /// Runs the command line; the process's exit status.
@@ -59,6 +62,7 @@ pub fn main() -> ExitCode {
         Command::Generations(a) => experiment::generations(a),
         Command::Sweep(a) => experiment::sweep(a),
         Command::Robustness(a) => experiment::robustness(a),
+        Command::Dock(a) => dock::run_dock(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

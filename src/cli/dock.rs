@@ -1,0 +1,270 @@
+//! `seadock dock`: one simulated sea docking (section 6) with its telemetry,
+//! figures and report, or with `--runs N` a seeded Monte Carlo campaign.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use clap::{Args, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use seadock_core::Error;
+use seadock_dock::DockError;
+use seadock_dock::campaign::{Campaign, CampaignConfig, Ranges};
+use seadock_dock::report;
+use seadock_dock::sim::{DockConfig, RenderedSensor, SensorKind, run};
+use seadock_dock::telemetry::TelemetryFiles;
+use seadock_lab::sweep::Shard;
+use seadock_sim::WaterConfig;
+
+use super::args::positive;
+use super::errors::{CliError, Result};
+
+/// How the loop measures the pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SensorArg {
+    /// Rendered stereo pairs and RM-GA (the system)
+    Rendered,
+    /// The true pose one frame late with 3 mm / 0.5° noise (controller and
+    /// strategy alone)
+    Oracle,
+}
+
+/// Simulates a docking at sea (section 6): rendered stereo pairs, RM-GA, the
+/// proportional controller, four thrusters and a BlueROV2-class vehicle in
+/// waves and current. Writes DIR/telemetry.csv, telemetry.jsonl, genes.csv,
+/// the paper's figures, report.md and summary.json. With --runs N, a seeded
+/// campaign: DIR/runs.csv (resumable, shardable) and DIR/summary.json.
+#[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
+pub struct DockArgs {
+    /// Output directory
+    #[arg(long, default_value = "dock", value_name = "DIR")]
+    pub out: PathBuf,
+
+    /// Seed of the GA and the sensor noise (campaign: of every run's conditions)
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+
+    /// Run a campaign of N seeded runs instead of one docking
+    #[arg(long, value_name = "N")]
+    pub runs: Option<usize>,
+
+    /// Run only share K of N of the campaign's runs (as the sweep)
+    #[arg(long, value_name = "K/N", requires = "runs")]
+    pub shard: Option<Shard>,
+
+    /// Water: clear, a Jerlov type (1C, 3C, ...) or a turbidity (10ftu)
+    #[arg(long, default_value = "10ftu", value_name = "W")]
+    pub water: WaterConfig,
+
+    /// Wave height, mm (one run; a campaign draws 20-100 mm)
+    #[arg(long, default_value_t = 60.0, value_name = "MM")]
+    pub wave_height_mm: f64,
+
+    /// Wave period, s (one run)
+    #[arg(long, default_value_t = 2.5, value_parser = positive, allow_hyphen_values = true, value_name = "S")]
+    pub wave_period_s: f64,
+
+    /// Current, mm/s (one run; a campaign draws 0-80 mm/s)
+    #[arg(long, default_value_t = 40.0, value_name = "MM_S")]
+    pub current_mm_s: f64,
+
+    /// RM-GA generations per 33 ms frame (the deterministic budget)
+    #[arg(long, default_value_t = 12, value_name = "N")]
+    pub generations: u64,
+
+    /// Divide the paper's 640x480 images by this (2: 320x240)
+    #[arg(long, default_value_t = 2, value_name = "N")]
+    pub image_scale: u32,
+
+    /// Simulated seconds before the docking fails as a timeout
+    #[arg(long, default_value_t = 60.0, value_name = "S")]
+    pub timeout_s: f64,
+
+    /// How the pose is measured
+    #[arg(long, value_enum, default_value_t = SensorArg::Rendered)]
+    pub sensor: SensorArg,
+
+    /// Leave the marker out of the scene (the vehicle must never act)
+    #[arg(long)]
+    pub no_marker: bool,
+
+    /// No scripted pilot: the vehicle waits, thrusters neutral, for the marker
+    #[arg(long)]
+    pub no_pilot: bool,
+}
+
+/// The flag that sets each configuration field of the docking library.
+const FIELDS: &[(&str, &str)] = &[
+    ("generations", "--generations"),
+    ("image_scale", "--image-scale"),
+    ("timeout_s", "--timeout-s"),
+    ("runs", "--runs"),
+    ("waves.height_mm", "--wave-height-mm"),
+    ("waves.period_s", "--wave-period-s"),
+    ("current.speed_mm_s", "--current-mm-s"),
+];
+
+/// A docking error as the command line reports it.
+fn dock_error(e: DockError) -> CliError {
+    match e {
+        DockError::Core(e) => CliError::Library(e),
+        DockError::Config(c) => match FIELDS.iter().find(|(f, _)| *f == c.field) {
+            Some((_, flag)) => CliError::flag(*flag, c.message),
+            None => CliError::Library(c.into()),
+        },
+        DockError::Io { path, source } => CliError::Library(Error::io(path, source)),
+        DockError::Lab(e) => CliError::flag("--out", e.to_string()),
+        other => CliError::flag("--out", other.to_string()),
+    }
+}
+
+impl DockArgs {
+    fn config(&self) -> DockConfig {
+        let mut c = DockConfig {
+            seed: self.seed,
+            show_marker: !self.no_marker,
+            pilot: !self.no_pilot,
+            timeout_s: self.timeout_s,
+            ..DockConfig::default()
+        };
+        c.scenario.water = self.water.clone();
+        c.scenario.sea.waves.height_mm = self.wave_height_mm;
+        c.scenario.sea.waves.period_s = self.wave_period_s;
+        c.scenario.sea.current.speed_mm_s = self.current_mm_s;
+        c.estimator.generations = self.generations;
+        c.estimator.image_scale = self.image_scale;
+        if self.sensor == SensorArg::Oracle {
+            c.sensor = SensorKind::Oracle {
+                sigma_mm: 3.0,
+                sigma_deg: 0.5,
+            };
+        }
+        c
+    }
+}
+
+pub fn run_dock(args: &DockArgs) -> Result<()> {
+    let config = args.config();
+    config.validate().map_err(|e| dock_error(e.into()))?;
+    match args.runs {
+        Some(runs) => campaign(args, config, runs),
+        None => single(args, &config),
+    }
+}
+
+fn bar(len: u64, template: &str) -> ProgressBar {
+    ProgressBar::new(len).with_style(
+        ProgressStyle::with_template(template)
+            .expect("valid template")
+            .progress_chars("=> "),
+    )
+}
+
+fn create_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| CliError::Library(Error::io(dir, e)))
+}
+
+fn single(args: &DockArgs, config: &DockConfig) -> Result<()> {
+    create_dir(&args.out)?;
+    let mut files = TelemetryFiles::create(&args.out).map_err(dock_error)?;
+    let periods = (config.timeout_s / config.period_s).ceil() as u64;
+    let progress = bar(
+        periods,
+        "{spinner} docking [{bar:30}] {pos}/{len} periods, {per_sec}, eta {eta}",
+    );
+    let start = Instant::now();
+    let mut tick = |_t: f64| progress.inc(1);
+    let (outcome, timing) = match config.sensor {
+        SensorKind::Rendered => {
+            let mut sensor = RenderedSensor::new(config).map_err(dock_error)?;
+            let outcome = run(config, &mut sensor, &mut files, &mut tick).map_err(dock_error)?;
+            let timing = (
+                sensor.render_time.as_secs_f64(),
+                sensor.estimate_time.as_secs_f64(),
+            );
+            (outcome, Some(timing))
+        }
+        SensorKind::Oracle { .. } => {
+            let outcome =
+                seadock_dock::sim::run_config(config, &mut files, &mut tick).map_err(dock_error)?;
+            (outcome, None)
+        }
+    };
+    let wall_s = start.elapsed().as_secs_f64();
+    progress.finish_and_clear();
+    files.finish().map_err(dock_error)?;
+    let kept = &files.kept;
+    report::figures(&args.out, &kept.rows, &kept.genes, &outcome).map_err(dock_error)?;
+    let md = report::markdown(config, &kept.rows, &outcome);
+    write(&args.out.join("report.md"), &md)?;
+    let summary = serde_json::json!({
+        "docked": outcome.docked,
+        "time_s": outcome.time_s,
+        "stage": outcome.stage.name(),
+        "failure": outcome.failure.map(|f| f.name()),
+        "insertion_error_mm": outcome.insertion_error_mm,
+        "reacquisitions": outcome.reacquisitions,
+        "periods": outcome.periods,
+        "seed": config.seed,
+        "stage_times_s": outcome.stage_times_s.iter()
+            .map(|(s, t)| serde_json::json!({"stage": s.name(), "t_s": t}))
+            .collect::<Vec<_>>(),
+        "wall_s": wall_s,
+        "render_wall_s": timing.map(|t| t.0),
+        "estimate_wall_s": timing.map(|t| t.1),
+        "simulated_s_per_wall_s": outcome.time_s / wall_s.max(1e-9),
+    });
+    let text = serde_json::to_string_pretty(&summary).expect("a JSON value serialises");
+    write(&args.out.join("summary.json"), &format!("{text}\n"))?;
+    let verdict = if outcome.docked {
+        format!("docked at {:.2} s", outcome.time_s)
+    } else {
+        format!(
+            "not docked: {} at {:.2} s in stage {}",
+            outcome.failure.map_or("ended", |f| f.name()),
+            outcome.time_s,
+            outcome.stage.name()
+        )
+    };
+    eprintln!(
+        "seadock: {verdict}; report in {}",
+        args.out.join("report.md").display()
+    );
+    Ok(())
+}
+
+fn write(path: &Path, text: &str) -> Result<()> {
+    std::fs::write(path, text).map_err(|e| CliError::Library(Error::io(path, e)))
+}
+
+fn campaign(args: &DockArgs, base: DockConfig, runs: usize) -> Result<()> {
+    let config = CampaignConfig {
+        seed: args.seed,
+        runs,
+        ranges: Ranges::default(),
+        base,
+    };
+    let mut campaign = Campaign::open(config, &args.out).map_err(dock_error)?;
+    let pending = campaign.pending(args.shard).len();
+    let progress = bar(
+        pending as u64,
+        "{spinner} campaign [{bar:30}] {pos}/{len} runs, eta {eta} {msg}",
+    );
+    let summary = campaign
+        .run(args.shard, &|row| {
+            progress.inc(1);
+            if !row.docked {
+                progress.set_message(format!("run {} {}", row.run, row.failure));
+            }
+        })
+        .map_err(dock_error)?;
+    progress.finish_and_clear();
+    eprintln!(
+        "seadock: {} of {} runs docked ({:.1} %); {}",
+        summary.docked,
+        summary.runs,
+        summary.success_rate * 100.0,
+        args.out.join("summary.json").display()
+    );
+    Ok(())
+}

@@ -68,6 +68,10 @@ pub struct DockArgs {
     #[arg(long, default_value_t = 40.0, value_name = "MM_S")]
     pub current_mm_s: f64,
 
+    /// Campaign: the turbidity range runs draw from, FTU
+    #[arg(long, value_delimiter = ',', default_values_t = [5.0, 15.0], value_name = "MIN,MAX")]
+    pub ftu: Vec<f64>,
+
     /// RM-GA generations per 33 ms frame (the deterministic budget)
     #[arg(long, default_value_t = 12, value_name = "N")]
     pub generations: u64,
@@ -238,10 +242,17 @@ fn write(path: &Path, text: &str) -> Result<()> {
 }
 
 fn campaign(args: &DockArgs, base: DockConfig, runs: usize) -> Result<()> {
+    let ftu = match args.ftu[..] {
+        [a, b] if a.is_finite() && b.is_finite() && 0.0 <= a && a <= b => [a, b],
+        _ => return Err(CliError::flag("--ftu", "give MIN,MAX with 0 <= MIN <= MAX")),
+    };
     let config = CampaignConfig {
         seed: args.seed,
         runs,
-        ranges: Ranges::default(),
+        ranges: Ranges {
+            ftu,
+            ..Ranges::default()
+        },
         base,
     };
     let mut campaign = Campaign::open(config, &args.out).map_err(dock_error)?;

@@ -108,6 +108,8 @@ fn draw(
         .configure_mesh()
         .x_desc("time (s)")
         .y_desc(panel.y_label)
+        // The major grid only: the fine one doubles the files' size.
+        .max_light_lines(0)
         .label_style(("sans-serif", 12))
         .draw()?;
     for &(t, label) in stages {

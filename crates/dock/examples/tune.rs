@@ -34,7 +34,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
     }
-    let mut scored: Vec<(f64, f64, (f64, f64, f64), Gains)> = grid
+    // (success rate, median time, grid point, gains)
+    type Scored = (f64, f64, (f64, f64, f64), Gains);
+    let mut scored: Vec<Scored> = grid
         .par_iter()
         .map(|&(lp, ld, s)| {
             let gains = Gains {

@@ -434,10 +434,12 @@ mod tests {
     use crate::sim::SensorKind;
 
     fn oracle_campaign(runs: usize) -> CampaignConfig {
-        let mut base = DockConfig::default();
-        base.sensor = SensorKind::Oracle {
-            sigma_mm: 2.0,
-            sigma_deg: 0.3,
+        let base = DockConfig {
+            sensor: SensorKind::Oracle {
+                sigma_mm: 2.0,
+                sigma_deg: 0.3,
+            },
+            ..DockConfig::default()
         };
         CampaignConfig {
             seed: 5,

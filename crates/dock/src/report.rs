@@ -16,11 +16,14 @@ use crate::sim::{DockConfig, Outcome};
 use crate::strategy::Stage;
 use crate::telemetry::{GeneRow, TelemetryRow};
 
+/// A labelled, coloured line.
+type Line<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
+
 /// A panel: lines, points, horizontal reference lines and the stage lines.
 struct PanelSpec<'a> {
     title: &'a str,
     y_label: &'a str,
-    lines: Vec<(&'a str, RGBColor, Vec<(f64, f64)>)>,
+    lines: Vec<Line<'a>>,
     points: Vec<(f64, f64)>,
     hlines: Vec<f64>,
 }

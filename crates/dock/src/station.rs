@@ -61,22 +61,13 @@ pub enum Contact {
 }
 
 /// The station and the rod.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct DockGeometry {
     /// The station's face (the renderer's).
     #[serde(skip)]
     pub station: Station,
     /// The vehicle's rod.
     pub rod: Rod,
-}
-
-impl Default for DockGeometry {
-    fn default() -> Self {
-        DockGeometry {
-            station: Station::default(),
-            rod: Rod::default(),
-        }
-    }
 }
 
 impl DockGeometry {

@@ -78,18 +78,19 @@ impl Default for Gains {
     /// The best of the tuning run documented in the README (`cargo run
     /// --release -p seadock-dock --example tune 30`): 48 gain sets scored
     /// over the same 30 seeded sea runs (waves, current, random starts) with
-    /// the pose measured one frame late with 3 mm / 0.5° noise; these docked
-    /// 30 of 30 with the shortest median time (18.7 s).
+    /// the pose measured one frame late with 3 mm / 0.5° noise; these (the
+    /// reference × 2 laterally with × 4 derivative, × 0.5 in surge) docked
+    /// 30 of 30 with the shortest median time (18.6 s).
     fn default() -> Self {
         Gains {
             x_v_per_mm: 0.006,
-            y_v_per_mm: 0.045,
-            z_v_per_mm: 0.06,
-            yaw_v_per_deg: 0.3,
+            y_v_per_mm: 0.06,
+            z_v_per_mm: 0.08,
+            yaw_v_per_deg: 0.4,
             x_v_per_mm_s: 0.005,
-            y_v_per_mm_s: 0.06,
-            z_v_per_mm_s: 0.06,
-            yaw_v_per_deg_s: 0.15,
+            y_v_per_mm_s: 0.08,
+            z_v_per_mm_s: 0.08,
+            yaw_v_per_deg_s: 0.2,
         }
     }
 }

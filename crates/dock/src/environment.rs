@@ -148,8 +148,9 @@ mod tests {
         let omega = std::f64::consts::TAU / w.period_s;
         let residual = GRAVITY_M_S2 * k * (k * w.water_depth_mm / 1000.0).tanh() - omega * omega;
         assert!(residual.abs() < 1e-9);
-        // 2.5 s in 2.1 m is intermediate water: longer than the deep-water wave.
-        assert!(k < omega * omega / GRAVITY_M_S2);
+        // 2.5 s in 2.1 m is intermediate water: the bottom shortens the wave
+        // (a larger k than the deep-water ω²/g).
+        assert!(k > omega * omega / GRAVITY_M_S2);
     }
 
     #[test]

@@ -490,17 +490,34 @@ pub struct Outcome {
     pub stage_times_s: Vec<(Stage, f64)>,
 }
 
+/// Where the scripted pilot heads first, mm in front of the marker.
+const PILOT_AIM_MM: f64 = 750.0;
+/// How near the pilot closes in, mm, when the marker stays undetected: as a
+/// pilot approaches until the system detects it (section 6.1.4); murky
+/// water hides the marker beyond half a metre.
+const PILOT_NEAREST_MM: f64 = 450.0;
+/// Seconds the pilot holds its first aim before closing in.
+const PILOT_PATIENCE_S: f64 = 8.0;
+/// How fast it then closes in, mm/s.
+const PILOT_CREEP_MM_S: f64 = 30.0;
+
+/// The pilot's aim `t_s` seconds into an approach.
+fn pilot_aim_mm(t_s: f64) -> f64 {
+    (PILOT_AIM_MM - PILOT_CREEP_MM_S * (t_s - PILOT_PATIENCE_S).max(0.0)).max(PILOT_NEAREST_MM)
+}
+
 /// The scripted pilot of the approach: steers on the true relative pose
-/// toward a point 750 mm in front of the marker, off the docking line by the
-/// scenario's bias, with half the controller's authority.
+/// toward [`pilot_aim_mm`] in front of the marker, off the docking line by
+/// the scenario's bias, with half the controller's authority.
 fn pilot_voltages(
     pilot: &mut Controller,
     bias: [f64; 3],
     truth: &MarkerPose,
+    approach_s: f64,
     dt_s: f64,
 ) -> Voltages {
     let aim = SetPoint {
-        x_mm: 750.0,
+        x_mm: pilot_aim_mm(approach_s),
         y_mm: bias[0],
         z_mm: bias[1],
         yaw_deg: bias[2],
@@ -584,10 +601,9 @@ pub fn run(
                 match other {
                     Action::Pilot if config.pilot => {
                         let bias = config.scenario.pilot_bias;
-                        (
-                            pilot_voltages(&mut pilot, bias, &truth, config.period_s),
-                            None,
-                        )
+                        let since = t - strategy.approach_started_s();
+                        let v = pilot_voltages(&mut pilot, bias, &truth, since, config.period_s);
+                        (v, None)
                     }
                     Action::BackOff => (BACK_OFF, None),
                     _ => (Voltages::NEUTRAL, None),

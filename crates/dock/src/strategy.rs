@@ -183,6 +183,21 @@ impl Strategy {
         &self.transitions
     }
 
+    /// When the current approach began (after the back-off, if any), s.
+    pub fn approach_started_s(&self) -> f64 {
+        let entered = self
+            .transitions
+            .iter()
+            .rev()
+            .find(|t| t.1 == Stage::Approach)
+            .map_or(0.0, |t| t.0);
+        if self.back_off_until_s.is_finite() {
+            entered.max(self.back_off_until_s)
+        } else {
+            entered
+        }
+    }
+
     /// Whether the vehicle is backing off after a loss.
     pub fn backing_off(&self, t_s: f64) -> bool {
         t_s < self.back_off_until_s
@@ -265,6 +280,10 @@ impl Strategy {
         match self.stage {
             Stage::Servo if self.in_band >= c.settle_periods => {
                 self.enter(t_s, Stage::Docking);
+                // The ramp closes from 600 mm, or from where the vehicle is
+                // if the band was reached nearer (in murky water the marker
+                // may be detected only inside 600 mm): never backwards.
+                self.ramp_mm = c.servo_distance_mm.min(pose.translation_mm().x);
             }
             Stage::Docking | Stage::Complete if in_band => {
                 // The ramp advances only while the vehicle is in the band:

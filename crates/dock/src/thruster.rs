@@ -30,25 +30,6 @@ pub const NEUTRAL_V: f64 = 2.5;
 /// The highest command voltage, V (Eqs. 2–5).
 pub const MAX_V: f64 = 5.0;
 
-/// The four controlled axes, in the order of every array in this crate.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Axis {
-    /// Along x_H (v1, Eq. 2).
-    Surge,
-    /// Along y_H (v2, Eq. 3).
-    Sway,
-    /// Along z_H (v4, Eq. 5).
-    Heave,
-    /// About z_H (v3, Eq. 4).
-    Yaw,
-}
-
-impl Axis {
-    /// All four, in array order.
-    pub const ALL: [Axis; 4] = [Axis::Surge, Axis::Sway, Axis::Heave, Axis::Yaw];
-}
-
 /// Command voltages `[surge, sway, heave, yaw]`, V.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Voltages(pub [f64; 4]);
@@ -56,11 +37,6 @@ pub struct Voltages(pub [f64; 4]);
 impl Voltages {
     /// All four thrusters at 2.5 V: no thrust.
     pub const NEUTRAL: Voltages = Voltages([NEUTRAL_V; 4]);
-
-    /// Whether every voltage is neutral.
-    pub fn is_neutral(&self) -> bool {
-        self.0.iter().all(|&v| v == NEUTRAL_V)
-    }
 }
 
 /// Forces and moment on the vehicle in Σ_H: surge, sway, heave in newtons

@@ -41,14 +41,6 @@ pub enum DockError {
         /// What is wrong.
         message: String,
     },
-    /// A figure could not be drawn.
-    #[error("{}: {message}", path.display())]
-    Plot {
-        /// The figure's file.
-        path: PathBuf,
-        /// What the plotting library said.
-        message: String,
-    },
     /// A campaign was resumed with settings other than those it began with.
     #[error("{} was started with other settings (seed, runs or scenario); use another --out", path.display())]
     SettingsDiffer {

@@ -6,12 +6,13 @@
 
 use std::fmt::Write as _;
 use std::path::Path;
-use std::sync::Once;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::error::{DockError, Result};
+use seadock_lab::plot::{DrawResult, png};
+
+use crate::error::Result;
 use crate::sim::{DockConfig, Outcome};
 use crate::strategy::Stage;
 use crate::telemetry::{GeneRow, TelemetryRow};
@@ -33,27 +34,6 @@ const ORANGE: RGBColor = RGBColor(255, 127, 14);
 const GREY: RGBColor = RGBColor(120, 120, 120);
 const BAND: RGBColor = RGBColor(214, 39, 40);
 
-fn register_font() {
-    static ONCE: Once = Once::new();
-    ONCE.call_once(|| {
-        // The bundled font makes the figures independent of installed fonts.
-        let _ = plotters::style::register_font(
-            "sans-serif",
-            FontStyle::Normal,
-            dejavu::sans::regular(),
-        );
-    });
-}
-
-fn plot_error(path: &Path, e: impl std::fmt::Display) -> DockError {
-    DockError::Plot {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    }
-}
-
-type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
-
 /// Draws `panels` on a grid of `rows` × `cols` with the stage lines at
 /// `stages` (time, label) into the PNG `path`.
 fn figure(
@@ -64,19 +44,13 @@ fn figure(
     stages: &[(f64, &str)],
     t_end: f64,
 ) -> Result<()> {
-    register_font();
-    let mut buffer = vec![0u8; size.0 as usize * size.1 as usize * 3];
-    {
-        let root = BitMapBackend::with_buffer(&mut buffer, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
+    png(path, size, |root| {
         for (area, panel) in root.split_evenly(grid).iter().zip(panels) {
-            draw(area, panel, stages, t_end).map_err(|e| plot_error(path, e))?;
+            draw(area, panel, stages, t_end)?;
         }
-        root.present().map_err(|e| plot_error(path, e))?;
-    }
-    let image = image::RgbImage::from_raw(size.0, size.1, buffer)
-        .ok_or_else(|| plot_error(path, "the canvas is not the image's size"))?;
-    image.save(path).map_err(|e| plot_error(path, e))
+        Ok(())
+    })?;
+    Ok(())
 }
 
 fn draw(

@@ -98,10 +98,11 @@ pub fn panels_png(
 }
 
 /// What a drawing step returns: plotters' errors, boxed.
-pub(crate) type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
+pub type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
 
-/// Draws on a white canvas of `size` pixels with `draw` and writes it as PNG.
-pub(crate) fn png(
+/// Draws on a white canvas of `size` pixels with `draw` and writes it as PNG
+/// (text in the bundled font).
+pub fn png(
     path: &Path,
     size: (u32, u32),
     draw: impl FnOnce(&DrawingArea<BitMapBackend, Shift>) -> DrawResult,

@@ -41,6 +41,9 @@ pub struct Panel<'a> {
     pub title: &'a str,
     /// x-axis label.
     pub x_label: &'a str,
+    /// Names of the whole x values 0, 1, 2, … (categories such as waters)
+    /// written at their ticks instead of the numbers; empty: numbers.
+    pub x_names: &'a [String],
     /// y-axis label.
     pub y_label: &'a str,
     /// The series drawn.
@@ -73,6 +76,7 @@ fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
 /// let panel = Panel {
 ///     title: "a line",
 ///     x_label: "x",
+///     x_names: &[],
 ///     y_label: "y",
 ///     series: vec![Series { label: "y = 2x", points: vec![(0.0, 0.0), (1.0, 2.0)], color: Rgb(31, 119, 180) }],
 /// };
@@ -141,12 +145,21 @@ fn draw_panel(area: &DrawingArea<BitMapBackend, Shift>, panel: &Panel) -> DrawRe
         .x_label_area_size(34)
         .y_label_area_size(52)
         .build_cartesian_2d(x0..x1.max(x0 + 1e-9), (y0 - pad)..(y1 + pad))?;
-    chart
-        .configure_mesh()
-        .x_desc(panel.x_label)
+    let name = |x: &f64| {
+        let i = x.round();
+        match panel.x_names.get(i as usize) {
+            Some(name) if (x - i).abs() < 1e-6 && i >= 0.0 => name.clone(),
+            _ => String::new(),
+        }
+    };
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(panel.x_label)
         .y_desc(panel.y_label)
-        .label_style(("sans-serif", 13))
-        .draw()?;
+        .label_style(("sans-serif", 13));
+    if !panel.x_names.is_empty() {
+        mesh.x_labels(panel.x_names.len()).x_label_formatter(&name);
+    }
+    mesh.draw()?;
     for s in &panel.series {
         let color = RGBColor::from(s.color);
         chart
@@ -213,6 +226,7 @@ pub fn track_png(
         panels.push(Panel {
             title,
             x_label: "t [s]",
+            x_names: &[],
             y_label: "mm",
             series,
         });
@@ -238,6 +252,7 @@ pub fn track_png(
     panels.push(Panel {
         title: "yaw (about z_H)",
         x_label: "t [s]",
+        x_names: &[],
         y_label: "deg",
         series: yaw,
     });
@@ -248,6 +263,7 @@ pub fn track_png(
     panels.push(Panel {
         title: "fitness, Eq. (1)",
         x_label: "t [s]",
+        x_names: &[],
         y_label: "F",
         series: vec![
             Series {
@@ -271,6 +287,7 @@ pub fn track_png(
         Some(tr) => panels.push(Panel {
             title: "worst ball centre error",
             x_label: "t [s]",
+            x_names: &[],
             y_label: "mm",
             series: vec![Series {
                 label: "error",
@@ -288,6 +305,7 @@ pub fn track_png(
         None => panels.push(Panel {
             title: "generations per frame",
             x_label: "t [s]",
+            x_names: &[],
             y_label: "generations",
             series: vec![Series {
                 label: "generations",

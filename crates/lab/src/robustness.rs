@@ -393,7 +393,7 @@ fn plot(path: &Path, config: &RobustnessConfig, rows: &[RobustnessRow]) -> Resul
         }
         out
     };
-    let x_label = format!("water: {}", config.waters.join(", "));
+    let x_label = "water";
     panels_png(
         path,
         (1400, 500),
@@ -402,13 +402,15 @@ fn plot(path: &Path, config: &RobustnessConfig, rows: &[RobustnessRow]) -> Resul
         &[
             Panel {
                 title: "detected, share of the poses",
-                x_label: &x_label,
+                x_label,
+                x_names: &config.waters,
                 y_label: "detection rate",
                 series: series(|r| r.detection_rate),
             },
             Panel {
                 title: "worst-ball error of the detections, median",
-                x_label: &x_label,
+                x_label,
+                x_names: &config.waters,
                 y_label: "mm",
                 series: series(|r| r.median_ball_error_mm),
             },

@@ -77,6 +77,7 @@ pub(crate) fn figures(
                 Panel {
                     title,
                     x_label: "t [s]",
+                    x_names: &[],
                     y_label: "median best fitness",
                     series,
                 }
@@ -118,6 +119,7 @@ pub(crate) fn figures(
     let panel = Panel {
         title: "fastest combination of each population (Fig. 14)",
         x_label: "t [s]",
+        x_names: &[],
         y_label: "median best fitness",
         series,
     };

@@ -10,6 +10,7 @@ use clap::Args;
 use seadock_core::Error;
 use seadock_core::camera::Side;
 use seadock_core::estimator::CONTROL_PERIOD;
+use seadock_core::health::{HealthConfig, HealthMonitor};
 use seadock_core::report::summary::TrackSummary;
 use seadock_core::report::{EstimateRecord, FrameRecord, JsonLines, RecordSink, TruthRecord};
 use seadock_core::sequence::{
@@ -125,6 +126,9 @@ pub fn run(args: &TrackArgs) -> Result<()> {
     let mut estimator = args.search.pose_method(rig.clone(), marker.clone())?;
     let method = args.search.method.recorded(estimator.as_ref());
     let progress = Progress::new("tracking", "frames", frames.remaining().unwrap_or(0) as u64);
+    // Each record says whether a consumer may act on its pose, as the dock
+    // loop's controller is told.
+    let mut health = HealthMonitor::new(HealthConfig::default());
     let mut records = Vec::new();
     let mut truths = Vec::new();
     while let Some(sourced) = frames.next_frame() {
@@ -148,6 +152,7 @@ pub fn run(args: &TrackArgs) -> Result<()> {
                 method: method.clone(),
                 ..EstimateRecord::from(&estimate)
             },
+            health: Some(health.update(frame.t_s, estimate.fitness)),
         };
         sink.write(&record)?;
         let command = log.command(&frame, &estimate)?;

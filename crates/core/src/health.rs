@@ -6,10 +6,10 @@
 //! and how old the last usable one is: [`HealthMonitor`] turns the per-frame
 //! fitness into a [`Health`] state.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The state of the tracked pose.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Health {
     /// No run of detections long enough yet (at start, or after the pose

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::estimator::Estimate;
 use crate::geometry::{LeftOptical, MarkerPose, Point};
+use crate::health::Health;
 use crate::refine::{BallVisibility, PoseUncertainty};
 
 /// A pose as the contract writes it: Σ_M in Σ_H.
@@ -155,6 +156,11 @@ pub struct FrameRecord {
     /// The estimate's fields.
     #[serde(flatten)]
     pub estimate: EstimateRecord,
+    /// The tracked pose's health after this frame
+    /// ([`HealthMonitor`](crate::health::HealthMonitor) from the fitness
+    /// and `t_s`); absent where no monitor followed the frames.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub health: Option<Health>,
 }
 
 /// The ground truth of one rendered frame (`truth.jsonl`).
@@ -259,7 +265,8 @@ impl<W: Write> Csv<W> {
         }
     }
 
-    /// The header of a track whose balls are those of `e`.
+    /// The header of a track whose balls are those of `e`; its last column,
+    /// `health`, is empty where a record has none.
     fn header(e: &EstimateRecord) -> Vec<String> {
         const POSE: [&str; 11] = [
             "frame", "t_s", "detected", "fitness", "x_mm", "y_mm", "z_mm", "qw", "qx", "qy", "qz",
@@ -272,6 +279,7 @@ impl<W: Write> Csv<W> {
         // The optional fields last, empty where a record has none.
         columns.extend(UNCERTAINTY_COLUMNS.map(String::from));
         columns.extend(e.balls.iter().map(|b| format!("{}_visible", b.name)));
+        columns.push("health".into());
         columns
     }
 }
@@ -314,6 +322,7 @@ impl<W: Write> RecordSink for Csv<W> {
                 .iter()
                 .map(|b| b.visible.map(|v| v.to_string()).unwrap_or_default()),
         );
+        row.push(r.health.map(Health::name).unwrap_or_default().to_string());
         self.out.write_record(&row).map_err(io)?;
         self.out.flush().map_err(|e| Error::io(&self.name, e))
     }
@@ -370,6 +379,7 @@ mod tests {
             frame: 3,
             t_s: 0.1,
             estimate: EstimateRecord::from(&estimate()),
+            health: Some(Health::Degraded),
         }
     }
 
@@ -392,6 +402,15 @@ mod tests {
         assert_eq!(v["pose"]["quaternion_wxyz"][0], 1.0);
         assert_eq!(v["balls"][0]["center_mm"][2], 3.0);
         assert_eq!(v["elapsed_ms"], 1.234);
+        assert_eq!(v["health"], "degraded");
+        let back: FrameRecord = serde_json::from_value(v).unwrap();
+        assert_eq!(back, record(), "a record reads back as written");
+        // Without a monitor the record has no health field.
+        let bare = FrameRecord {
+            health: None,
+            ..record()
+        };
+        assert!(serde_json::to_value(bare).unwrap().get("health").is_none());
     }
 
     #[test]
@@ -408,11 +427,11 @@ mod tests {
         assert_eq!(
             lines[0],
             "frame,t_s,detected,fitness,x_mm,y_mm,z_mm,qw,qx,qy,qz,red_x_mm,red_y_mm,red_z_mm,generations,evaluations,elapsed_ms,\
-             x_sd_mm,y_sd_mm,z_sd_mm,rx_sd_deg,ry_sd_deg,rz_sd_deg,red_visible"
+             x_sd_mm,y_sd_mm,z_sd_mm,rx_sd_deg,ry_sd_deg,rz_sd_deg,red_visible,health"
         );
         assert_eq!(
             lines[1],
-            "3,0.1,true,0.876543,0,0,0,1,0,0,0,1,2,3,10,400,1.234,,,,,,,"
+            "3,0.1,true,0.876543,0,0,0,1,0,0,0,1,2,3,10,400,1.234,,,,,,,,degraded"
         );
         assert_eq!(lines[1], lines[2]);
     }
@@ -448,6 +467,7 @@ mod tests {
             frame: 0,
             t_s: 0.0,
             estimate: r,
+            health: None,
         };
         Csv::new(&mut buf, "mem").write(&frame).unwrap();
         let text = String::from_utf8(buf).unwrap();
@@ -455,7 +475,7 @@ mod tests {
             text.lines()
                 .nth(1)
                 .unwrap()
-                .ends_with(",0.2,0.1,0.05,0.1,0.2,0.3,false"),
+                .ends_with(",0.2,0.1,0.05,0.1,0.2,0.3,false,"),
             "{text}"
         );
         // Without them the JSON has neither field.

@@ -75,6 +75,7 @@ pub struct ErrorSummary {
 ///         method: None,
 ///         uncertainty: None,
 ///     },
+///     health: None,
 /// };
 /// let records = [record(0, 0.1), record(1, 0.9), record(2, 0.8), record(3, 0.95)];
 /// let summary = TrackSummary::new(&records, None);
@@ -185,6 +186,7 @@ mod tests {
                 method: None,
                 uncertainty: None,
             },
+            health: None,
         }
     }
 

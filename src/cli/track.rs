@@ -145,15 +145,11 @@ pub fn run(args: &TrackArgs) -> Result<()> {
         }
         let estimate = estimator.track(&frame.left, &frame.right, budget)?;
         let pose_done = Instant::now();
-        let record = FrameRecord {
-            frame: frame.index,
-            t_s: (frame.t_s * 1e6).round() / 1e6,
-            estimate: EstimateRecord {
-                method: method.clone(),
-                ..EstimateRecord::from(&estimate)
-            },
-            health: Some(health.update(frame.t_s, estimate.fitness)),
+        let estimate_record = EstimateRecord {
+            method: method.clone(),
+            ..EstimateRecord::from(&estimate)
         };
+        let record = FrameRecord::tracked(frame.index, frame.t_s, estimate_record, &mut health);
         sink.write(&record)?;
         let command = log.command(&frame, &estimate)?;
         let latency = match &timing {

@@ -118,7 +118,9 @@ impl HealthMonitor {
     }
 
     /// The health after a frame at time `t_s` (seconds) whose pose has
-    /// `fitness`; a non-finite fitness is no detection.
+    /// `fitness`; a non-finite fitness is no detection. Without a detection,
+    /// a `t_s` before the last detection's (the clock jumped back) or not
+    /// finite makes the pose stale.
     pub fn update(&mut self, t_s: f64, fitness: f64) -> Health {
         let detected = fitness.is_finite() && fitness >= self.config.detection;
         if detected {
@@ -138,7 +140,11 @@ impl HealthMonitor {
         } else {
             self.consecutive = 0;
             match self.age_s(t_s) {
-                Some(age) if self.warmed && age <= self.config.stale_after_s => Health::Degraded,
+                // A clock that went back (negative age) or a non-finite time
+                // leaves the age unknown: a pose of unknown age is stale.
+                Some(age) if self.warmed && (0.0..=self.config.stale_after_s).contains(&age) => {
+                    Health::Degraded
+                }
                 Some(_) if self.warmed => {
                     // Stale: a new run of detections must warm up again.
                     self.warmed = false;
@@ -172,6 +178,24 @@ mod tests {
                 Degraded, Degraded, Stale, WarmingUp
             ]
         );
+    }
+
+    #[test]
+    fn a_clock_that_jumps_back_or_is_not_finite_makes_a_lost_pose_stale() {
+        for t_lost in [0.1 - 5.0, f64::NAN, f64::INFINITY] {
+            let mut h = HealthMonitor::new(HealthConfig::default());
+            for k in 0..4 {
+                h.update(k as f64 * 0.033, 0.9);
+            }
+            assert_eq!(h.update(t_lost, 0.0), Health::Stale, "{t_lost}");
+        }
+        // Detected, a jump back is only a new time of the last detection.
+        let mut h = HealthMonitor::new(HealthConfig::default());
+        for k in 0..4 {
+            h.update(k as f64 * 0.033, 0.9);
+        }
+        assert_eq!(h.update(-5.0, 0.9), Health::Healthy);
+        assert_eq!(h.update(-4.967, 0.0), Health::Degraded);
     }
 
     #[test]

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::estimator::Estimate;
 use crate::geometry::{LeftOptical, MarkerPose, Point};
-use crate::health::Health;
+use crate::health::{Health, HealthMonitor};
 use crate::refine::{BallVisibility, PoseUncertainty};
 
 /// A pose as the contract writes it: Σ_M in Σ_H.
@@ -161,6 +161,27 @@ pub struct FrameRecord {
     /// and `t_s`); absent where no monitor followed the frames.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub health: Option<Health>,
+}
+
+impl FrameRecord {
+    /// The record of frame `frame` at `t_s` seconds (rounded to the
+    /// microsecond, as written) with its `estimate`, and the health that
+    /// `monitor` gives after it: the one way `track` makes its records, so
+    /// that a test of the library sees what the command line writes.
+    pub fn tracked(
+        frame: usize,
+        t_s: f64,
+        estimate: EstimateRecord,
+        monitor: &mut HealthMonitor,
+    ) -> Self {
+        let health = monitor.update(t_s, estimate.fitness);
+        FrameRecord {
+            frame,
+            t_s: round(t_s, 6),
+            estimate,
+            health: Some(health),
+        }
+    }
 }
 
 /// The ground truth of one rendered frame (`truth.jsonl`).

@@ -1,0 +1,396 @@
+//! Faults in the loop of `track`, seeded: dropped frames, a frozen camera,
+//! one camera black or saturated, a sudden exposure change, timestamp
+//! jumps, a CPU stall of several periods and the marker leaving and coming
+//! back. Each run goes through the estimator and [`FrameRecord::tracked`],
+//! the function `track` makes its records with, and asserts on the records:
+//! no panic, the health goes degraded → stale while the marker cannot be
+//! seen, the marker is detected again (healthy or degraded) within 3 frames
+//! of its return, and the records say what happened (time, detection,
+//! health).
+//!
+//! The scenes vary (clear water, 3 FTU and Jerlov coastal water, different
+//! poses and noise seeds) so that nothing is tuned to one image.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use seadock_core::camera::StereoRig;
+use seadock_core::estimator::{EstimatorConfig, PoseEstimator};
+use seadock_core::ga::{GaParams, RmGa};
+use seadock_core::geometry::MarkerPose;
+use seadock_core::health::{Health, HealthConfig, HealthMonitor};
+use seadock_core::marker::MarkerModel;
+use seadock_core::optim::{Budget, SearchSpace};
+use seadock_core::report::{EstimateRecord, FrameRecord};
+use seadock_sim::{RenderOptions, Renderer, SceneConfig, StereoPair, WaterConfig};
+
+/// The control period, seconds (30 frames per second, as `track`'s default).
+const PERIOD_S: f64 = 1.0 / 30.0;
+
+/// What is wrong with one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Fault {
+    /// Nothing.
+    None,
+    /// The marker is out of view (rendered without its balls).
+    Hidden,
+    /// The left camera delivers an all-black image.
+    LeftBlack,
+    /// The right camera delivers a saturated (all-white) image.
+    RightSaturated,
+    /// The exposure jumps to this factor (1 is the normal exposure).
+    Exposure(f32),
+    /// The frame is the previous frame again (a frozen camera).
+    Frozen,
+}
+
+/// A scene and the marker's slow approach through it.
+struct Scenario {
+    renderer: Renderer,
+    seed: u64,
+}
+
+impl Scenario {
+    fn new(water: WaterConfig, seed: u64) -> Self {
+        let scene = SceneConfig {
+            water,
+            ..SceneConfig::default()
+        };
+        Scenario {
+            renderer: Renderer::new(StereoRig::paper(), MarkerModel::default(), &scene),
+            seed,
+        }
+    }
+
+    /// The marker at frame `k`: drifting in from 720 mm with some sway and
+    /// yaw, offset by the seed.
+    fn pose(&self, k: usize) -> MarkerPose {
+        let s = self.seed as f64;
+        let t = k as f64 * PERIOD_S;
+        MarkerPose::from_parts(
+            Vector3::new(
+                720.0 - 60.0 * t - 10.0 * s,
+                15.0 * (1.3 * t + s).sin(),
+                -10.0 + 4.0 * s,
+            ),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, (3.0 * (0.9 * t + s).sin()).to_radians()),
+        )
+    }
+
+    fn render(&self, k: usize, fault: Fault) -> StereoPair {
+        let options = RenderOptions {
+            show_marker: fault != Fault::Hidden,
+            exposure: match fault {
+                Fault::Exposure(e) => e,
+                _ => 1.0,
+            },
+            ..RenderOptions::default()
+        };
+        let mut pair = self
+            .renderer
+            .render(&self.pose(k), &options, self.seed * 1000 + k as u64);
+        match fault {
+            Fault::LeftBlack => pair.left.pixels_mut().for_each(|p| p.0 = [0; 3]),
+            Fault::RightSaturated => pair.right.pixels_mut().for_each(|p| p.0 = [255; 3]),
+            _ => {}
+        }
+        pair
+    }
+
+    /// Tracks frames `faults.len()` frames at the times `t_s`, each with its
+    /// fault, and returns `track`'s records.
+    fn track(&self, t_s: &[f64], faults: &[Fault]) -> Vec<FrameRecord> {
+        assert_eq!(t_s.len(), faults.len());
+        let rig = StereoRig::paper();
+        let solver = RmGa::new(GaParams::default(), SearchSpace::default(), self.seed).unwrap();
+        let mut estimator = PoseEstimator::new(
+            rig,
+            MarkerModel::default(),
+            EstimatorConfig::default(),
+            solver,
+        )
+        .unwrap();
+        let mut health = HealthMonitor::new(HealthConfig::default());
+        let mut previous: Option<StereoPair> = None;
+        let mut records = Vec::new();
+        for (k, (&t, &fault)) in t_s.iter().zip(faults).enumerate() {
+            let pair = match (&previous, fault) {
+                (Some(p), Fault::Frozen) => p.clone(),
+                _ => self.render(k, fault),
+            };
+            let estimate = estimator
+                .track(&pair.left, &pair.right, Budget::Iterations(150))
+                .unwrap();
+            records.push(FrameRecord::tracked(
+                k,
+                t,
+                EstimateRecord::from(&estimate),
+                &mut health,
+            ));
+            previous = Some(pair);
+        }
+        records
+    }
+}
+
+/// Frame times at the control period.
+fn periodic(n: usize) -> Vec<f64> {
+    (0..n).map(|k| k as f64 * PERIOD_S).collect()
+}
+
+fn healths(records: &[FrameRecord]) -> Vec<Health> {
+    records.iter().map(|r| r.health.unwrap()).collect()
+}
+
+/// Records as a readable log, for the assertion messages.
+fn log(records: &[FrameRecord]) -> String {
+    records
+        .iter()
+        .map(|r| {
+            format!(
+                "{:>3} t={:.3} detected={} fitness={:.3} {}\n",
+                r.frame,
+                r.t_s,
+                r.estimate.detected,
+                r.estimate.fitness,
+                r.health.unwrap()
+            )
+        })
+        .collect()
+}
+
+/// Frames `range` lost the marker: the health went degraded first, then
+/// stale, never back to healthy or degraded while the fault lasted once it
+/// was stale, and stale by the fault's end when it lasted more than the
+/// staleness age.
+fn assert_lost_then_stale(records: &[FrameRecord], range: std::ops::Range<usize>) {
+    let text = log(records);
+    let lost = &records[range.clone()];
+    assert!(lost.iter().all(|r| !r.estimate.detected), "{text}");
+    let h = healths(lost);
+    assert_eq!(h[0], Health::Degraded, "first lost frame\n{text}");
+    let stale_at = h
+        .iter()
+        .position(|&s| s == Health::Stale)
+        .unwrap_or_else(|| panic!("never stale\n{text}"));
+    assert!(
+        h[..stale_at].iter().all(|&s| s == Health::Degraded),
+        "{text}"
+    );
+    assert!(h[stale_at..].iter().all(|&s| s == Health::Stale), "{text}");
+    // Stale on the first frame whose age passed the staleness age.
+    let last_seen = records[range.start - 1].t_s;
+    let expected = lost
+        .iter()
+        .position(|r| r.t_s - last_seen > HealthConfig::default().stale_after_s)
+        .unwrap();
+    assert_eq!(stale_at, expected, "{text}");
+}
+
+/// From frame `back` on the marker is seen again: detected within 3 frames,
+/// and then healthy or degraded (warmed up again).
+fn assert_recovered(records: &[FrameRecord], back: usize) {
+    let text = log(records);
+    let window = &records[back..(back + 3).min(records.len())];
+    assert!(
+        window.iter().any(|r| r.estimate.detected),
+        "not detected within 3 frames of frame {back}\n{text}"
+    );
+    let last = window.last().unwrap();
+    assert!(
+        matches!(last.health, Some(Health::Healthy | Health::Degraded)),
+        "frame {back} + 2: {}\n{text}",
+        last.health.unwrap()
+    );
+    assert!(
+        records[back + 3..]
+            .iter()
+            .all(|r| r.estimate.detected && r.health != Some(Health::Stale)),
+        "{text}"
+    );
+}
+
+/// Tracking settled before the fault: detected and warmed up (healthy, or
+/// degraded where the water lowers the fitness) from frame 2 on.
+fn assert_settled(records: &[FrameRecord], until: usize) {
+    let text = log(records);
+    assert!(
+        records[2..until]
+            .iter()
+            .all(|r| r.estimate.detected
+                && matches!(r.health, Some(Health::Healthy | Health::Degraded))),
+        "{text}"
+    );
+}
+
+/// The largest distance between the record's marker position and the truth
+/// over `range`, millimetres.
+fn worst_position_error_mm(
+    scenario: &Scenario,
+    records: &[FrameRecord],
+    range: std::ops::Range<usize>,
+) -> f64 {
+    records[range]
+        .iter()
+        .map(|r| {
+            let truth = scenario.pose(r.frame).translation_mm();
+            let p = r.estimate.pose.position_mm;
+            (Vector3::new(p[0], p[1], p[2]) - truth).norm()
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn the_marker_leaving_goes_degraded_then_stale_and_is_recovered_on_its_return() {
+    let scenario = Scenario::new(
+        WaterConfig::Turbid {
+            ftu: 3.0,
+            base: "II".parse().unwrap(),
+        },
+        1,
+    );
+    // 5 frames seen, 10 hidden (0.33 s, longer than the 0.2 s staleness),
+    // 5 seen again.
+    let mut faults = vec![Fault::None; 20];
+    faults[5..15].fill(Fault::Hidden);
+    let records = scenario.track(&periodic(20), &faults);
+    assert_settled(&records, 5);
+    assert_lost_then_stale(&records, 5..15);
+    assert_recovered(&records, 15);
+    // Back from stale it warms up again: the log shows it.
+    assert_eq!(
+        records[15].health,
+        Some(Health::WarmingUp),
+        "{}",
+        log(&records)
+    );
+}
+
+#[test]
+fn one_camera_black_or_saturated_is_degraded_while_it_lasts_and_recovered() {
+    // With one camera's image gone, Eq. (1) keeps only the other camera's
+    // half of the samples: the fitness halves, the pose (monocular) is still
+    // a detection, and the health says degraded, never healthy, until both
+    // cameras see the marker again.
+    for (fault, seed) in [(Fault::LeftBlack, 2), (Fault::RightSaturated, 3)] {
+        let scenario = Scenario::new(WaterConfig::Clear(Default::default()), seed);
+        let mut faults = vec![Fault::None; 18];
+        faults[5..13].fill(fault);
+        let records = scenario.track(&periodic(18), &faults);
+        let text = log(&records);
+        assert!(
+            records[2..5]
+                .iter()
+                .all(|r| r.health == Some(Health::Healthy)),
+            "{fault:?}\n{text}"
+        );
+        assert!(
+            healths(&records[5..13])
+                .iter()
+                .all(|&h| h == Health::Degraded),
+            "{fault:?}\n{text}"
+        );
+        let before = records[2..5]
+            .iter()
+            .map(|r| r.estimate.fitness)
+            .fold(1.0, f64::min);
+        assert!(
+            records[5..13]
+                .iter()
+                .all(|r| r.estimate.fitness < 0.6 * before),
+            "{fault:?}: the log shows the fitness fall\n{text}"
+        );
+        let error = worst_position_error_mm(&scenario, &records, 5..13);
+        eprintln!("{fault:?}: worst position error while it lasts {error:.1} mm");
+        assert!(error < 50.0, "{fault:?}: {error:.1} mm\n{text}");
+        assert_recovered(&records, 13);
+        assert!(
+            records[13..]
+                .iter()
+                .all(|r| r.health == Some(Health::Healthy)),
+            "{fault:?}\n{text}"
+        );
+    }
+}
+
+#[test]
+fn dropped_frames_a_cpu_stall_and_timestamp_jumps_are_in_the_log() {
+    let scenario = Scenario::new(WaterConfig::Clear(Default::default()), 4);
+    // Frames 4 and 5 dropped (gaps of 2 periods), a CPU stall of 9 periods
+    // before frame 8 with the marker in view, a jump forward of 10 s before
+    // frame 11, a jump back of 20 s before frame 13.
+    let mut t = Vec::new();
+    let mut now = 0.0;
+    for k in 0..16 {
+        now += match k {
+            0 => 0.0,
+            4 | 5 => 2.0 * PERIOD_S,
+            8 => 9.0 * PERIOD_S,
+            11 => 10.0,
+            13 => -20.0,
+            _ => PERIOD_S,
+        };
+        t.push(now);
+    }
+    let records = scenario.track(&t, &vec![Fault::None; 16]);
+    let text = log(&records);
+    // The records carry the times as they came.
+    for (r, &t) in records.iter().zip(&t) {
+        assert!((r.t_s - t).abs() < 1e-6, "{text}");
+    }
+    // Every frame saw the marker, so no gap made the pose stale: its age is
+    // that of the last detection, not of the last frame.
+    assert_settled(&records, 16);
+
+    // The same stall with the marker out of view before it: the first frame
+    // after the stall is stale at once, and the marker is back within 3.
+    let mut faults = vec![Fault::None; 16];
+    faults[6..8].fill(Fault::Hidden);
+    faults[8] = Fault::Hidden;
+    let records = scenario.track(&t, &faults);
+    let text = log(&records);
+    assert_eq!(
+        healths(&records[6..9]),
+        [Health::Degraded, Health::Degraded, Health::Stale],
+        "{text}"
+    );
+    assert_recovered(&records, 9);
+}
+
+#[test]
+fn a_frozen_camera_and_a_sudden_exposure_change_do_not_lose_the_marker() {
+    let scenario = Scenario::new(
+        WaterConfig::Jerlov {
+            water_type: "1C".parse().unwrap(),
+        },
+        5,
+    );
+    let mut faults = vec![Fault::None; 20];
+    // The camera freezes for 6 frames: the same images, so the same pose.
+    faults[4..10].fill(Fault::Frozen);
+    // Then the exposure halves, and later doubles.
+    faults[12..16].fill(Fault::Exposure(0.5));
+    faults[16..20].fill(Fault::Exposure(2.0));
+    let records = scenario.track(&periodic(20), &faults);
+    let text = log(&records);
+    let frozen = &records[3..10];
+    for r in frozen {
+        let (a, b) = (
+            &r.estimate.pose.position_mm,
+            &frozen[0].estimate.pose.position_mm,
+        );
+        let d = (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt();
+        assert!(d < 1.0, "frozen frames moved the pose {d:.3} mm\n{text}");
+    }
+    // Detected throughout; at most the 3 frames after each exposure step
+    // may be degraded (a different exposure changes the fitness).
+    assert!(
+        records.iter().skip(2).all(|r| r.estimate.detected),
+        "{text}"
+    );
+    assert!(
+        records[2..].iter().all(|r| r.health != Some(Health::Stale)),
+        "{text}"
+    );
+    for step in [12, 16] {
+        assert_recovered(&records, step);
+    }
+}

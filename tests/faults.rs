@@ -8,9 +8,15 @@
 //! of its return, and the records say what happened (time, detection,
 //! health).
 //!
+//! The last test runs the binary on a sequence whose marker leaves and
+//! comes back, and reads the health from its JSON lines and its CSV.
+//!
 //! The scenes vary (clear water, 3 FTU and Jerlov coastal water, different
 //! poses and noise seeds) so that nothing is tuned to one image.
 
+mod common;
+
+use common::{json_lines, seadock_ok};
 use nalgebra::{UnitQuaternion, Vector3};
 use seadock_core::camera::StereoRig;
 use seadock_core::estimator::{EstimatorConfig, PoseEstimator};
@@ -300,7 +306,7 @@ fn one_camera_black_or_saturated_is_degraded_while_it_lasts_and_recovered() {
         );
         let error = worst_position_error_mm(&scenario, &records, 5..13);
         eprintln!("{fault:?}: worst position error while it lasts {error:.1} mm");
-        assert!(error < 50.0, "{fault:?}: {error:.1} mm\n{text}");
+        assert!(error < 10.0, "{fault:?}: {error:.1} mm\n{text}");
         assert_recovered(&records, 13);
         assert!(
             records[13..]
@@ -393,4 +399,85 @@ fn a_frozen_camera_and_a_sudden_exposure_change_do_not_lose_the_marker() {
     for step in [12, 16] {
         assert_recovered(&records, step);
     }
+}
+
+#[test]
+fn seadock_track_logs_the_marker_leaving_and_returning() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    // The same approach rendered with and without the marker, in 3 FTU.
+    for (name, extra) in [("seen", None), ("hidden", Some("--no-marker"))] {
+        let out = d(name);
+        let mut args = vec![
+            "render", "--out", &out, "--frames", "16", "--seed", "6", "--water", "3ftu",
+        ];
+        args.extend(extra);
+        seadock_ok(&args);
+    }
+    // Frames 4..11 from the marker-free rendering: the marker leaves for
+    // 8 frames (0.27 s) and comes back where it would have been.
+    for side in ["left", "right"] {
+        std::fs::create_dir(dir.path().join(format!("track_{side}"))).unwrap();
+        for k in 0..16 {
+            let from = if (4..12).contains(&k) {
+                "hidden"
+            } else {
+                "seen"
+            };
+            let name = format!("{k:06}.png");
+            std::fs::copy(
+                dir.path().join(from).join(side).join(&name),
+                dir.path().join(format!("track_{side}")).join(&name),
+            )
+            .unwrap();
+        }
+    }
+    let (left, right, csv) = (d("track_left"), d("track_right"), d("track.csv"));
+    let args = [
+        "track",
+        "--left",
+        &left,
+        "--right",
+        &right,
+        "--generations",
+        "150",
+        "--seed",
+        "2",
+    ];
+    let records = json_lines(&seadock_ok(&args));
+    let health: Vec<&str> = records
+        .iter()
+        .map(|r| r["health"].as_str().unwrap())
+        .collect();
+    let text = format!("{health:?}");
+    assert!(
+        health[2..4]
+            .iter()
+            .all(|h| ["healthy", "degraded"].contains(h)),
+        "{text}"
+    );
+    // Lost at frame 4: degraded while the last detection is at most 0.2 s
+    // old (frames 4..=9), stale after it.
+    assert_eq!(health[4..10], ["degraded"; 6], "{text}");
+    assert_eq!(health[10..12], ["stale"; 2], "{text}");
+    assert!(
+        records[4..12].iter().all(|r| r["detected"] == false),
+        "{text}"
+    );
+    // Back at frame 12: detected at once, warmed up by its third frame.
+    assert!(
+        records[12..].iter().all(|r| r["detected"] == true),
+        "{text}"
+    );
+    assert!(["healthy", "degraded"].contains(&health[14]), "{text}");
+    // The CSV says the same in its last column.
+    seadock_ok(&[&args[..], &["--out", &csv]].concat());
+    let table = std::fs::read_to_string(&csv).unwrap();
+    // (No field of these rows is quoted: the last comma ends the row.)
+    let column: Vec<&str> = table
+        .lines()
+        .map(|line| line.rsplit(',').next().unwrap())
+        .collect();
+    assert_eq!(column[0], "health");
+    assert_eq!(column[1..], health);
 }

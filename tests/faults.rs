@@ -11,6 +11,10 @@
 //! The last test runs the binary on a sequence whose marker leaves and
 //! comes back, and reads the health from its JSON lines and its CSV.
 //!
+//! For the dock loop: a pose that goes stale while servoing leaves the
+//! thrusters neutral from the next period on (the estimate of frame k acts
+//! in period k + 1).
+//!
 //! The scenes vary (clear water, 3 FTU and Jerlov coastal water, different
 //! poses and noise seeds) so that nothing is tuned to one image.
 
@@ -26,6 +30,8 @@ use seadock_core::health::{Health, HealthConfig, HealthMonitor};
 use seadock_core::marker::MarkerModel;
 use seadock_core::optim::{Budget, SearchSpace};
 use seadock_core::report::{EstimateRecord, FrameRecord};
+use seadock_dock::sim::{DockConfig, Observation, OracleSensor, PoseSensor, StartPose, View, run};
+use seadock_dock::telemetry::Collect;
 use seadock_sim::{RenderOptions, Renderer, SceneConfig, StereoPair, WaterConfig};
 
 /// The control period, seconds (30 frames per second, as `track`'s default).
@@ -480,4 +486,90 @@ fn seadock_track_logs_the_marker_leaving_and_returning() {
         .collect();
     assert_eq!(column[0], "health");
     assert_eq!(column[1..], health);
+}
+
+/// The oracle's pose, but nothing seen during periods `blank`: the marker
+/// lost (a wave, a fish, a dead camera) while the vehicle servos.
+struct Blanking {
+    oracle: OracleSensor,
+    blank: std::ops::Range<u64>,
+}
+
+impl PoseSensor for Blanking {
+    fn observe(
+        &mut self,
+        period: u64,
+        truth: &MarkerPose,
+        view: &View,
+    ) -> seadock_dock::Result<Observation> {
+        let mut obs = self.oracle.observe(period, truth, view)?;
+        if self.blank.contains(&period) {
+            obs.fitness = 0.0;
+        }
+        Ok(obs)
+    }
+}
+
+#[test]
+fn the_dock_loop_is_neutral_within_one_period_of_a_stale_pose() {
+    let mut config = DockConfig {
+        seed: 7,
+        timeout_s: 5.0,
+        ..DockConfig::default()
+    };
+    config.scenario.water = WaterConfig::Clear(Default::default());
+    config.scenario.start = StartPose {
+        distance_mm: 750.0,
+        lateral_mm: 60.0,
+        depth_mm: 40.0,
+        heading_deg: -5.0,
+    };
+    // Lost for 0.5 s from 2 s, shorter than the strategy's 1 s before it
+    // backs off: neutral is all it may do.
+    let blank = 60..75;
+    let mut sensor = Blanking {
+        oracle: OracleSensor::new(&config, 0.5, 0.2),
+        blank: blank.clone(),
+    };
+    let mut sink = Collect::default();
+    run(&config, &mut sensor, &mut sink, &mut |_| {}).unwrap();
+    let rows = &sink.rows;
+    assert!(rows.len() > 100, "{} periods", rows.len());
+    let lost = blank.start as usize;
+    assert!(
+        ["servo", "docking"].contains(&rows[lost].stage),
+        "servoing when the marker is lost: {}",
+        rows[lost].stage
+    );
+    let moving = |r: &seadock_dock::telemetry::TelemetryRow| {
+        [r.v_surge, r.v_sway, r.v_heave, r.v_yaw] != [2.5; 4]
+    };
+    assert!(moving(&rows[lost]), "the thrusters worked before the loss");
+    let stale: Vec<usize> = (lost..blank.end as usize)
+        .filter(|&k| rows[k].health == "stale")
+        .collect();
+    assert!(!stale.is_empty(), "0.5 s without the marker is stale");
+    assert_eq!(rows[lost].health, "degraded");
+    for &k in &stale {
+        // The frame that is stale commands neutral for the next period.
+        let next = &rows[k + 1];
+        assert!(!moving(next), "period {}: {next:?}", k + 1);
+    }
+    // In fact already from the first frame without a pose, and the lagged
+    // thrust only decays from there.
+    for k in lost + 1..=blank.end as usize {
+        assert!(!moving(&rows[k]), "period {k}");
+    }
+    let force = |r: &seadock_dock::telemetry::TelemetryRow| {
+        r.thrust_surge_n.abs() + r.thrust_sway_n.abs() + r.thrust_heave_n.abs()
+    };
+    for k in lost + 2..=blank.end as usize {
+        assert!(force(&rows[k]) <= force(&rows[k - 1]), "period {k}");
+    }
+    assert!(force(&rows[blank.end as usize]) < 0.05 * force(&rows[lost + 1]).max(1e-9) + 1e-6);
+    // The marker back: servoing again within 3 periods of the warm-up.
+    assert!(
+        (blank.end as usize..blank.end as usize + 6).any(|k| moving(&rows[k])),
+        "servoing again"
+    );
 }

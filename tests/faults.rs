@@ -72,11 +72,10 @@ impl Scenario {
         }
     }
 
-    /// The marker at frame `k`: drifting in from 720 mm with some sway and
-    /// yaw, offset by the seed.
-    fn pose(&self, k: usize) -> MarkerPose {
+    /// The marker at `t` seconds of the scene's motion: drifting in from
+    /// 720 mm with some sway and yaw, offset by the seed.
+    fn pose(&self, t: f64) -> MarkerPose {
         let s = self.seed as f64;
-        let t = k as f64 * PERIOD_S;
         MarkerPose::from_parts(
             Vector3::new(
                 720.0 - 60.0 * t - 10.0 * s,
@@ -87,7 +86,7 @@ impl Scenario {
         )
     }
 
-    fn render(&self, k: usize, fault: Fault) -> StereoPair {
+    fn render(&self, k: usize, motion_s: f64, fault: Fault) -> StereoPair {
         let options = RenderOptions {
             show_marker: fault != Fault::Hidden,
             exposure: match fault {
@@ -96,9 +95,9 @@ impl Scenario {
             },
             ..RenderOptions::default()
         };
-        let mut pair = self
-            .renderer
-            .render(&self.pose(k), &options, self.seed * 1000 + k as u64);
+        let mut pair =
+            self.renderer
+                .render(&self.pose(motion_s), &options, self.seed * 1000 + k as u64);
         match fault {
             Fault::LeftBlack => pair.left.pixels_mut().for_each(|p| p.0 = [0; 3]),
             Fault::RightSaturated => pair.right.pixels_mut().for_each(|p| p.0 = [255; 3]),
@@ -107,10 +106,13 @@ impl Scenario {
         pair
     }
 
-    /// Tracks frames `faults.len()` frames at the times `t_s`, each with its
-    /// fault, and returns `track`'s records.
-    fn track(&self, t_s: &[f64], faults: &[Fault]) -> Vec<FrameRecord> {
+    /// Tracks `faults.len()` frames stamped `t_s`, the marker where the
+    /// scene's motion has it at `motion_s` (the true time: a clock fault
+    /// stamps frames wrongly, a stall or a dropped frame lets the marker
+    /// move on), each with its fault, and returns `track`'s records.
+    fn track(&self, t_s: &[f64], motion_s: &[f64], faults: &[Fault]) -> Vec<FrameRecord> {
         assert_eq!(t_s.len(), faults.len());
+        assert_eq!(motion_s.len(), faults.len());
         let rig = StereoRig::paper();
         let solver = RmGa::new(GaParams::default(), SearchSpace::default(), self.seed).unwrap();
         let mut estimator = PoseEstimator::new(
@@ -126,7 +128,7 @@ impl Scenario {
         for (k, (&t, &fault)) in t_s.iter().zip(faults).enumerate() {
             let pair = match (&previous, fault) {
                 (Some(p), Fault::Frozen) => p.clone(),
-                _ => self.render(k, fault),
+                _ => self.render(k, motion_s[k], fault),
             };
             let estimate = estimator
                 .track(&pair.left, &pair.right, Budget::Iterations(150))
@@ -243,7 +245,7 @@ fn worst_position_error_mm(
     records[range]
         .iter()
         .map(|r| {
-            let truth = scenario.pose(r.frame).translation_mm();
+            let truth = scenario.pose(r.frame as f64 * PERIOD_S).translation_mm();
             let p = r.estimate.pose.position_mm;
             (Vector3::new(p[0], p[1], p[2]) - truth).norm()
         })
@@ -263,7 +265,7 @@ fn the_marker_leaving_goes_degraded_then_stale_and_is_recovered_on_its_return() 
     // 5 seen again.
     let mut faults = vec![Fault::None; 20];
     faults[5..15].fill(Fault::Hidden);
-    let records = scenario.track(&periodic(20), &faults);
+    let records = scenario.track(&periodic(20), &periodic(20), &faults);
     assert_settled(&records, 5);
     assert_lost_then_stale(&records, 5..15);
     assert_recovered(&records, 15);
@@ -286,7 +288,7 @@ fn one_camera_black_or_saturated_is_degraded_while_it_lasts_and_recovered() {
         let scenario = Scenario::new(WaterConfig::Clear(Default::default()), seed);
         let mut faults = vec![Fault::None; 18];
         faults[5..13].fill(fault);
-        let records = scenario.track(&periodic(18), &faults);
+        let records = scenario.track(&periodic(18), &periodic(18), &faults);
         let text = log(&records);
         assert!(
             records[2..5]
@@ -329,20 +331,25 @@ fn dropped_frames_a_cpu_stall_and_timestamp_jumps_are_in_the_log() {
     // Frames 4 and 5 dropped (gaps of 2 periods), a CPU stall of 9 periods
     // before frame 8 with the marker in view, a jump forward of 10 s before
     // frame 11, a jump back of 20 s before frame 13.
-    let mut t = Vec::new();
-    let mut now = 0.0;
+    // The marker moves on through the gaps and the stall, not through the
+    // clock's jumps.
+    let (mut t, mut motion) = (Vec::new(), Vec::new());
+    let (mut now, mut moved) = (0.0, 0.0);
     for k in 0..16 {
-        now += match k {
-            0 => 0.0,
-            4 | 5 => 2.0 * PERIOD_S,
-            8 => 9.0 * PERIOD_S,
-            11 => 10.0,
-            13 => -20.0,
-            _ => PERIOD_S,
+        let (clock, real) = match k {
+            0 => (0.0, 0.0),
+            4 | 5 => (2.0 * PERIOD_S, 2.0 * PERIOD_S),
+            8 => (9.0 * PERIOD_S, 9.0 * PERIOD_S),
+            11 => (10.0, PERIOD_S),
+            13 => (-20.0, PERIOD_S),
+            _ => (PERIOD_S, PERIOD_S),
         };
+        now += clock;
+        moved += real;
         t.push(now);
+        motion.push(moved);
     }
-    let records = scenario.track(&t, &vec![Fault::None; 16]);
+    let records = scenario.track(&t, &motion, &[Fault::None; 16]);
     let text = log(&records);
     // The records carry the times as they came.
     for (r, &t) in records.iter().zip(&t) {
@@ -357,7 +364,7 @@ fn dropped_frames_a_cpu_stall_and_timestamp_jumps_are_in_the_log() {
     let mut faults = vec![Fault::None; 16];
     faults[6..8].fill(Fault::Hidden);
     faults[8] = Fault::Hidden;
-    let records = scenario.track(&t, &faults);
+    let records = scenario.track(&t, &motion, &faults);
     let text = log(&records);
     assert_eq!(
         healths(&records[6..9]),
@@ -381,7 +388,7 @@ fn a_frozen_camera_and_a_sudden_exposure_change_do_not_lose_the_marker() {
     // Then the exposure halves, and later doubles.
     faults[12..16].fill(Fault::Exposure(0.5));
     faults[16..20].fill(Fault::Exposure(2.0));
-    let records = scenario.track(&periodic(20), &faults);
+    let records = scenario.track(&periodic(20), &periodic(20), &faults);
     let text = log(&records);
     let frozen = &records[3..10];
     for r in frozen {
@@ -557,8 +564,13 @@ fn the_dock_loop_is_neutral_within_one_period_of_a_stale_pose() {
     }
     // In fact already from the first frame without a pose, and the lagged
     // thrust only decays from there.
-    for k in lost + 1..=blank.end as usize {
-        assert!(!moving(&rows[k]), "period {k}");
+    for (k, row) in rows
+        .iter()
+        .enumerate()
+        .take(blank.end as usize + 1)
+        .skip(lost + 1)
+    {
+        assert!(!moving(row), "period {k}");
     }
     let force = |r: &seadock_dock::telemetry::TelemetryRow| {
         r.thrust_surge_n.abs() + r.thrust_sway_n.abs() + r.thrust_heave_n.abs()

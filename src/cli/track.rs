@@ -10,6 +10,7 @@ use clap::Args;
 use seadock_core::Error;
 use seadock_core::camera::Side;
 use seadock_core::estimator::CONTROL_PERIOD;
+use seadock_core::health::{HealthConfig, HealthMonitor};
 use seadock_core::report::summary::TrackSummary;
 use seadock_core::report::{EstimateRecord, FrameRecord, JsonLines, RecordSink, TruthRecord};
 use seadock_core::sequence::{
@@ -125,6 +126,9 @@ pub fn run(args: &TrackArgs) -> Result<()> {
     let mut estimator = args.search.pose_method(rig.clone(), marker.clone())?;
     let method = args.search.method.recorded(estimator.as_ref());
     let progress = Progress::new("tracking", "frames", frames.remaining().unwrap_or(0) as u64);
+    // Each record says whether a consumer may act on its pose, as the dock
+    // loop's controller is told.
+    let mut health = HealthMonitor::new(HealthConfig::default());
     let mut records = Vec::new();
     let mut truths = Vec::new();
     while let Some(sourced) = frames.next_frame() {
@@ -141,14 +145,11 @@ pub fn run(args: &TrackArgs) -> Result<()> {
         }
         let estimate = estimator.track(&frame.left, &frame.right, budget)?;
         let pose_done = Instant::now();
-        let record = FrameRecord {
-            frame: frame.index,
-            t_s: (frame.t_s * 1e6).round() / 1e6,
-            estimate: EstimateRecord {
-                method: method.clone(),
-                ..EstimateRecord::from(&estimate)
-            },
+        let estimate_record = EstimateRecord {
+            method: method.clone(),
+            ..EstimateRecord::from(&estimate)
         };
+        let record = FrameRecord::tracked(frame.index, frame.t_s, estimate_record, &mut health);
         sink.write(&record)?;
         let command = log.command(&frame, &estimate)?;
         let latency = match &timing {

@@ -49,6 +49,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let depth = Panel {
         title: "F against depth error (x_H)",
         x_label: "Δx [mm]   (1 px of disparity ≈ 3.4 mm here)",
+        x_names: &[],
         y_label: "F",
         series: vec![Series {
             label: "F",
@@ -59,6 +60,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let lateral = Panel {
         title: "F against lateral error (y_H)",
         x_label: "Δy [mm]   (1 px ≈ 1 mm here)",
+        x_names: &[],
         y_label: "F",
         series: vec![Series {
             label: "F",
@@ -69,6 +71,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let yaw = Panel {
         title: "F against yaw error",
         x_label: "Δyaw [deg]",
+        x_names: &[],
         y_label: "F",
         series: vec![Series {
             label: "F",

@@ -17,6 +17,9 @@ use crate::sim::{DockConfig, Outcome};
 use crate::strategy::Stage;
 use crate::telemetry::{GeneRow, TelemetryRow};
 
+/// A gene's axis in Figs. 21–23: its name, its y label and its value.
+type GeneAxis = (&'static str, &'static str, fn(&GeneRow) -> f64);
+
 /// A labelled, coloured line.
 type Line<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
 
@@ -266,42 +269,24 @@ pub fn figures(
                 .map(|g| (g.t_s, f(g)))
                 .collect()
         };
-        let titles = [
-            format!("{title}: x"),
-            format!("{title}: y"),
-            format!("{title}: z"),
-            format!("{title}: yaw"),
+        let axes: [GeneAxis; 4] = [
+            ("x", "x (mm)", |g| g.x_mm),
+            ("y", "y (mm)", |g| g.y_mm),
+            ("z", "z (mm)", |g| g.z_mm),
+            ("yaw", "yaw (deg)", |g| g.yaw_deg),
         ];
-        let panels = [
-            PanelSpec {
-                title: &titles[0],
-                y_label: "x (mm)",
+        let titles = axes.map(|(axis, _, _)| format!("{title}: {axis}"));
+        let panels: Vec<PanelSpec> = axes
+            .iter()
+            .zip(&titles)
+            .map(|(&(_, y_label, f), title)| PanelSpec {
+                title,
+                y_label,
                 lines: vec![],
-                points: pick(|g| g.x_mm),
+                points: pick(f),
                 hlines: vec![],
-            },
-            PanelSpec {
-                title: &titles[1],
-                y_label: "y (mm)",
-                lines: vec![],
-                points: pick(|g| g.y_mm),
-                hlines: vec![],
-            },
-            PanelSpec {
-                title: &titles[2],
-                y_label: "z (mm)",
-                lines: vec![],
-                points: pick(|g| g.z_mm),
-                hlines: vec![],
-            },
-            PanelSpec {
-                title: &titles[3],
-                y_label: "yaw (deg)",
-                lines: vec![],
-                points: pick(|g| g.yaw_deg),
-                hlines: vec![],
-            },
-        ];
+            })
+            .collect();
         figure(
             &dir.join(file),
             (1200, 800),

@@ -311,14 +311,6 @@ pub fn figures(
             r.genes_mean_yaw_deg
         }),
     ];
-    figure(
-        &dir.join(FIGURES[5]),
-        (1200, 800),
-        (2, 2),
-        &mean,
-        &stages,
-        t_end,
-    )?;
     let std = [
         line("Fig. 25a: s.d. of x", "x (mm)", |r| r.genes_std_x_mm),
         line("Fig. 25b: s.d. of y", "y (mm)", |r| r.genes_std_y_mm),
@@ -327,14 +319,10 @@ pub fn figures(
             r.genes_std_yaw_deg
         }),
     ];
-    figure(
-        &dir.join(FIGURES[6]),
-        (1200, 800),
-        (2, 2),
-        &std,
-        &stages,
-        t_end,
-    )
+    for (file, panels) in [(FIGURES[5], &mean), (FIGURES[6], &std)] {
+        figure(&dir.join(file), (1200, 800), (2, 2), panels, &stages, t_end)?;
+    }
+    Ok(())
 }
 
 /// Largest standard deviation of each of x, y, z, yaw over the run's

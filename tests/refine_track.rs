@@ -11,16 +11,7 @@ use common::*;
 fn the_approach_is_tracked_below_a_third_of_a_millimetre_from_the_first_frame() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path().to_str().unwrap();
-    seadock_ok(&[
-        "render",
-        "--out",
-        d,
-        "--trajectory",
-        "approach",
-        "--seed",
-        "5",
-    ]);
-    let truth = truth(dir.path());
+    let truth = rendered_approach(dir.path());
     let (left, right) = (format!("{d}/left"), format!("{d}/right"));
     let track = |refine: &str| {
         json_lines(&seadock_ok(&[

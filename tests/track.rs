@@ -21,16 +21,7 @@ fn strip_timing(records: &[serde_json::Value]) -> Vec<serde_json::Value> {
 fn the_rendered_approach_is_tracked_to_millimetres_and_reproducibly() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path().to_str().unwrap();
-    seadock_ok(&[
-        "render",
-        "--out",
-        d,
-        "--trajectory",
-        "approach",
-        "--seed",
-        "5",
-    ]);
-    let truth = truth(dir.path());
+    let truth = rendered_approach(dir.path());
     assert_eq!(truth.len(), 90);
     let (left, right) = (format!("{d}/left"), format!("{d}/right/*.png"));
     let args = [

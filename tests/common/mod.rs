@@ -33,6 +33,22 @@ pub fn json_lines(text: &str) -> Vec<serde_json::Value> {
         .collect()
 }
 
+/// Renders the built-in 90-frame approach (seed 5) into `dir` and returns
+/// its ground truth.
+pub fn rendered_approach(dir: &Path) -> Vec<serde_json::Value> {
+    let d = dir.to_str().expect("a UTF-8 temporary path");
+    seadock_ok(&[
+        "render",
+        "--out",
+        d,
+        "--trajectory",
+        "approach",
+        "--seed",
+        "5",
+    ]);
+    truth(dir)
+}
+
 /// Reads a `truth.jsonl` written by `seadock render`.
 pub fn truth(dir: &Path) -> Vec<serde_json::Value> {
     json_lines(&std::fs::read_to_string(dir.join("truth.jsonl")).expect("truth.jsonl"))

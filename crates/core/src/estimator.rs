@@ -146,6 +146,10 @@ struct Core<S> {
     refiner: Option<Box<dyn Refiner>>,
     policy: RefinementPolicy,
     observer: Option<Box<dyn Observer<S> + Send>>,
+    /// What the work after the search (the fine-scale Eq. (1), the
+    /// refinement) has recently taken: a wall-clock budget keeps it back so
+    /// that the estimate, not only the search, is out by the deadline.
+    finish_reserve: Duration,
 }
 
 impl<S: Solver> PoseEstimator<S> {
@@ -174,6 +178,7 @@ impl<S: Solver> PoseEstimator<S> {
                 refiner,
                 policy: config.refinement,
                 observer: None,
+                finish_reserve: Duration::ZERO,
             },
         })
     }
@@ -261,6 +266,18 @@ impl<S: Solver> PoseEstimator<S> {
 }
 
 impl<S: Solver> Core<S> {
+    /// A wall-clock budget less the time the finish after the search is
+    /// expected to take (never below a tenth of the budget, so the search
+    /// always has some); other budgets as they are.
+    fn kept_back(&self, budget: Budget) -> Budget {
+        match budget {
+            Budget::WallClock(d) => {
+                Budget::WallClock(d.saturating_sub(self.finish_reserve).max(d / 10))
+            }
+            other => other,
+        }
+    }
+
     /// Re-scores the solver on the frame at the schedule's current scale.
     fn rescore(&mut self, frame: &PreparedFrame) {
         let d = self.schedule.dilation_px();
@@ -277,7 +294,7 @@ impl<S: Solver> Core<S> {
         termination: Termination,
         start: Instant,
     ) -> Estimate {
-        let spend = Spend::start(budget, &self.solver, start);
+        let spend = Spend::start(self.kept_back(budget), &self.solver, start);
         self.schedule.skip_flooded(frame);
         self.rescore(frame);
         if self.schedule.is_fine()
@@ -325,6 +342,7 @@ impl<S: Solver> Core<S> {
             }
             break stop;
         };
+        let searched = Instant::now();
         // The reported fitness is always Eq. (1) itself: at a coarse scale it
         // costs one more evaluation.
         let best = self.solver.best();
@@ -371,6 +389,9 @@ impl<S: Solver> Core<S> {
         let balls = self
             .marker
             .named_centres_in(&(self.rig.left_from_vehicle() * pose));
+        // A decaying maximum: one slow finish (a lost time slice) widens the
+        // reserve at once and is forgotten over a few dozen frames.
+        self.finish_reserve = searched.elapsed().max(self.finish_reserve.mul_f64(0.95));
         Estimate {
             detected: fitness >= self.threshold,
             fitness,

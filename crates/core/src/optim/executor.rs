@@ -6,7 +6,13 @@
 //! acquisition does when it moves to a finer scale in mid-frame. A run stops
 //! when the spend is exhausted, when the best fitness reaches a target, or
 //! when it has not improved for a number of iterations (patience).
+//!
+//! A wall-clock spend is a deadline: an iteration starts only if it is
+//! expected to end in time, the expectation being the slowest iteration the
+//! spend has seen, so that the result is out by the deadline rather than one
+//! iteration after it.
 
+use std::cell::Cell;
 use std::time::{Duration, Instant};
 
 use super::{Candidate, Objective, Solver};
@@ -21,8 +27,10 @@ pub enum Budget {
     /// Iterations until this many objective evaluations have been made (the
     /// last iteration may overshoot by its own evaluations); deterministic.
     Evaluations(u64),
-    /// As many iterations as fit in this wall-clock time (at least one): the
-    /// paper's "as many generations as possible within the control period".
+    /// As many iterations as fit in this wall-clock time: the paper's "as
+    /// many generations as possible within the control period". The first
+    /// iteration of a spend always runs; a further one only if, at the pace
+    /// of the slowest one so far, it ends within the time.
     WallClock(Duration),
 }
 
@@ -45,12 +53,15 @@ impl Budget {
 }
 
 /// A budget being spent by a solver from a start.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Spend {
     budget: Budget,
     start: Instant,
     iterations0: u64,
     evaluations0: u64,
+    /// The slowest iteration made on this spend: what the next one is
+    /// expected to take (shared by the runs drawing on the spend).
+    slowest: Cell<Duration>,
 }
 
 impl Spend {
@@ -62,6 +73,7 @@ impl Spend {
             start,
             iterations0: solver.iterations(),
             evaluations0: solver.evaluations(),
+            slowest: Cell::new(Duration::ZERO),
         }
     }
 
@@ -80,13 +92,22 @@ impl Spend {
         self.start.elapsed()
     }
 
-    /// Whether the budget allows no further iteration.
+    /// Whether the budget allows no further iteration (a wall-clock one: not
+    /// one that would end after the deadline at the pace seen so far).
     pub fn exhausted<S: Solver + ?Sized>(&self, solver: &S) -> bool {
         match self.budget {
             Budget::Iterations(n) => self.iterations(solver) >= n,
             Budget::Evaluations(n) => self.evaluations(solver) >= n,
-            Budget::WallClock(d) => self.iterations(solver) > 0 && self.elapsed() >= d,
+            Budget::WallClock(d) => {
+                self.iterations(solver) > 0 && self.elapsed() + self.slowest.get() > d
+            }
         }
+    }
+
+    /// Records that an iteration took `took`, for the wall-clock budget's
+    /// expectation of the next.
+    pub fn record_iteration(&self, took: Duration) {
+        self.slowest.set(self.slowest.get().max(took));
     }
 }
 
@@ -208,7 +229,9 @@ impl<'a, S: Solver + ?Sized> Executor<'a, S> {
             if termination.patience.is_some_and(|p| since_improvement >= p) {
                 return Stop::Patience;
             }
+            let began = Instant::now();
             solver.step(objective);
+            spend.record_iteration(began.elapsed());
             let current = solver.best();
             observer.observe(
                 solver,
@@ -310,6 +333,19 @@ mod tests {
             1,
             "a wall-clock budget allows one iteration"
         );
+    }
+
+    #[test]
+    fn a_wall_clock_spend_starts_no_iteration_expected_to_end_late() {
+        let s = scripted(&[0.0; 10]);
+        let spend = Spend::start(Budget::WallClock(Duration::from_secs(60)), &s, Instant::now());
+        assert!(!spend.exhausted(&s), "the first iteration always runs");
+        let mut s = s;
+        s.step(&|_: &PoseParams| 0.0);
+        spend.record_iteration(Duration::from_secs(1));
+        assert!(!spend.exhausted(&s), "a second of a minute fits");
+        spend.record_iteration(Duration::from_secs(61));
+        assert!(spend.exhausted(&s), "an iteration as slow as the slowest would end late");
     }
 
     #[test]

@@ -11,12 +11,12 @@ use seadock_core::Error;
 use seadock_core::camera::Side;
 use seadock_core::estimator::CONTROL_PERIOD;
 use seadock_core::health::{HealthConfig, HealthMonitor};
-use seadock_core::report::summary::TrackSummary;
+use seadock_core::report::summary::TrackTally;
 use seadock_core::report::{EstimateRecord, FrameRecord, JsonLines, RecordSink, TruthRecord};
 use seadock_core::sequence::{
     FrameSource, Frames, ImageSource, SequenceError, SourcedFrame, StereoSequence,
 };
-use seadock_lab::plot::track_png;
+use seadock_lab::plot::{Thinned, track_png};
 use seadock_sim::{Motion, RenderOptions, RenderedSequence, Renderer, SceneConfig, Trajectory};
 
 use super::args::{BudgetArgs, RigArgs, SearchArgs, frames, positive};
@@ -129,20 +129,22 @@ pub fn run(args: &TrackArgs) -> Result<()> {
     // Each record says whether a consumer may act on its pose, as the dock
     // loop's controller is told.
     let mut health = HealthMonitor::new(HealthConfig::default());
-    let mut records = Vec::new();
-    let mut truths = Vec::new();
+    // Memory does not grow with the run: the summary is tallied and the
+    // figure drawn from a thinned trace.
+    let mut tally = TrackTally::new();
+    let mut trace = args.plot.as_ref().map(|_| Thinned::new(PLOT_POINTS));
     while let Some(sourced) = frames.next_frame() {
         let SourcedFrame { frame, timing } = sourced?;
-        if let Some(pose) = &frame.truth {
-            truths.push(TruthRecord::at_pose(
+        let truth = frame.truth.as_ref().map(|pose| {
+            TruthRecord::at_pose(
                 frame.index,
                 frame.t_s,
                 options.show_marker,
                 &rig,
                 &marker,
                 pose,
-            ));
-        }
+            )
+        });
         let estimate = estimator.track(&frame.left, &frame.right, budget)?;
         let pose_done = Instant::now();
         let estimate_record = EstimateRecord {
@@ -160,18 +162,27 @@ pub fn run(args: &TrackArgs) -> Result<()> {
         };
         log.overlay(&args.video, &frame, &estimate)?;
         log.mcap(&frame, &estimate, latency.as_ref(), frames.counters())?;
-        records.push(record);
+        tally.add(&record, truth.as_ref());
+        if let Some(trace) = trace.as_mut() {
+            trace.push((record, truth));
+        }
         progress.inc();
     }
     progress.finish();
     log.finish(&args.video, frames.counters())?;
-    let truth = (!truths.is_empty()).then_some(truths.as_slice());
-    if let Some(path) = &args.plot {
-        track_png(path, &records, truth).map_err(super::experiment::lab_error("--plot"))?;
+    if let (Some(path), Some(trace)) = (&args.plot, trace) {
+        let (records, truths): (Vec<_>, Vec<_>) = trace.items().iter().cloned().unzip();
+        let truths: Option<Vec<TruthRecord>> = truths.into_iter().collect();
+        track_png(path, &records, truths.as_deref())
+            .map_err(super::experiment::lab_error("--plot"))?;
     }
-    eprintln!("seadock: {}", TrackSummary::new(&records, truth));
+    eprintln!("seadock: {}", tally.summary());
     Ok(())
 }
+
+/// Frames the `--plot` figure is drawn from at most (a run longer than this
+/// is thinned evenly): more than the figure has pixels across.
+const PLOT_POINTS: usize = 4096;
 
 /// One camera's images as `flag` gives them: a directory, or a glob that is
 /// expanded here (the library takes the paths).

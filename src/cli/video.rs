@@ -17,7 +17,7 @@ use seadock_core::sequence::{
 };
 use seadock_io::VideoError;
 use seadock_io::ffmpeg::Input;
-use seadock_io::latency::{FrameLatency, LatencySummary};
+use seadock_io::latency::{FrameLatency, LatencyTally};
 use seadock_io::mavlink_link::{Link, LinkConfig};
 use seadock_io::mcap_log::{McapError, McapLog};
 use seadock_io::overlay::{Overlay, OverlayWriter};
@@ -181,7 +181,7 @@ impl<S: FrameSource, F: FnMut(S::Error) -> CliError> FrameSource for CliSource<S
 
 /// What a run writes beside its records: each frame's latency and overlay.
 pub struct RunLog {
-    latencies: Vec<FrameLatency>,
+    latencies: LatencyTally,
     csv: Option<(PathBuf, std::io::BufWriter<std::fs::File>)>,
     overlay: Option<(Overlay, OverlayWriter)>,
     mcap: Option<McapLog>,
@@ -252,7 +252,7 @@ impl RunLog {
             None => None,
         };
         Ok(RunLog {
-            latencies: Vec::new(),
+            latencies: LatencyTally::new(),
             csv,
             overlay,
             mcap,
@@ -322,7 +322,7 @@ impl RunLog {
         command: Option<Instant>,
     ) -> Result<FrameLatency> {
         let l = FrameLatency::new(timing, pose, command);
-        self.latencies.push(l);
+        self.latencies.add(&l);
         if let Some((path, out)) = &mut self.csv {
             let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.3}"));
             writeln!(
@@ -349,13 +349,13 @@ impl RunLog {
         if let Some(log) = self.mcap {
             log.finish().map_err(mcap_error)?;
         }
-        if self.latencies.is_empty() {
+        if self.latencies.frames() == 0 {
             return Ok(());
         }
-        eprintln!("seadock: {}", LatencySummary::new(&self.latencies));
+        eprintln!("seadock: {}", self.latencies.summary());
         eprintln!(
             "seadock: video: {} pairs tracked, {} left and {} right frames unpaired, {} dropped",
-            self.latencies.len(),
+            self.latencies.frames(),
             counters.unpaired_left,
             counters.unpaired_right,
             counters.dropped

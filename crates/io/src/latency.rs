@@ -11,7 +11,7 @@ use std::fmt;
 use std::time::{Duration, Instant};
 
 use seadock_core::sequence::FrameTiming;
-use seadock_core::stats::quantile;
+use seadock_core::stats::Histogram;
 
 /// One frame's latencies, milliseconds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,10 +66,10 @@ pub struct Percentiles {
 }
 
 impl Percentiles {
-    fn of(values: &[f64]) -> Option<Self> {
+    fn of(values: &Histogram) -> Option<Self> {
         Some(Percentiles {
-            p50_ms: quantile(values, 0.5)?,
-            p99_ms: quantile(values, 0.99)?,
+            p50_ms: values.quantile(0.5)?,
+            p99_ms: values.quantile(0.99)?,
         })
     }
 }
@@ -97,19 +97,73 @@ impl LatencySummary {
     /// let f = |t| FrameLatency { capture_to_decoded_ms: None, decoded_to_pose_ms: t,
     ///                            pose_to_command_ms: None, total_ms: t };
     /// let s = LatencySummary::new(&(1..=100).map(|t| f(t as f64)).collect::<Vec<_>>());
-    /// assert_eq!((s.total.unwrap().p50_ms, s.total.unwrap().p99_ms), (50.0, 99.0));
+    /// let total = s.total.unwrap();
+    /// assert!((total.p50_ms - 50.0).abs() < 0.05 && (total.p99_ms - 99.0).abs() < 0.1);
     /// assert!(s.capture_to_decoded.is_none());
     /// ```
     pub fn new(frames: &[FrameLatency]) -> Self {
-        let stage = |f: fn(&FrameLatency) -> Option<f64>| {
-            Percentiles::of(&frames.iter().filter_map(f).collect::<Vec<_>>())
-        };
+        let mut tally = LatencyTally::new();
+        frames.iter().for_each(|f| tally.add(f));
+        tally.summary()
+    }
+}
+
+/// A [`LatencySummary`] built frame by frame in fixed memory (percentiles to
+/// 0.1 %), so that a run of any length is summarised without keeping its
+/// frames.
+#[derive(Debug, Clone)]
+pub struct LatencyTally {
+    frames: usize,
+    /// Capture → decoded, decoded → pose, pose → command, total.
+    stages: [Histogram; 4],
+}
+
+impl Default for LatencyTally {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl LatencyTally {
+    /// A tally of no frame.
+    pub fn new() -> Self {
+        LatencyTally {
+            frames: 0,
+            // A microsecond to a quarter of an hour.
+            stages: std::array::from_fn(|_| Histogram::logarithmic(1e-3, 1e6, 1e-3)),
+        }
+    }
+
+    /// Counts one frame's latencies.
+    pub fn add(&mut self, frame: &FrameLatency) {
+        self.frames += 1;
+        let values = [
+            frame.capture_to_decoded_ms,
+            Some(frame.decoded_to_pose_ms),
+            frame.pose_to_command_ms,
+            Some(frame.total_ms),
+        ];
+        for (stage, value) in self.stages.iter_mut().zip(values) {
+            if let Some(v) = value {
+                stage.add(v);
+            }
+        }
+    }
+
+    /// Frames counted.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// The summary of the frames counted so far.
+    pub fn summary(&self) -> LatencySummary {
+        let [capture, pose, command, total] = &self.stages;
         LatencySummary {
-            frames: frames.len(),
-            capture_to_decoded: stage(|f| f.capture_to_decoded_ms),
-            decoded_to_pose: stage(|f| Some(f.decoded_to_pose_ms)),
-            pose_to_command: stage(|f| f.pose_to_command_ms),
-            total: stage(|f| Some(f.total_ms)),
+            frames: self.frames,
+            capture_to_decoded: Percentiles::of(capture),
+            decoded_to_pose: Percentiles::of(pose),
+            pose_to_command: Percentiles::of(command),
+            total: Percentiles::of(total),
         }
     }
 }

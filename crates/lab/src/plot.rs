@@ -189,6 +189,61 @@ pub fn yaw_deg(q: [f64; 4]) -> f64 {
         .to_degrees()
 }
 
+/// Every `stride`th item of a stream, at most `capacity` of them: when full,
+/// every other item is dropped and the stride doubles. A figure of a run of
+/// any length is drawn from it in fixed memory (a plot has far fewer pixels
+/// than a soak has frames).
+///
+/// ```
+/// use seadock_lab::plot::Thinned;
+/// let mut t = Thinned::new(4);
+/// (0..10).for_each(|i| t.push(i));
+/// assert_eq!(t.items(), &[0, 4, 8]);
+/// ```
+#[derive(Debug, Clone)]
+pub struct Thinned<T> {
+    items: Vec<T>,
+    capacity: usize,
+    stride: usize,
+    seen: usize,
+}
+
+impl<T> Thinned<T> {
+    /// An empty buffer keeping at most `capacity` (at least 2) items.
+    pub fn new(capacity: usize) -> Self {
+        let capacity = capacity.max(2);
+        Thinned {
+            items: Vec::with_capacity(capacity),
+            capacity,
+            stride: 1,
+            seen: 0,
+        }
+    }
+
+    /// Offers the next item of the stream.
+    pub fn push(&mut self, item: T) {
+        if self.seen % self.stride == 0 {
+            if self.items.len() == self.capacity {
+                let mut keep = false;
+                self.items.retain(|_| {
+                    keep = !keep;
+                    keep
+                });
+                self.stride *= 2;
+            }
+            if self.seen % self.stride == 0 {
+                self.items.push(item);
+            }
+        }
+        self.seen += 1;
+    }
+
+    /// The items kept, in stream order.
+    pub fn items(&self) -> &[T] {
+        &self.items
+    }
+}
+
 /// The track figure in the manner of Figs. 18 and 19: x, y, z and yaw of the
 /// estimate against time (with the truth when known), the fitness with the
 /// paper's 0.2 and 0.6 lines, and the worst ball's error when the truth is known.

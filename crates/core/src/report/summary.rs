@@ -3,7 +3,9 @@
 //! a run's records (detections, fitness, generations and, against the
 //! truth, the worst-ball error once RM-GA has settled).
 //!
-//! Medians and maxima are [`quantile`]s, the one quantile definition.
+//! Medians and maxima are nearest-rank quantiles
+//! ([`crate::stats::quantile`]), taken from fixed-memory histograms so that
+//! a run of any length is summarised as it goes ([`TrackTally`]).
 
 use std::fmt;
 
@@ -11,7 +13,7 @@ use crate::camera::StereoRig;
 use crate::geometry::MarkerPose;
 use crate::marker::MarkerModel;
 use crate::report::{FrameRecord, TruthRecord};
-use crate::stats::quantile;
+use crate::stats::Histogram;
 
 /// The frames a tracking run is given to settle before its errors count:
 /// RM-GA starts from a random population and needs a few frames to lock on.
@@ -80,7 +82,7 @@ pub struct ErrorSummary {
 /// let records = [record(0, 0.1), record(1, 0.9), record(2, 0.8), record(3, 0.95)];
 /// let summary = TrackSummary::new(&records, None);
 /// assert_eq!((summary.frames, summary.detected), (4, 3));
-/// assert_eq!(summary.median_fitness, Some(0.8));
+/// assert!((summary.median_fitness.unwrap() - 0.8).abs() <= 1e-4);
 /// assert_eq!(
 ///     summary.to_string(),
 ///     "4 frames, detected in 3 (75 %), median fitness 0.800, 100 generations per frame"
@@ -105,28 +107,74 @@ impl TrackSummary {
     /// The summary of `records`, compared frame by frame with `truth` where
     /// it is given.
     pub fn new(records: &[FrameRecord], truth: Option<&[TruthRecord]>) -> Self {
-        let per_frame = |total: f64| total / records.len().max(1) as f64;
-        let fitness: Vec<f64> = records.iter().map(|r| r.estimate.fitness).collect();
-        let generations: u64 = records.iter().map(|r| r.estimate.generations).sum();
-        let worst_ball_error = truth.and_then(|truth| {
-            let errors: Vec<f64> = records
-                .iter()
-                .zip(truth)
-                .skip(SETTLING_FRAMES)
-                .map(|(r, t)| r.estimate.worst_ball_error_mm(t))
-                .collect();
-            Some(ErrorSummary {
-                frames: errors.len(),
-                median_mm: quantile(&errors, 0.5)?,
-                max_mm: quantile(&errors, 1.0)?,
-            })
-        });
+        let mut tally = TrackTally::new();
+        for (i, record) in records.iter().enumerate() {
+            tally.add(record, truth.and_then(|t| t.get(i)));
+        }
+        tally.summary()
+    }
+}
+
+/// A [`TrackSummary`] built frame by frame in fixed memory, so that a run of
+/// any length is summarised without keeping its records: medians come from
+/// [`Histogram`]s, to 10⁻⁴ in fitness and 0.1 % in error; counts, means and
+/// maxima are exact.
+#[derive(Debug, Clone)]
+pub struct TrackTally {
+    frames: usize,
+    detected: usize,
+    generations: u64,
+    fitness: Histogram,
+    errors_mm: Histogram,
+}
+
+impl Default for TrackTally {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl TrackTally {
+    /// A tally of no frame.
+    pub fn new() -> Self {
+        TrackTally {
+            frames: 0,
+            detected: 0,
+            generations: 0,
+            // Eq. (1) lies in [-1, 1].
+            fitness: Histogram::linear(-1.0, 1.0, 1e-4),
+            // From a micrometre to 100 m: anything a pose can be off by.
+            errors_mm: Histogram::logarithmic(1e-3, 1e5, 1e-3),
+        }
+    }
+
+    /// Counts the next frame's record, against its truth if known (from the
+    /// [`SETTLING_FRAMES`]th frame on).
+    pub fn add(&mut self, record: &FrameRecord, truth: Option<&TruthRecord>) {
+        if let Some(truth) = truth
+            && self.frames >= SETTLING_FRAMES
+        {
+            self.errors_mm.add(record.estimate.worst_ball_error_mm(truth));
+        }
+        self.frames += 1;
+        self.detected += usize::from(record.estimate.detected);
+        self.generations += record.estimate.generations;
+        self.fitness.add(record.estimate.fitness);
+    }
+
+    /// The summary of the frames counted so far.
+    pub fn summary(&self) -> TrackSummary {
+        let errors = &self.errors_mm;
         TrackSummary {
-            frames: records.len(),
-            detected: records.iter().filter(|r| r.estimate.detected).count(),
-            median_fitness: quantile(&fitness, 0.5),
-            generations_per_frame: per_frame(generations as f64),
-            worst_ball_error,
+            frames: self.frames,
+            detected: self.detected,
+            median_fitness: self.fitness.quantile(0.5),
+            generations_per_frame: self.generations as f64 / self.frames.max(1) as f64,
+            worst_ball_error: errors.quantile(0.5).map(|median_mm| ErrorSummary {
+                frames: errors.len() as usize,
+                median_mm,
+                max_mm: errors.quantile(1.0).unwrap_or(median_mm),
+            }),
         }
     }
 }
@@ -217,15 +265,10 @@ mod tests {
             .collect();
         let truth: Vec<_> = (0..xs.len()).map(truth).collect();
         let s = TrackSummary::new(&records, Some(&truth));
-        assert_eq!(
-            s.worst_ball_error,
-            Some(ErrorSummary {
-                frames: 4,
-                median_mm: 2.0,
-                max_mm: 4.0
-            })
-        );
-        assert_eq!(s.median_fitness, Some(0.6));
+        let e = s.worst_ball_error.unwrap();
+        assert_eq!((e.frames, e.max_mm), (4, 4.0));
+        assert!((e.median_mm / 2.0 - 1.0).abs() <= 1e-3, "{}", e.median_mm);
+        assert!((s.median_fitness.unwrap() - 0.6).abs() <= 1e-4);
         assert_eq!(s.generations_per_frame, 30.0);
         assert_eq!(
             s.to_string(),

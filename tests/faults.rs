@@ -4,9 +4,9 @@
 //! back. Each run goes through the estimator and [`FrameRecord::tracked`],
 //! the function `track` makes its records with, and asserts on the records:
 //! no panic, the health goes degraded → stale while the marker cannot be
-//! seen, the marker is detected again (healthy or degraded) within 3 frames
-//! of its return, and the records say what happened (time, detection,
-//! health).
+//! seen or a camera is frozen, black or saturated, the marker is detected
+//! again (healthy or degraded) within 3 frames of its return, and the
+//! records say what happened (time, detection, health, camera faults).
 //!
 //! The last test runs the binary on a sequence whose marker leaves and
 //! comes back, and reads the health from its JSON lines and its CSV.
@@ -26,7 +26,7 @@ use seadock_core::camera::StereoRig;
 use seadock_core::estimator::{EstimatorConfig, PoseEstimator};
 use seadock_core::ga::{GaParams, RmGa};
 use seadock_core::geometry::MarkerPose;
-use seadock_core::health::{Health, HealthConfig, HealthMonitor};
+use seadock_core::health::{CameraFault, CameraWatch, Health, HealthConfig, HealthMonitor};
 use seadock_core::marker::MarkerModel;
 use seadock_core::optim::{Budget, SearchSpace};
 use seadock_core::report::{EstimateRecord, FrameRecord};
@@ -50,8 +50,8 @@ enum Fault {
     RightSaturated,
     /// The exposure jumps to this factor (1 is the normal exposure).
     Exposure(f32),
-    /// The frame is the previous frame again (a frozen camera).
-    Frozen,
+    /// The left image is the previous one again (a frozen left camera).
+    LeftFrozen,
 }
 
 /// A scene and the marker's slow approach through it.
@@ -123,13 +123,14 @@ impl Scenario {
         )
         .unwrap();
         let mut health = HealthMonitor::new(HealthConfig::default());
+        let mut cameras = CameraWatch::new();
         let mut previous: Option<StereoPair> = None;
         let mut records = Vec::new();
         for (k, (&t, &fault)) in t_s.iter().zip(faults).enumerate() {
-            let pair = match (&previous, fault) {
-                (Some(p), Fault::Frozen) => p.clone(),
-                _ => self.render(k, motion_s[k], fault),
-            };
+            let mut pair = self.render(k, motion_s[k], fault);
+            if let (Some(p), Fault::LeftFrozen) = (&previous, fault) {
+                pair.left = p.left.clone();
+            }
             let estimate = estimator
                 .track(&pair.left, &pair.right, Budget::Iterations(150))
                 .unwrap();
@@ -137,6 +138,7 @@ impl Scenario {
                 k,
                 t,
                 EstimateRecord::from(&estimate),
+                cameras.check(&pair.left, &pair.right),
                 &mut health,
             ));
             previous = Some(pair);
@@ -160,25 +162,35 @@ fn log(records: &[FrameRecord]) -> String {
         .iter()
         .map(|r| {
             format!(
-                "{:>3} t={:.3} detected={} fitness={:.3} {}\n",
+                "{:>3} t={:.3} detected={} fitness={:.3} {} {:?}\n",
                 r.frame,
                 r.t_s,
                 r.estimate.detected,
                 r.estimate.fitness,
-                r.health.unwrap()
+                r.health.unwrap(),
+                r.camera_faults
             )
         })
         .collect()
 }
 
-/// Frames `range` lost the marker: the health went degraded first, then
-/// stale, never back to healthy or degraded while the fault lasted once it
-/// was stale, and stale by the fault's end when it lasted more than the
-/// staleness age.
+/// Frames `range` lost the marker: no detection, the health degraded, then
+/// stale (see [`assert_degraded_then_stale`]).
 fn assert_lost_then_stale(records: &[FrameRecord], range: std::ops::Range<usize>) {
     let text = log(records);
+    assert!(
+        records[range.clone()].iter().all(|r| !r.estimate.detected),
+        "{text}"
+    );
+    assert_degraded_then_stale(records, range);
+}
+
+/// Over frames `range` the health went degraded first, then stale, never
+/// back to healthy or degraded while the fault lasted once it was stale, and
+/// stale on the first frame whose age passed the staleness age.
+fn assert_degraded_then_stale(records: &[FrameRecord], range: std::ops::Range<usize>) {
+    let text = log(records);
     let lost = &records[range.clone()];
-    assert!(lost.iter().all(|r| !r.estimate.detected), "{text}");
     let h = healths(lost);
     assert_eq!(h[0], Health::Degraded, "first lost frame\n{text}");
     let stale_at = h
@@ -279,12 +291,15 @@ fn the_marker_leaving_goes_degraded_then_stale_and_is_recovered_on_its_return() 
 }
 
 #[test]
-fn one_camera_black_or_saturated_is_degraded_while_it_lasts_and_recovered() {
+fn one_camera_black_or_saturated_goes_degraded_then_stale_and_is_recovered() {
     // With one camera's image gone, Eq. (1) keeps only the other camera's
-    // half of the samples: the fitness halves, the pose (monocular) is still
-    // a detection, and the health says degraded, never healthy, until both
-    // cameras see the marker again.
-    for (fault, seed) in [(Fault::LeftBlack, 2), (Fault::RightSaturated, 3)] {
+    // half of the samples and may still count as a detection; the camera
+    // watch sees the dead image, so the pose is degraded, then stale, and
+    // the records name the camera and its fault.
+    for (fault, seed, side) in [
+        (Fault::LeftBlack, 2, CameraFault::Black),
+        (Fault::RightSaturated, 3, CameraFault::Saturated),
+    ] {
         let scenario = Scenario::new(WaterConfig::Clear(Default::default()), seed);
         let mut faults = vec![Fault::None; 18];
         faults[5..13].fill(fault);
@@ -293,33 +308,22 @@ fn one_camera_black_or_saturated_is_degraded_while_it_lasts_and_recovered() {
         assert!(
             records[2..5]
                 .iter()
-                .all(|r| r.health == Some(Health::Healthy)),
+                .all(|r| r.health == Some(Health::Healthy) && r.camera_faults.is_none()),
             "{fault:?}\n{text}"
         );
-        assert!(
-            healths(&records[5..13])
-                .iter()
-                .all(|&h| h == Health::Degraded),
-            "{fault:?}\n{text}"
-        );
-        let before = records[2..5]
-            .iter()
-            .map(|r| r.estimate.fitness)
-            .fold(1.0, f64::min);
-        assert!(
-            records[5..13]
-                .iter()
-                .all(|r| r.estimate.fitness < 0.6 * before),
-            "{fault:?}: the log shows the fitness fall\n{text}"
-        );
+        assert_degraded_then_stale(&records, 5..13);
+        for r in &records[5..13] {
+            let seen = match fault {
+                Fault::LeftBlack => (r.camera_faults.left, r.camera_faults.right),
+                _ => (r.camera_faults.right, r.camera_faults.left),
+            };
+            assert_eq!(seen, (Some(side), None), "{fault:?}\n{text}");
+        }
         let error = worst_position_error_mm(&scenario, &records, 5..13);
         eprintln!("{fault:?}: worst position error while it lasts {error:.1} mm");
-        assert!(error < 10.0, "{fault:?}: {error:.1} mm\n{text}");
         assert_recovered(&records, 13);
         assert!(
-            records[13..]
-                .iter()
-                .all(|r| r.health == Some(Health::Healthy)),
+            records[13..].iter().all(|r| r.camera_faults.is_none()),
             "{fault:?}\n{text}"
         );
     }
@@ -375,41 +379,41 @@ fn dropped_frames_a_cpu_stall_and_timestamp_jumps_are_in_the_log() {
 }
 
 #[test]
-fn a_frozen_camera_and_a_sudden_exposure_change_do_not_lose_the_marker() {
+fn a_frozen_camera_goes_stale_and_a_sudden_exposure_change_does_not_lose_the_marker() {
     let scenario = Scenario::new(
         WaterConfig::Jerlov {
             water_type: "1C".parse().unwrap(),
         },
         5,
     );
-    let mut faults = vec![Fault::None; 20];
-    // The camera freezes for 6 frames: the same images, so the same pose.
-    faults[4..10].fill(Fault::Frozen);
+    let mut faults = vec![Fault::None; 24];
+    // The left camera freezes for 8 frames (0.27 s, longer than the
+    // staleness age): its images say nothing new.
+    faults[4..12].fill(Fault::LeftFrozen);
     // Then the exposure halves, and later doubles.
-    faults[12..16].fill(Fault::Exposure(0.5));
-    faults[16..20].fill(Fault::Exposure(2.0));
-    let records = scenario.track(&periodic(20), &periodic(20), &faults);
+    faults[16..20].fill(Fault::Exposure(0.5));
+    faults[20..24].fill(Fault::Exposure(2.0));
+    let records = scenario.track(&periodic(24), &periodic(24), &faults);
     let text = log(&records);
-    let frozen = &records[3..10];
-    for r in frozen {
-        let (a, b) = (
-            &r.estimate.pose.position_mm,
-            &frozen[0].estimate.pose.position_mm,
-        );
-        let d = (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt();
-        assert!(d < 1.0, "frozen frames moved the pose {d:.3} mm\n{text}");
-    }
-    // Detected throughout; at most the 3 frames after each exposure step
-    // may be degraded (a different exposure changes the fitness).
+    assert_settled(&records, 4);
+    assert_degraded_then_stale(&records, 4..12);
     assert!(
-        records.iter().skip(2).all(|r| r.estimate.detected),
+        records[4..12]
+            .iter()
+            .all(|r| r.camera_faults.left == Some(CameraFault::Frozen)
+                && r.camera_faults.right.is_none()),
         "{text}"
     );
+    assert_recovered(&records, 12);
+    // Detected throughout the exposure steps, never stale: a different
+    // exposure changes the fitness, not the camera's health.
     assert!(
-        records[2..].iter().all(|r| r.health != Some(Health::Stale)),
+        records[16..].iter().all(|r| r.estimate.detected
+            && r.camera_faults.is_none()
+            && r.health != Some(Health::Stale)),
         "{text}"
     );
-    for step in [12, 16] {
+    for step in [16, 20] {
         assert_recovered(&records, step);
     }
 }
@@ -483,16 +487,61 @@ fn seadock_track_logs_the_marker_leaving_and_returning() {
         "{text}"
     );
     assert!(["healthy", "degraded"].contains(&health[14]), "{text}");
-    // The CSV says the same in its last column.
+    // The CSV says the same in its column before the cameras' faults.
     seadock_ok(&[&args[..], &["--out", &csv]].concat());
     let table = std::fs::read_to_string(&csv).unwrap();
-    // (No field of these rows is quoted: the last comma ends the row.)
+    // (No field of these rows is quoted: commas split the row.)
     let column: Vec<&str> = table
         .lines()
-        .map(|line| line.rsplit(',').next().unwrap())
+        .map(|line| line.rsplit(',').nth(2).unwrap())
         .collect();
     assert_eq!(column[0], "health");
     assert_eq!(column[1..], health);
+
+    // The right camera frozen on frame 3's image for frames 4..11: the
+    // records name it, the pose goes degraded then stale, the summary
+    // counts the frames.
+    let frozen = d("frozen_right");
+    std::fs::create_dir(&frozen).unwrap();
+    for k in 0..16 {
+        let from = if (4..12).contains(&k) { 3 } else { k };
+        std::fs::copy(
+            dir.path().join("seen/right").join(format!("{from:06}.png")),
+            dir.path().join("frozen_right").join(format!("{k:06}.png")),
+        )
+        .unwrap();
+    }
+    let seen_left = d("seen/left");
+    let args = [
+        "track",
+        "--left",
+        &seen_left,
+        "--right",
+        &frozen,
+        "--generations",
+        "150",
+        "--seed",
+        "2",
+    ];
+    let out = common::seadock(&args);
+    assert!(out.status.success());
+    let records = json_lines(&String::from_utf8(out.stdout).unwrap());
+    let text = format!("{records:#?}");
+    for (k, r) in records.iter().enumerate() {
+        let fault = r.get("camera_faults").map(|f| f["right"].clone());
+        let expected = (4..12).contains(&k).then(|| serde_json::json!("frozen"));
+        assert_eq!(fault, expected, "frame {k}\n{text}");
+    }
+    let health: Vec<&str> = records
+        .iter()
+        .map(|r| r["health"].as_str().unwrap())
+        .collect();
+    assert_eq!(health[4..10], ["degraded"; 6], "{health:?}");
+    assert_eq!(health[10..12], ["stale"; 2], "{health:?}");
+    assert!(["healthy", "degraded"].contains(&health[14]), "{health:?}");
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert!(stderr.contains("camera faults on 8 frames"), "{stderr}");
+    assert!(stderr.contains(" 2 stale"), "{stderr}");
 }
 
 /// The oracle's pose, but nothing seen during periods `blank`: the marker

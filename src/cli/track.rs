@@ -10,7 +10,7 @@ use clap::Args;
 use seadock_core::Error;
 use seadock_core::camera::Side;
 use seadock_core::estimator::CONTROL_PERIOD;
-use seadock_core::health::{HealthConfig, HealthMonitor};
+use seadock_core::health::{CameraWatch, HealthConfig, HealthMonitor};
 use seadock_core::report::summary::TrackTally;
 use seadock_core::report::{EstimateRecord, FrameRecord, JsonLines, RecordSink, TruthRecord};
 use seadock_core::sequence::{
@@ -129,6 +129,7 @@ pub fn run(args: &TrackArgs) -> Result<()> {
     // Each record says whether a consumer may act on its pose, as the dock
     // loop's controller is told.
     let mut health = HealthMonitor::new(HealthConfig::default());
+    let mut cameras = CameraWatch::new();
     // Memory does not grow with the run: the summary is tallied and the
     // figure drawn from a thinned trace.
     let mut tally = TrackTally::new();
@@ -151,7 +152,14 @@ pub fn run(args: &TrackArgs) -> Result<()> {
             method: method.clone(),
             ..EstimateRecord::from(&estimate)
         };
-        let record = FrameRecord::tracked(frame.index, frame.t_s, estimate_record, &mut health);
+        let faults = cameras.check(&frame.left, &frame.right);
+        let record = FrameRecord::tracked(
+            frame.index,
+            frame.t_s,
+            estimate_record,
+            faults,
+            &mut health,
+        );
         sink.write(&record)?;
         let command = log.command(&frame, &estimate)?;
         let latency = match &timing {

@@ -4,7 +4,13 @@
 //! The paper uses a pose only when its fitness, Eq. (1), reaches 0.2
 //! (section 6.1.4). A vehicle also needs to know how trustworthy the pose is
 //! and how old the last usable one is: [`HealthMonitor`] turns the per-frame
-//! fitness into a [`Health`] state.
+//! fitness into a [`Health`] state. [`CameraWatch`] sees what Eq. (1)
+//! cannot: a camera frozen, black or saturated, which makes a frame no
+//! detection whatever its fitness ([`HealthMonitor::update_with_cameras`]).
+
+mod cameras;
+
+pub use cameras::{CameraFault, CameraFaults, CameraWatch};
 
 use serde::{Deserialize, Serialize};
 
@@ -122,7 +128,15 @@ impl HealthMonitor {
     /// a `t_s` before the last detection's (the clock jumped back) or not
     /// finite makes the pose stale.
     pub fn update(&mut self, t_s: f64, fitness: f64) -> Health {
-        let detected = fitness.is_finite() && fitness >= self.config.detection;
+        self.update_with_cameras(t_s, fitness, &CameraFaults::default())
+    }
+
+    /// [`HealthMonitor::update`] for a frame whose cameras had `faults`: a
+    /// frame with a camera frozen, black or saturated is no detection, so a
+    /// fault that lasts makes the pose degraded, then stale.
+    pub fn update_with_cameras(&mut self, t_s: f64, fitness: f64, faults: &CameraFaults) -> Health {
+        let detected =
+            faults.is_none() && fitness.is_finite() && fitness >= self.config.detection;
         if detected {
             self.consecutive = self.consecutive.saturating_add(1);
             self.last_detection_s = Some(t_s);

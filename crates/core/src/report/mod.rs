@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::estimator::Estimate;
 use crate::geometry::{LeftOptical, MarkerPose, Point};
-use crate::health::{Health, HealthMonitor};
+use crate::health::{CameraFault, CameraFaults, Health, HealthMonitor};
 use crate::refine::{BallVisibility, PoseUncertainty};
 
 /// A pose as the contract writes it: Σ_M in Σ_H.
@@ -161,25 +161,33 @@ pub struct FrameRecord {
     /// and `t_s`); absent where no monitor followed the frames.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub health: Option<Health>,
+    /// The cameras' faults on this frame
+    /// ([`CameraWatch`](crate::health::CameraWatch)); absent when there
+    /// were none.
+    #[serde(default, skip_serializing_if = "CameraFaults::is_none")]
+    pub camera_faults: CameraFaults,
 }
 
 impl FrameRecord {
     /// The record of frame `frame` at `t_s` seconds (rounded to the
-    /// microsecond, as written) with its `estimate`, and the health that
-    /// `monitor` gives after it: the one way `track` makes its records, so
-    /// that a test of the library sees what the command line writes.
+    /// microsecond, as written) with its `estimate` and its cameras'
+    /// `faults`, and the health that `monitor` gives after it: the one way
+    /// `track` makes its records, so that a test of the library sees what
+    /// the command line writes.
     pub fn tracked(
         frame: usize,
         t_s: f64,
         estimate: EstimateRecord,
+        faults: CameraFaults,
         monitor: &mut HealthMonitor,
     ) -> Self {
-        let health = monitor.update(t_s, estimate.fitness);
+        let health = monitor.update_with_cameras(t_s, estimate.fitness, &faults);
         FrameRecord {
             frame,
             t_s: round(t_s, 6),
             estimate,
             health: Some(health),
+            camera_faults: faults,
         }
     }
 }
@@ -286,8 +294,8 @@ impl<W: Write> Csv<W> {
         }
     }
 
-    /// The header of a track whose balls are those of `e`; its last column,
-    /// `health`, is empty where a record has none.
+    /// The header of a track whose balls are those of `e`; its last columns,
+    /// `health` and the cameras' faults, are empty where a record has none.
     fn header(e: &EstimateRecord) -> Vec<String> {
         const POSE: [&str; 11] = [
             "frame", "t_s", "detected", "fitness", "x_mm", "y_mm", "z_mm", "qw", "qx", "qy", "qz",
@@ -300,7 +308,7 @@ impl<W: Write> Csv<W> {
         // The optional fields last, empty where a record has none.
         columns.extend(UNCERTAINTY_COLUMNS.map(String::from));
         columns.extend(e.balls.iter().map(|b| format!("{}_visible", b.name)));
-        columns.push("health".into());
+        columns.extend(["health", "left_camera_fault", "right_camera_fault"].map(String::from));
         columns
     }
 }
@@ -344,6 +352,8 @@ impl<W: Write> RecordSink for Csv<W> {
                 .map(|b| b.visible.map(|v| v.to_string()).unwrap_or_default()),
         );
         row.push(r.health.map(Health::name).unwrap_or_default().to_string());
+        let fault = |f: Option<CameraFault>| f.map(CameraFault::name).unwrap_or_default().to_string();
+        row.extend([fault(r.camera_faults.left), fault(r.camera_faults.right)]);
         self.out.write_record(&row).map_err(io)?;
         self.out.flush().map_err(|e| Error::io(&self.name, e))
     }
@@ -401,6 +411,10 @@ mod tests {
             t_s: 0.1,
             estimate: EstimateRecord::from(&estimate()),
             health: Some(Health::Degraded),
+            camera_faults: CameraFaults {
+                left: None,
+                right: Some(CameraFault::Frozen),
+            },
         }
     }
 
@@ -424,14 +438,18 @@ mod tests {
         assert_eq!(v["balls"][0]["center_mm"][2], 3.0);
         assert_eq!(v["elapsed_ms"], 1.234);
         assert_eq!(v["health"], "degraded");
+        assert_eq!(v["camera_faults"], serde_json::json!({"right": "frozen"}));
         let back: FrameRecord = serde_json::from_value(v).unwrap();
         assert_eq!(back, record(), "a record reads back as written");
-        // Without a monitor the record has no health field.
+        // Without a monitor the record has no health field, and without a
+        // fault no faults.
         let bare = FrameRecord {
             health: None,
+            camera_faults: CameraFaults::default(),
             ..record()
         };
-        assert!(serde_json::to_value(bare).unwrap().get("health").is_none());
+        let v = serde_json::to_value(bare).unwrap();
+        assert!(v.get("health").is_none() && v.get("camera_faults").is_none());
     }
 
     #[test]
@@ -448,11 +466,11 @@ mod tests {
         assert_eq!(
             lines[0],
             "frame,t_s,detected,fitness,x_mm,y_mm,z_mm,qw,qx,qy,qz,red_x_mm,red_y_mm,red_z_mm,generations,evaluations,elapsed_ms,\
-             x_sd_mm,y_sd_mm,z_sd_mm,rx_sd_deg,ry_sd_deg,rz_sd_deg,red_visible,health"
+             x_sd_mm,y_sd_mm,z_sd_mm,rx_sd_deg,ry_sd_deg,rz_sd_deg,red_visible,health,left_camera_fault,right_camera_fault"
         );
         assert_eq!(
             lines[1],
-            "3,0.1,true,0.876543,0,0,0,1,0,0,0,1,2,3,10,400,1.234,,,,,,,,degraded"
+            "3,0.1,true,0.876543,0,0,0,1,0,0,0,1,2,3,10,400,1.234,,,,,,,,degraded,,frozen"
         );
         assert_eq!(lines[1], lines[2]);
     }
@@ -489,6 +507,7 @@ mod tests {
             t_s: 0.0,
             estimate: r,
             health: None,
+            camera_faults: CameraFaults::default(),
         };
         Csv::new(&mut buf, "mem").write(&frame).unwrap();
         let text = String::from_utf8(buf).unwrap();
@@ -496,7 +515,7 @@ mod tests {
             text.lines()
                 .nth(1)
                 .unwrap()
-                .ends_with(",0.2,0.1,0.05,0.1,0.2,0.3,false,"),
+                .ends_with(",0.2,0.1,0.05,0.1,0.2,0.3,false,,,"),
             "{text}"
         );
         // Without them the JSON has neither field.

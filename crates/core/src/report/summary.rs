@@ -12,6 +12,7 @@ use std::fmt;
 use crate::camera::StereoRig;
 use crate::geometry::MarkerPose;
 use crate::marker::MarkerModel;
+use crate::health::Health;
 use crate::report::{FrameRecord, TruthRecord};
 use crate::stats::Histogram;
 
@@ -78,6 +79,7 @@ pub struct ErrorSummary {
 ///         uncertainty: None,
 ///     },
 ///     health: None,
+///     camera_faults: Default::default(),
 /// };
 /// let records = [record(0, 0.1), record(1, 0.9), record(2, 0.8), record(3, 0.95)];
 /// let summary = TrackSummary::new(&records, None);
@@ -101,7 +103,20 @@ pub struct TrackSummary {
     /// The worst-ball error from [`SETTLING_FRAMES`] on, where the truth is
     /// known and the run is longer than that.
     pub worst_ball_error: Option<ErrorSummary>,
+    /// Frames in each health state, in the order of [`HEALTH_STATES`] (all
+    /// 0 where no record carried a health).
+    pub health: [usize; 4],
+    /// Frames on which a camera was frozen, black or saturated.
+    pub camera_fault_frames: usize,
 }
+
+/// The health states in the order [`TrackSummary::health`] counts them.
+pub const HEALTH_STATES: [Health; 4] = [
+    Health::Healthy,
+    Health::Degraded,
+    Health::Stale,
+    Health::WarmingUp,
+];
 
 impl TrackSummary {
     /// The summary of `records`, compared frame by frame with `truth` where
@@ -126,6 +141,8 @@ pub struct TrackTally {
     generations: u64,
     fitness: Histogram,
     errors_mm: Histogram,
+    health: [usize; 4],
+    camera_fault_frames: usize,
 }
 
 impl Default for TrackTally {
@@ -145,6 +162,8 @@ impl TrackTally {
             fitness: Histogram::linear(-1.0, 1.0, 1e-4),
             // From a micrometre to 100 m: anything a pose can be off by.
             errors_mm: Histogram::logarithmic(1e-3, 1e5, 1e-3),
+            health: [0; 4],
+            camera_fault_frames: 0,
         }
     }
 
@@ -160,6 +179,10 @@ impl TrackTally {
         self.detected += usize::from(record.estimate.detected);
         self.generations += record.estimate.generations;
         self.fitness.add(record.estimate.fitness);
+        if let Some(h) = record.health {
+            self.health[HEALTH_STATES.iter().position(|&s| s == h).expect("every state")] += 1;
+        }
+        self.camera_fault_frames += usize::from(!record.camera_faults.is_none());
     }
 
     /// The summary of the frames counted so far.
@@ -175,6 +198,8 @@ impl TrackTally {
                 median_mm,
                 max_mm: errors.quantile(1.0).unwrap_or(median_mm),
             }),
+            health: self.health,
+            camera_fault_frames: self.camera_fault_frames,
         }
     }
 }
@@ -202,6 +227,16 @@ impl fmt::Display for TrackSummary {
                 "; worst-ball error from frame {SETTLING_FRAMES} on: median {:.2} mm, max {:.2} mm",
                 e.median_mm, e.max_mm
             )?;
+        }
+        if self.health.iter().any(|&n| n > 0) {
+            f.write_str("; health:")?;
+            let counted = HEALTH_STATES.iter().zip(self.health).filter(|(_, n)| *n > 0);
+            for (i, (state, n)) in counted.enumerate() {
+                write!(f, "{} {n} {state}", if i == 0 { "" } else { "," })?;
+            }
+        }
+        if self.camera_fault_frames > 0 {
+            write!(f, "; camera faults on {} frames", self.camera_fault_frames)?;
         }
         Ok(())
     }
@@ -235,6 +270,7 @@ mod tests {
                 uncertainty: None,
             },
             health: None,
+            camera_faults: Default::default(),
         }
     }
 

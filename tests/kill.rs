@@ -1,7 +1,7 @@
-//! `kill -9` at seeded random moments of `track` and `sweep`: what they leave
-//! parses up to the last complete record, missing at most the record being
-//! written, and an interrupted sweep resumes to the very trials an
-//! uninterrupted one records.
+//! `kill -9` at seeded random moments of `track`, `sweep` and `dock`: what
+//! they leave parses up to the last complete record, missing at most the
+//! record being written, and an interrupted sweep or docking campaign
+//! resumes to the very records an uninterrupted one writes.
 
 mod common;
 
@@ -160,4 +160,99 @@ fn a_killed_sweep_parses_and_resumes_to_the_same_trials() {
         partial > 0,
         "some sweep was killed part-way through its trials"
     );
+}
+
+/// The whole rows of a CSV file (header first), asserting that each has the
+/// header's column count and that at most the last line is torn.
+fn whole_csv_rows(path: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let (lines, _torn) = complete_lines(&text);
+    if let Some((header, rows)) = lines.split_first() {
+        let columns = header.split(',').count();
+        for (i, row) in rows.iter().enumerate() {
+            assert_eq!(
+                row.split(',').count(),
+                columns,
+                "{}: row {}",
+                path.display(),
+                i + 1
+            );
+        }
+    }
+    lines.into_iter().map(String::from).collect()
+}
+
+#[test]
+fn a_killed_docking_leaves_whole_telemetry_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = Pcg64Mcg::seed_from_u64(13);
+    let mut periods = 0;
+    for k in 0..3 {
+        let out = dir.path().join(format!("dock{k}"));
+        let o = out.to_str().unwrap();
+        let telemetry = out.join("telemetry.csv");
+        let rows = || whole_csv_rows(&telemetry).len() > 1;
+        kill_after(
+            &["dock", "--water", "clear", "--timeout-s", "8", "--out", o],
+            rows,
+            Duration::from_millis(rng.random_range(0..1500)),
+        );
+        let csv = whole_csv_rows(&telemetry);
+        for (i, row) in csv.iter().skip(1).enumerate() {
+            assert_eq!(row.split(',').next(), Some(i.to_string().as_str()), "{o}");
+        }
+        let jsonl = std::fs::read_to_string(out.join("telemetry.jsonl")).unwrap_or_default();
+        let (lines, _) = complete_lines(&jsonl);
+        for (i, line) in lines.iter().enumerate() {
+            let v: serde_json::Value = serde_json::from_str(line)
+                .unwrap_or_else(|e| panic!("{o}: telemetry.jsonl line {}: {e}", i + 1));
+            assert_eq!(v["period"], i as u64, "{o}: periods in order");
+        }
+        // The two logs of a period are written together: one may be a
+        // period ahead of the other, never more.
+        assert!(lines.len().abs_diff(csv.len().saturating_sub(1)) <= 1, "{o}");
+        whole_csv_rows(&out.join("genes.csv"));
+        eprintln!("killed docking {k}: {} periods recorded", lines.len());
+        periods += lines.len();
+    }
+    assert!(periods > 0, "some docking was killed after its first periods");
+}
+
+#[test]
+fn a_killed_docking_campaign_resumes_to_the_same_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = |out: &Path| {
+        ["dock", "--runs", "200", "--sensor", "oracle", "--seed", "5", "--out"]
+            .map(String::from)
+            .into_iter()
+            .chain([out.to_str().unwrap().to_string()])
+            .collect::<Vec<_>>()
+    };
+    // Runs finish in parallel, in any order: compare the sorted rows.
+    let sorted = |path: &Path| {
+        let mut rows = whole_csv_rows(path);
+        rows[1..].sort();
+        rows
+    };
+    let whole = dir.path().join("whole");
+    let a = args(&whole);
+    seadock_ok(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let expected = sorted(&whole.join("runs.csv"));
+    assert_eq!(expected.len(), 201);
+
+    let mut rng = Pcg64Mcg::seed_from_u64(14);
+    let out = dir.path().join("killed");
+    let a = args(&out);
+    let refs: Vec<&str> = a.iter().map(String::as_str).collect();
+    let runs = out.join("runs.csv");
+    let rows = || whole_csv_rows(&runs).len() > 1;
+    let finished = kill_after(&refs, rows, Duration::from_millis(rng.random_range(0..400)));
+    let partial = whole_csv_rows(&runs);
+    eprintln!("killed campaign: {} of 200 runs recorded", partial.len().saturating_sub(1));
+    assert!(!finished && partial.len() < 201, "killed mid-campaign");
+    for row in &partial[1..] {
+        assert!(expected.contains(row), "a killed run's row is one of the whole campaign's");
+    }
+    seadock_ok(&refs);
+    assert_eq!(sorted(&runs), expected, "resumed");
 }

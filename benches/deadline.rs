@@ -8,7 +8,9 @@
 //! this bench is a plain program: `cargo bench --bench deadline`
 //! (`SEADOCK_DEADLINE_FRAMES`, default 300: ten seconds of video). Run it
 //! once as it is and once beside a CPU hog, e.g. `stress-ng --cpu 2` (Debian's
-//! `stress-ng`), to compare unloaded and loaded.
+//! `stress-ng`), to compare unloaded and loaded; and the bench's binary under
+//! `chrt -f 10` (real-time priority, as a vehicle runs its vision) beside the
+//! hog, to see the deadline held while the hog waits.
 
 use std::num::NonZeroUsize;
 use std::time::Instant;

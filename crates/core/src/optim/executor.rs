@@ -9,7 +9,8 @@
 //!
 //! A wall-clock spend is a deadline: an iteration starts only if it is
 //! expected to end in time, the expectation being the slowest iteration the
-//! spend has seen, so that the result is out by the deadline rather than one
+//! spend has seen and a quarter more (generations of one population differ
+//! by about that), so that the result is out by the deadline rather than one
 //! iteration after it.
 
 use std::cell::Cell;
@@ -30,7 +31,7 @@ pub enum Budget {
     /// As many iterations as fit in this wall-clock time: the paper's "as
     /// many generations as possible within the control period". The first
     /// iteration of a spend always runs; a further one only if, at the pace
-    /// of the slowest one so far, it ends within the time.
+    /// of the slowest one so far and a quarter more, it ends within the time.
     WallClock(Duration),
 }
 
@@ -99,7 +100,8 @@ impl Spend {
             Budget::Iterations(n) => self.iterations(solver) >= n,
             Budget::Evaluations(n) => self.evaluations(solver) >= n,
             Budget::WallClock(d) => {
-                self.iterations(solver) > 0 && self.elapsed() + self.slowest.get() > d
+                let next = self.slowest.get().mul_f64(1.25);
+                self.iterations(solver) > 0 && self.elapsed() + next > d
             }
         }
     }
@@ -344,7 +346,7 @@ mod tests {
         s.step(&|_: &PoseParams| 0.0);
         spend.record_iteration(Duration::from_secs(1));
         assert!(!spend.exhausted(&s), "a second of a minute fits");
-        spend.record_iteration(Duration::from_secs(61));
+        spend.record_iteration(Duration::from_secs(50));
         assert!(spend.exhausted(&s), "an iteration as slow as the slowest would end late");
     }
 

@@ -11,9 +11,10 @@
 //! The last test runs the binary on a sequence whose marker leaves and
 //! comes back, and reads the health from its JSON lines and its CSV.
 //!
-//! For the dock loop: a pose that goes stale while servoing leaves the
-//! thrusters neutral from the next period on (the estimate of frame k acts
-//! in period k + 1).
+//! For the dock loop: a pose that goes stale while servoing, or a camera
+//! that goes black, leaves the thrusters neutral from the next period on
+//! (the estimate of frame k acts in period k + 1), and the telemetry names
+//! the camera's fault.
 //!
 //! The scenes vary (clear water, 3 FTU and Jerlov coastal water, different
 //! poses and noise seeds) so that nothing is tuned to one image.
@@ -30,7 +31,9 @@ use seadock_core::health::{CameraFault, CameraWatch, Health, HealthConfig, Healt
 use seadock_core::marker::MarkerModel;
 use seadock_core::optim::{Budget, SearchSpace};
 use seadock_core::report::{EstimateRecord, FrameRecord};
-use seadock_dock::sim::{DockConfig, Observation, OracleSensor, PoseSensor, StartPose, View, run};
+use seadock_dock::sim::{
+    DockConfig, Observation, OracleSensor, PoseSensor, RenderedSensor, StartPose, View, run,
+};
 use seadock_dock::telemetry::Collect;
 use seadock_sim::{RenderOptions, Renderer, SceneConfig, StereoPair, WaterConfig};
 
@@ -633,4 +636,75 @@ fn the_dock_loop_is_neutral_within_one_period_of_a_stale_pose() {
         (blank.end as usize..blank.end as usize + 6).any(|k| moving(&rows[k])),
         "servoing again"
     );
+}
+
+/// The rendered sensor with the left camera dead (black) during periods
+/// `dead`.
+struct DeadCamera {
+    sensor: RenderedSensor,
+    dead: std::ops::Range<u64>,
+}
+
+impl PoseSensor for DeadCamera {
+    fn observe(
+        &mut self,
+        period: u64,
+        truth: &MarkerPose,
+        view: &View,
+    ) -> seadock_dock::Result<Observation> {
+        let mut pair = self.sensor.render(period, truth, view)?;
+        if self.dead.contains(&period) {
+            pair.left.pixels_mut().for_each(|p| p.0 = [0; 3]);
+        }
+        self.sensor.estimate(period, &pair)
+    }
+}
+
+#[test]
+fn the_dock_loop_with_a_dead_camera_is_neutral_and_logs_it() {
+    let mut config = DockConfig {
+        seed: 8,
+        timeout_s: 4.0,
+        ..DockConfig::default()
+    };
+    config.scenario.water = WaterConfig::Jerlov {
+        water_type: "II".parse().unwrap(),
+    };
+    config.scenario.start = StartPose {
+        distance_mm: 700.0,
+        lateral_mm: -40.0,
+        depth_mm: 30.0,
+        heading_deg: 4.0,
+    };
+    let dead = 45..60;
+    let mut sensor = DeadCamera {
+        sensor: RenderedSensor::new(&config).unwrap(),
+        dead: dead.clone(),
+    };
+    let mut sink = Collect::default();
+    run(&config, &mut sensor, &mut sink, &mut |_| {}).unwrap();
+    let rows = &sink.rows;
+    let (from, to) = (dead.start as usize, dead.end as usize);
+    assert!(rows.len() > to + 6, "{} periods", rows.len());
+    let moving = |r: &seadock_dock::telemetry::TelemetryRow| {
+        [r.v_surge, r.v_sway, r.v_heave, r.v_yaw] != [2.5; 4]
+    };
+    assert!(
+        moving(&rows[from]) && ["servo", "docking"].contains(&rows[from].stage),
+        "servoing before the fault: {:?}",
+        rows[from]
+    );
+    for (k, row) in rows.iter().enumerate().take(to).skip(from) {
+        assert_eq!(
+            (row.left_camera_fault, row.right_camera_fault, row.detected),
+            ("black", "", false),
+            "period {k}"
+        );
+        // No pose used: neutral from the next period on.
+        assert!(!moving(&rows[k + 1]), "period {}: {:?}", k + 1, rows[k + 1]);
+    }
+    assert_eq!(rows[from].health, "degraded");
+    assert!(rows[from..to].iter().any(|r| r.health == "stale"));
+    assert!(rows[to..].iter().all(|r| r.left_camera_fault.is_empty()));
+    assert!((to..to + 6).any(|k| moving(&rows[k])), "servoing again");
 }

@@ -23,7 +23,7 @@ use seadock_core::error::ConfigError;
 use seadock_core::estimator::{DETECTION_THRESHOLD, EstimatorConfig, PoseEstimator};
 use seadock_core::ga::{GaParams, RmGa};
 use seadock_core::geometry::{MarkerPose, Transform};
-use seadock_core::health::{HealthConfig, HealthMonitor};
+use seadock_core::health::{CameraFault, CameraFaults, CameraWatch, HealthConfig, HealthMonitor};
 use seadock_core::marker::MarkerModel;
 use seadock_core::optim::{Budget, SearchSpace};
 use seadock_sim::{FrameScene, RenderOptions, Renderer, SceneConfig, WaterConfig};
@@ -281,6 +281,8 @@ pub struct Observation {
     pub evaluations: u64,
     /// The population after the frame, best first.
     pub genes: Vec<GeneRow>,
+    /// The cameras' faults in the frame: with one, the pose is not used.
+    pub camera_faults: CameraFaults,
 }
 
 /// The vehicle's situation in a frame, for the renderer's light.
@@ -304,6 +306,7 @@ pub struct RenderedSensor {
     scene: SceneConfig,
     options: RenderOptions,
     estimator: PoseEstimator,
+    cameras: CameraWatch,
     generations: u64,
     seed: u64,
     /// Wall time spent rendering, for the benchmark and the summary.
@@ -334,6 +337,7 @@ impl RenderedSensor {
                 ..RenderOptions::default()
             },
             estimator,
+            cameras: CameraWatch::new(),
             generations: config.estimator.generations,
             seed: config.seed,
             render_time: Duration::ZERO,
@@ -392,6 +396,7 @@ impl RenderedSensor {
             generations: e.generations,
             evaluations: e.evaluations,
             genes,
+            camera_faults: self.cameras.check(&pair.left, &pair.right),
         })
     }
 }
@@ -464,6 +469,7 @@ impl PoseSensor for OracleSensor {
             generations: 0,
             evaluations: 0,
             genes: Vec::new(),
+            camera_faults: CameraFaults::default(),
         })
     }
 }
@@ -582,8 +588,8 @@ pub fn run(
             depth_mm: (state.position_m[2] * 1000.0) as f32,
         };
         let mut obs = sensor.observe(period, &truth, &view)?;
-        let state_health = health.update(t, obs.fitness);
-        let usable = obs.fitness >= DETECTION_THRESHOLD;
+        let state_health = health.update_with_cameras(t, obs.fitness, &obs.camera_faults);
+        let usable = obs.camera_faults.is_none() && obs.fitness >= DETECTION_THRESHOLD;
         let action = strategy.step(
             t,
             config.period_s,
@@ -658,6 +664,8 @@ pub fn run(
             est_yaw_deg: yaw_deg(&obs.pose),
             fitness: obs.fitness,
             detected: usable,
+            left_camera_fault: obs.camera_faults.left.map_or("", CameraFault::name),
+            right_camera_fault: obs.camera_faults.right.map_or("", CameraFault::name),
             set_x_mm: set_x,
             v_surge: command.0[0],
             v_sway: command.0[1],

@@ -43,8 +43,13 @@ pub struct TelemetryRow {
     pub est_yaw_deg: f64,
     /// Eq. (1) at the estimate.
     pub fitness: f64,
-    /// Whether the estimate is used (fitness ≥ 0.2).
+    /// Whether the estimate is used (fitness ≥ 0.2, both cameras fine).
     pub detected: bool,
+    /// The left camera's fault (`frozen`, `black`, `saturated`; empty when
+    /// fine).
+    pub left_camera_fault: &'static str,
+    /// The right camera's fault.
+    pub right_camera_fault: &'static str,
     /// The set point's x_d, mm (empty when not servoing).
     pub set_x_mm: Option<f64>,
     /// Voltage v1 (surge) applied in this period, V.

@@ -210,23 +210,31 @@ fn a_killed_docking_leaves_whole_telemetry_rows() {
         }
         // The two logs of a period are written together: one may be a
         // period ahead of the other, never more.
-        assert!(lines.len().abs_diff(csv.len().saturating_sub(1)) <= 1, "{o}");
+        assert!(
+            lines.len().abs_diff(csv.len().saturating_sub(1)) <= 1,
+            "{o}"
+        );
         whole_csv_rows(&out.join("genes.csv"));
         eprintln!("killed docking {k}: {} periods recorded", lines.len());
         periods += lines.len();
     }
-    assert!(periods > 0, "some docking was killed after its first periods");
+    assert!(
+        periods > 0,
+        "some docking was killed after its first periods"
+    );
 }
 
 #[test]
 fn a_killed_docking_campaign_resumes_to_the_same_runs() {
     let dir = tempfile::tempdir().unwrap();
     let args = |out: &Path| {
-        ["dock", "--runs", "200", "--sensor", "oracle", "--seed", "5", "--out"]
-            .map(String::from)
-            .into_iter()
-            .chain([out.to_str().unwrap().to_string()])
-            .collect::<Vec<_>>()
+        [
+            "dock", "--runs", "200", "--sensor", "oracle", "--seed", "5", "--out",
+        ]
+        .map(String::from)
+        .into_iter()
+        .chain([out.to_str().unwrap().to_string()])
+        .collect::<Vec<_>>()
     };
     // Runs finish in parallel, in any order: compare the sorted rows.
     let sorted = |path: &Path| {
@@ -248,10 +256,16 @@ fn a_killed_docking_campaign_resumes_to_the_same_runs() {
     let rows = || whole_csv_rows(&runs).len() > 1;
     let finished = kill_after(&refs, rows, Duration::from_millis(rng.random_range(0..400)));
     let partial = whole_csv_rows(&runs);
-    eprintln!("killed campaign: {} of 200 runs recorded", partial.len().saturating_sub(1));
+    eprintln!(
+        "killed campaign: {} of 200 runs recorded",
+        partial.len().saturating_sub(1)
+    );
     assert!(!finished && partial.len() < 201, "killed mid-campaign");
     for row in &partial[1..] {
-        assert!(expected.contains(row), "a killed run's row is one of the whole campaign's");
+        assert!(
+            expected.contains(row),
+            "a killed run's row is one of the whole campaign's"
+        );
     }
     seadock_ok(&refs);
     assert_eq!(sorted(&runs), expected, "resumed");

@@ -153,13 +153,8 @@ pub fn run(args: &TrackArgs) -> Result<()> {
             ..EstimateRecord::from(&estimate)
         };
         let faults = cameras.check(&frame.left, &frame.right);
-        let record = FrameRecord::tracked(
-            frame.index,
-            frame.t_s,
-            estimate_record,
-            faults,
-            &mut health,
-        );
+        let record =
+            FrameRecord::tracked(frame.index, frame.t_s, estimate_record, faults, &mut health);
         sink.write(&record)?;
         let command = log.command(&frame, &estimate)?;
         let latency = match &timing {

@@ -177,14 +177,19 @@ mod tests {
         for p in [0.5, 0.9, 0.99] {
             let exact = quantile(&values, p).unwrap();
             assert!((h.quantile(p).unwrap() - exact).abs() <= 0.5e-3, "p {p}");
-            assert!((g.quantile(p).unwrap() / exact - 1.0).abs() <= 0.6e-3, "p {p}");
+            assert!(
+                (g.quantile(p).unwrap() / exact - 1.0).abs() <= 0.6e-3,
+                "p {p}"
+            );
         }
         assert_eq!(h.quantile(0.0), quantile(&values, 0.0));
         assert_eq!(h.quantile(1.0), quantile(&values, 1.0));
         assert_eq!(Histogram::linear(0.0, 1.0, 0.1).quantile(0.5), None);
         // Beyond the bins a rank gives the minimum or the maximum.
         let mut narrow = Histogram::linear(0.0, 1.0, 0.1);
-        [-5.0, -4.0, 0.55, 7.0, 9.0].iter().for_each(|&v| narrow.add(v));
+        [-5.0, -4.0, 0.55, 7.0, 9.0]
+            .iter()
+            .for_each(|&v| narrow.add(v));
         assert_eq!(narrow.quantile(0.4), Some(-5.0));
         assert!((narrow.quantile(0.6).unwrap() - 0.55).abs() <= 0.05);
         assert_eq!(narrow.quantile(0.8), Some(9.0));

@@ -167,10 +167,18 @@ mod tests {
     fn dim_murky_and_half_dark_images_are_not_dead() {
         let murky = RgbImage::from_pixel(80, 60, Rgb([60, 80, 70]));
         let night = RgbImage::from_fn(80, 60, |x, _| {
-            if x < 70 { Rgb([0, 0, 0]) } else { Rgb([200, 200, 180]) }
+            if x < 70 {
+                Rgb([0, 0, 0])
+            } else {
+                Rgb([200, 200, 180])
+            }
         });
         let glare = RgbImage::from_fn(80, 60, |x, _| {
-            if x < 76 { Rgb([255, 255, 255]) } else { Rgb([20, 40, 30]) }
+            if x < 76 {
+                Rgb([255, 255, 255])
+            } else {
+                Rgb([20, 40, 30])
+            }
         });
         for image in [&murky, &night, &glare] {
             assert_eq!(dead(image), None);
@@ -186,7 +194,10 @@ mod tests {
         b.put_pixel(30, 16, Rgb([30, 16, 8]));
         assert!(watch.check(&a, &b).is_none());
         let faults = watch.check(&b, &b);
-        assert_eq!((faults.left, faults.right), (None, Some(CameraFault::Frozen)));
+        assert_eq!(
+            (faults.left, faults.right),
+            (None, Some(CameraFault::Frozen))
+        );
         assert_eq!(faults.side(Side::Right), Some(CameraFault::Frozen));
     }
 }

@@ -135,8 +135,7 @@ impl HealthMonitor {
     /// frame with a camera frozen, black or saturated is no detection, so a
     /// fault that lasts makes the pose degraded, then stale.
     pub fn update_with_cameras(&mut self, t_s: f64, fitness: f64, faults: &CameraFaults) -> Health {
-        let detected =
-            faults.is_none() && fitness.is_finite() && fitness >= self.config.detection;
+        let detected = faults.is_none() && fitness.is_finite() && fitness >= self.config.detection;
         if detected {
             self.consecutive = self.consecutive.saturating_add(1);
             self.last_detection_s = Some(t_s);

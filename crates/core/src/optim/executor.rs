@@ -340,14 +340,21 @@ mod tests {
     #[test]
     fn a_wall_clock_spend_starts_no_iteration_expected_to_end_late() {
         let s = scripted(&[0.0; 10]);
-        let spend = Spend::start(Budget::WallClock(Duration::from_secs(60)), &s, Instant::now());
+        let spend = Spend::start(
+            Budget::WallClock(Duration::from_secs(60)),
+            &s,
+            Instant::now(),
+        );
         assert!(!spend.exhausted(&s), "the first iteration always runs");
         let mut s = s;
         s.step(&|_: &PoseParams| 0.0);
         spend.record_iteration(Duration::from_secs(1));
         assert!(!spend.exhausted(&s), "a second of a minute fits");
         spend.record_iteration(Duration::from_secs(50));
-        assert!(spend.exhausted(&s), "an iteration as slow as the slowest would end late");
+        assert!(
+            spend.exhausted(&s),
+            "an iteration as slow as the slowest would end late"
+        );
     }
 
     #[test]

@@ -352,7 +352,8 @@ impl<W: Write> RecordSink for Csv<W> {
                 .map(|b| b.visible.map(|v| v.to_string()).unwrap_or_default()),
         );
         row.push(r.health.map(Health::name).unwrap_or_default().to_string());
-        let fault = |f: Option<CameraFault>| f.map(CameraFault::name).unwrap_or_default().to_string();
+        let fault =
+            |f: Option<CameraFault>| f.map(CameraFault::name).unwrap_or_default().to_string();
         row.extend([fault(r.camera_faults.left), fault(r.camera_faults.right)]);
         self.out.write_record(&row).map_err(io)?;
         self.out.flush().map_err(|e| Error::io(&self.name, e))

@@ -11,8 +11,8 @@ use std::fmt;
 
 use crate::camera::StereoRig;
 use crate::geometry::MarkerPose;
-use crate::marker::MarkerModel;
 use crate::health::Health;
+use crate::marker::MarkerModel;
 use crate::report::{FrameRecord, TruthRecord};
 use crate::stats::Histogram;
 
@@ -173,14 +173,18 @@ impl TrackTally {
         if let Some(truth) = truth
             && self.frames >= SETTLING_FRAMES
         {
-            self.errors_mm.add(record.estimate.worst_ball_error_mm(truth));
+            self.errors_mm
+                .add(record.estimate.worst_ball_error_mm(truth));
         }
         self.frames += 1;
         self.detected += usize::from(record.estimate.detected);
         self.generations += record.estimate.generations;
         self.fitness.add(record.estimate.fitness);
         if let Some(h) = record.health {
-            self.health[HEALTH_STATES.iter().position(|&s| s == h).expect("every state")] += 1;
+            self.health[HEALTH_STATES
+                .iter()
+                .position(|&s| s == h)
+                .expect("every state")] += 1;
         }
         self.camera_fault_frames += usize::from(!record.camera_faults.is_none());
     }
@@ -230,7 +234,10 @@ impl fmt::Display for TrackSummary {
         }
         if self.health.iter().any(|&n| n > 0) {
             f.write_str("; health:")?;
-            let counted = HEALTH_STATES.iter().zip(self.health).filter(|(_, n)| *n > 0);
+            let counted = HEALTH_STATES
+                .iter()
+                .zip(self.health)
+                .filter(|(_, n)| *n > 0);
             for (i, (state, n)) in counted.enumerate() {
                 write!(f, "{} {n} {state}", if i == 0 { "" } else { "," })?;
             }

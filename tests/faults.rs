@@ -547,6 +547,12 @@ fn seadock_track_logs_the_marker_leaving_and_returning() {
     assert!(stderr.contains(" 2 stale"), "{stderr}");
 }
 
+/// Whether a period's voltages move the vehicle (any thruster off its
+/// neutral 2.5 V).
+fn moving(r: &seadock_dock::telemetry::TelemetryRow) -> bool {
+    [r.v_surge, r.v_sway, r.v_heave, r.v_yaw] != [2.5; 4]
+}
+
 /// The oracle's pose, but nothing seen during periods `blank`: the marker
 /// lost (a wave, a fish, a dead camera) while the vehicle servos.
 struct Blanking {
@@ -600,9 +606,6 @@ fn the_dock_loop_is_neutral_within_one_period_of_a_stale_pose() {
         "servoing when the marker is lost: {}",
         rows[lost].stage
     );
-    let moving = |r: &seadock_dock::telemetry::TelemetryRow| {
-        [r.v_surge, r.v_sway, r.v_heave, r.v_yaw] != [2.5; 4]
-    };
     assert!(moving(&rows[lost]), "the thrusters worked before the loss");
     let stale: Vec<usize> = (lost..blank.end as usize)
         .filter(|&k| rows[k].health == "stale")
@@ -686,9 +689,6 @@ fn the_dock_loop_with_a_dead_camera_is_neutral_and_logs_it() {
     let rows = &sink.rows;
     let (from, to) = (dead.start as usize, dead.end as usize);
     assert!(rows.len() > to + 6, "{} periods", rows.len());
-    let moving = |r: &seadock_dock::telemetry::TelemetryRow| {
-        [r.v_surge, r.v_sway, r.v_heave, r.v_yaw] != [2.5; 4]
-    };
     assert!(
         moving(&rows[from]) && ["servo", "docking"].contains(&rows[from].stage),
         "servoing before the fault: {:?}",

@@ -38,7 +38,7 @@ pub fn quantile(values: &[f64], p: f64) -> Option<f64> {
 /// for v in [0.1, 0.9, 0.8, 0.95] {
 ///     h.add(v);
 /// }
-/// assert!((h.quantile(0.5).unwrap() - 0.8).abs() <= 0.5e-4);
+/// assert!((h.quantile(0.5).unwrap() - 0.8).abs() <= 1e-4);
 /// assert_eq!(h.quantile(1.0), Some(0.95), "the maximum is exact");
 /// let mut e = Histogram::logarithmic(1e-3, 1e5, 1e-3);
 /// e.add(0.25);

@@ -14,18 +14,26 @@
 //!   all once the vehicle's heartbeat has been missing longer than
 //!   [`LinkConfig::vehicle_timeout`] (ArduSub's own failsafe then holds the
 //!   vehicle), as ArduSub's pilot-input failsafe expects.
-//! - [`Link::send_vision_position_estimate`] sends the marker's relative pose.
+//! - [`Link::send_vision_position_estimate`] and [`Link::send_odometry`]
+//!   send the marker's relative pose.
+//! - [`Link::arm_if_asked`] arms the vehicle (COMMAND_LONG
+//!   `MAV_CMD_COMPONENT_ARM_DISARM`) only when [`LinkConfig::arm`] is set,
+//!   once its heartbeat is seen, and never again once it has been armed
+//!   (a pilot who disarms stays in charge); [`Link::disarm_if_armed`] (and
+//!   dropping the link) disarms it if seadock armed it.
 //! - A dry run sends nothing and prints each message it would send.
 //!
-//! seadock never arms the vehicle: no message here arms.
+//! Without [`LinkConfig::arm`] seadock never arms the vehicle: no other
+//! message here arms.
 
 use std::io::Write;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use mavlink::ardupilotmega::{
-    ATTITUDE_DATA, HEARTBEAT_DATA, MANUAL_CONTROL_DATA, MavAutopilot, MavMessage, MavModeFlag,
-    MavState, MavType, VISION_POSITION_ESTIMATE_DATA,
+    ATTITUDE_DATA, COMMAND_LONG_DATA, HEARTBEAT_DATA, MANUAL_CONTROL_DATA, MavAutopilot, MavCmd,
+    MavFrame, MavMessage, MavModeFlag, MavState, MavType, ODOMETRY_DATA,
+    VISION_POSITION_ESTIMATE_DATA,
 };
 use mavlink::{MavConnection, MavHeader};
 use seadock_core::geometry::MarkerPose;
@@ -66,6 +74,9 @@ pub struct LinkConfig {
     pub component_id: u8,
     /// The vehicle's system id, the target of MANUAL_CONTROL.
     pub target_system: u8,
+    /// The vehicle's autopilot component, the target of the arm command
+    /// (`MAV_COMP_ID_AUTOPILOT1`, 1).
+    pub target_component: u8,
     /// Time between seadock's heartbeats (MAVLink's convention: 1 Hz).
     pub heartbeat_period: Duration,
     /// With no vehicle heartbeat for longer than this, commanding stops.
@@ -73,20 +84,26 @@ pub struct LinkConfig {
     pub vehicle_timeout: Duration,
     /// Print each message instead of sending it.
     pub dry_run: bool,
+    /// Arm the vehicle once its heartbeat is seen (`--arm`); without it
+    /// seadock never sends an arm command.
+    pub arm: bool,
 }
 
 impl LinkConfig {
-    /// The defaults for `url`: system 1, component 191, target 1, 1 s
-    /// heartbeats, a 3 s vehicle timeout, sending.
+    /// The defaults for `url`: system 1, component 191, target 1 (its
+    /// autopilot component 1), 1 s heartbeats, a 3 s vehicle timeout,
+    /// sending, never arming.
     pub fn new(url: impl Into<String>) -> Self {
         LinkConfig {
             url: url.into(),
             system_id: 1,
             component_id: 191,
             target_system: 1,
+            target_component: 1,
             heartbeat_period: Duration::from_secs(1),
             vehicle_timeout: Duration::from_secs(3),
             dry_run: false,
+            arm: false,
         }
     }
 }
@@ -145,17 +162,23 @@ impl ManualControl {
     };
 
     /// The mapping of the paper's voltages to ArduSub's axes: linear about
-    /// the neutral 2.5 V, full scale at 0 and 5 V, clamped there.
-    /// x = (surge − 2.5)/2.5 · 1000, y = (sway − 2.5)/2.5 · 1000,
-    /// r = (yaw − 2.5)/2.5 · 1000, z = 500 + (heave − 2.5)/2.5 · 500. A
-    /// non-finite voltage is neutral on its axis.
+    /// the neutral 2.5 V, full scale at 0 and 5 V, clamped there, with the
+    /// signs of `seadock-dock`'s thrusters (its `thruster` module): a voltage below 2.5 V
+    /// pushes along the positive axis of Σ_H (forward, starboard, down,
+    /// clockwise seen from above), which in MANUAL_CONTROL is x > 0
+    /// (forward), y > 0 (right), z < 500 (down) and r > 0 (yaw right):
+    ///
+    /// x = (2.5 − surge)/2.5 · 1000, y = (2.5 − sway)/2.5 · 1000,
+    /// r = (2.5 − yaw)/2.5 · 1000, z = 500 + (heave − 2.5)/2.5 · 500.
+    ///
+    /// A non-finite voltage is neutral on its axis.
     ///
     /// ```
     /// use seadock_io::mavlink_link::{ManualControl, ThrusterVolts};
-    /// let v = ThrusterVolts { surge: 5.0, sway: 0.0, heave: 3.75, yaw: 2.5 };
+    /// let v = ThrusterVolts { surge: 0.0, sway: 5.0, heave: 3.75, yaw: 2.5 };
     /// assert_eq!(ManualControl::from_volts(&v), ManualControl { x: 1000, y: -1000, z: 750, r: 0 });
     /// let wild = ThrusterVolts { surge: 9.0, sway: f64::NAN, heave: -1.0, yaw: 2.5 };
-    /// assert_eq!(ManualControl::from_volts(&wild), ManualControl { x: 1000, y: 0, z: 0, r: 0 });
+    /// assert_eq!(ManualControl::from_volts(&wild), ManualControl { x: -1000, y: 0, z: 0, r: 0 });
     /// ```
     pub fn from_volts(v: &ThrusterVolts) -> Self {
         let unit = |volts: f64| {
@@ -166,10 +189,31 @@ impl ManualControl {
             }
         };
         ManualControl {
-            x: (unit(v.surge) * 1000.0).round() as i16,
-            y: (unit(v.sway) * 1000.0).round() as i16,
+            x: (-unit(v.surge) * 1000.0).round() as i16,
+            y: (-unit(v.sway) * 1000.0).round() as i16,
             z: (500.0 + unit(v.heave) * 500.0).round() as i16,
-            r: (unit(v.yaw) * 1000.0).round() as i16,
+            r: (-unit(v.yaw) * 1000.0).round() as i16,
+        }
+    }
+
+    /// The inverse of [`ManualControl::from_volts`], as a simulated vehicle
+    /// applies a command: surge = 2.5 − x/1000 · 2.5, sway = 2.5 − y/1000 ·
+    /// 2.5, yaw = 2.5 − r/1000 · 2.5, heave = 2.5 + (z − 500)/500 · 2.5, each
+    /// axis first clamped to ArduSub's range (x, y, r: ±1000; z: 0..1000).
+    ///
+    /// ```
+    /// use seadock_io::mavlink_link::{ManualControl, ThrusterVolts};
+    /// let v = ThrusterVolts { surge: 1.0, sway: 3.5, heave: 2.0, yaw: 4.0 };
+    /// assert_eq!(ManualControl::from_volts(&v).to_volts(), v);
+    /// assert_eq!(ManualControl::NEUTRAL.to_volts().surge, 2.5);
+    /// ```
+    pub fn to_volts(&self) -> ThrusterVolts {
+        let unit = |v: f64, scale: f64| (v / scale).clamp(-1.0, 1.0);
+        ThrusterVolts {
+            surge: NEUTRAL_VOLTS - unit(self.x.into(), 1000.0) * NEUTRAL_VOLTS,
+            sway: NEUTRAL_VOLTS - unit(self.y.into(), 1000.0) * NEUTRAL_VOLTS,
+            heave: NEUTRAL_VOLTS + unit(f64::from(self.z) - 500.0, 500.0) * NEUTRAL_VOLTS,
+            yaw: NEUTRAL_VOLTS - unit(self.r.into(), 1000.0) * NEUTRAL_VOLTS,
         }
     }
 }
@@ -183,6 +227,25 @@ pub enum Commanded {
     Stopped,
 }
 
+/// Arm commands sent at most this often, s: a vehicle refusing to arm (its
+/// pre-arm checks) is asked again after a second, not flooded.
+const ARM_RETRY: Duration = Duration::from_secs(1);
+/// Arm commands sent at most this many times in a run.
+const ARM_ATTEMPTS: u32 = 3;
+
+/// What seadock did about arming.
+#[derive(Debug, Clone, Copy, Default)]
+struct Arming {
+    /// Arm commands sent.
+    requests: u32,
+    /// When the last was sent.
+    last: Option<Instant>,
+    /// The vehicle has reported itself armed: never ask again.
+    seen_armed: bool,
+    /// A disarm command has been sent.
+    disarmed: bool,
+}
+
 /// The link: heartbeats on a thread, the vehicle's messages read on another.
 pub struct Link {
     config: LinkConfig,
@@ -191,6 +254,7 @@ pub struct Link {
     sequence: Arc<Mutex<u8>>,
     stop: Arc<Mutex<bool>>,
     dry: Arc<Mutex<Box<dyn Write + Send>>>,
+    arming: Mutex<Arming>,
 }
 
 fn lock<T: ?Sized>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
@@ -231,6 +295,7 @@ impl Link {
             sequence: Arc::new(Mutex::new(0)),
             stop: Arc::new(Mutex::new(false)),
             dry: Arc::new(Mutex::new(dry_out)),
+            arming: Mutex::new(Arming::default()),
         };
         link.start_heartbeats();
         link.start_reader();
@@ -361,8 +426,106 @@ impl Link {
     }
 }
 
+/// COMMAND_LONG `MAV_CMD_COMPONENT_ARM_DISARM` to `target` (system,
+/// component): param1 = 1 arms, 0 disarms.
+pub fn arm_command(target: (u8, u8), arm: bool) -> MavMessage {
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        param1: if arm { 1.0 } else { 0.0 },
+        command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        target_system: target.0,
+        target_component: target.1,
+        ..COMMAND_LONG_DATA::default()
+    })
+}
+
+impl Link {
+    /// Arms the vehicle if [`LinkConfig::arm`] asks: once its heartbeat is
+    /// fresh and says disarmed, sends the arm command, again after a second
+    /// while it stays disarmed, at most three times; never once the vehicle
+    /// has reported itself armed (whoever disarms it afterwards is obeyed).
+    /// Returns whether a command was sent now. Called every control period.
+    pub fn arm_if_asked(&self) -> Result<bool, LinkError> {
+        if !self.config.arm || !self.vehicle_alive() {
+            return Ok(false);
+        }
+        let mut arming = lock(&self.arming);
+        if self.vehicle().armed {
+            arming.seen_armed = true;
+        }
+        let due = arming.last.is_none_or(|t| t.elapsed() >= ARM_RETRY);
+        if arming.seen_armed || arming.disarmed || arming.requests >= ARM_ATTEMPTS || !due {
+            return Ok(false);
+        }
+        let target = (self.config.target_system, self.config.target_component);
+        self.sender().send("COMMAND_LONG", &arm_command(target, true))?;
+        arming.requests += 1;
+        arming.last = Some(Instant::now());
+        Ok(true)
+    }
+
+    /// Disarms the vehicle if seadock sent it an arm command (once; later
+    /// calls and the link's drop do nothing more). Returns whether the
+    /// disarm command was sent now.
+    pub fn disarm_if_armed(&self) -> Result<bool, LinkError> {
+        let mut arming = lock(&self.arming);
+        if arming.requests == 0 || arming.disarmed {
+            return Ok(false);
+        }
+        arming.disarmed = true;
+        let target = (self.config.target_system, self.config.target_component);
+        self.sender()
+            .send("COMMAND_LONG", &arm_command(target, false))?;
+        Ok(true)
+    }
+
+    /// Sends the vehicle's pose relative to the marker as ODOMETRY:
+    /// `frame_id` `MAV_FRAME_LOCAL_FRD` is Σ_M, a forward-right-down frame
+    /// for a vehicle docking (x_M along the docking axis into the station,
+    /// the way an aligned vehicle faces; y_M to its starboard; z_M down),
+    /// `child_frame_id` `MAV_FRAME_BODY_FRD` is Σ_H; position of Σ_H's origin in Σ_M in metres, `q` the rotation of
+    /// Σ_H in Σ_M (w, x, y, z); velocities and covariances unknown (NaN, as
+    /// MAVLink asks), at `usec` microseconds of the capture time.
+    pub fn send_odometry(
+        &self,
+        marker_in_vehicle: &MarkerPose,
+        usec: u64,
+    ) -> Result<(), LinkError> {
+        self.sender()
+            .send("ODOMETRY", &odometry(marker_in_vehicle, usec))
+    }
+}
+
+/// The ODOMETRY message of [`Link::send_odometry`].
+pub fn odometry(marker_in_vehicle: &MarkerPose, usec: u64) -> MavMessage {
+    let vehicle_in_marker = marker_in_vehicle.inverse();
+    let p = vehicle_in_marker.translation_mm() / 1000.0;
+    let q = vehicle_in_marker.rotation();
+    let mut unknown = [0.0f32; 21];
+    unknown[0] = f32::NAN;
+    MavMessage::ODOMETRY(ODOMETRY_DATA {
+        time_usec: usec,
+        x: p.x as f32,
+        y: p.y as f32,
+        z: p.z as f32,
+        q: [q.w as f32, q.i as f32, q.j as f32, q.k as f32],
+        vx: f32::NAN,
+        vy: f32::NAN,
+        vz: f32::NAN,
+        rollspeed: f32::NAN,
+        pitchspeed: f32::NAN,
+        yawspeed: f32::NAN,
+        pose_covariance: unknown,
+        velocity_covariance: unknown,
+        frame_id: MavFrame::MAV_FRAME_LOCAL_FRD,
+        child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
+    })
+}
+
 impl Drop for Link {
     fn drop(&mut self) {
+        // A run that ends by an error still leaves the vehicle as it found
+        // it; a failed send here has no one left to tell.
+        let _ = self.disarm_if_armed();
         *lock(&self.stop) = true;
     }
 }
@@ -444,5 +607,77 @@ mod tests {
             link.send_manual_control(None).unwrap(),
             Commanded::Sent(ManualControl::NEUTRAL)
         );
+    }
+
+    /// A dry run's output, kept for reading.
+    #[derive(Clone, Default)]
+    struct Printed(Arc<Mutex<Vec<u8>>>);
+
+    impl Write for Printed {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            lock(&self.0).extend_from_slice(buf);
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    fn dry_link(arm: bool) -> (Link, Printed) {
+        let mut config = LinkConfig::new("udpout:127.0.0.1:9");
+        config.dry_run = true;
+        config.arm = arm;
+        config.heartbeat_period = Duration::from_secs(3600);
+        let printed = Printed::default();
+        let link = Link::open(config, Box::new(printed.clone())).unwrap();
+        (link, printed)
+    }
+
+    fn commands(printed: &Printed) -> Vec<String> {
+        String::from_utf8_lossy(&lock(&printed.0))
+            .lines()
+            .filter(|l| l.contains("COMMAND_LONG"))
+            .map(str::to_string)
+            .collect()
+    }
+
+    #[test]
+    fn without_arm_nothing_arms_and_with_it_one_arm_and_one_disarm_are_sent() {
+        let (link, printed) = dry_link(false);
+        assert!(!link.arm_if_asked().unwrap());
+        assert!(!link.disarm_if_armed().unwrap());
+        drop(link);
+        assert!(commands(&printed).is_empty());
+        let (link, printed) = dry_link(true);
+        assert!(link.arm_if_asked().unwrap());
+        // Not again within a second.
+        assert!(!link.arm_if_asked().unwrap());
+        assert!(link.disarm_if_armed().unwrap());
+        assert!(!link.disarm_if_armed().unwrap());
+        // Once disarmed, never armed again.
+        assert!(!link.arm_if_asked().unwrap());
+        drop(link);
+        let sent = commands(&printed);
+        assert_eq!(sent.len(), 2, "{sent:?}");
+        assert!(sent[0].contains("MAV_CMD_COMPONENT_ARM_DISARM") && sent[0].contains("param1: 1.0"));
+        assert!(sent[1].contains("param1: 0.0"), "{sent:?}");
+    }
+
+    #[test]
+    fn odometry_is_the_vehicle_in_the_marker_frame_in_metres() {
+        use nalgebra::{UnitQuaternion, Vector3};
+        let marker = MarkerPose::from_parts(
+            Vector3::new(600.0, -50.0, 20.0),
+            UnitQuaternion::identity(),
+        );
+        let MavMessage::ODOMETRY(o) = odometry(&marker, 7) else {
+            panic!("odometry")
+        };
+        assert_eq!((o.x, o.y, o.z), (-0.6, 0.05, -0.02));
+        assert_eq!(o.q, [1.0, 0.0, 0.0, 0.0]);
+        assert_eq!(o.frame_id, MavFrame::MAV_FRAME_LOCAL_FRD);
+        assert_eq!(o.child_frame_id, MavFrame::MAV_FRAME_BODY_FRD);
+        assert!(o.pose_covariance[0].is_nan() && o.vx.is_nan());
+        assert_eq!(o.time_usec, 7);
     }
 }

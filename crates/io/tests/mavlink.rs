@@ -80,8 +80,8 @@ fn an_ardusub_vehicle_gets_heartbeats_commands_neutral_when_hidden_and_silence_w
     assert_eq!(
         commanded,
         ManualControl {
-            x: 400,
-            y: -200,
+            x: -400,
+            y: 200,
             z: 600,
             r: 0
         }
@@ -144,7 +144,7 @@ fn an_ardusub_vehicle_gets_heartbeats_commands_neutral_when_hidden_and_silence_w
     // The control rate: 10 Hz while visible in the first 1.5 s.
     let first: Vec<_> = controls.iter().filter(|(t, _)| *t < 1.5).collect();
     assert!(first.len() >= 12, "{} commands in 1.5 s", first.len());
-    assert!(first.iter().all(|(_, a)| *a == [400, -200, 600, 0]));
+    assert!(first.iter().all(|(_, a)| *a == [-400, 200, 600, 0]));
     // Neutral within one period of the marker being hidden.
     let last_moving = first.last().unwrap().0;
     let (t_neutral, _) = controls
@@ -160,7 +160,7 @@ fn an_ardusub_vehicle_gets_heartbeats_commands_neutral_when_hidden_and_silence_w
     assert!(
         controls
             .iter()
-            .any(|(t, a)| (2.6..3.0).contains(t) && a[0] == 400)
+            .any(|(t, a)| (2.6..3.0).contains(t) && a[0] == -400)
     );
     let cutoff = heartbeat_until + 0.6 + 2.0 * PERIOD.as_secs_f64();
     let late: Vec<_> = controls.iter().filter(|(t, _)| *t > cutoff).collect();

@@ -1,22 +1,33 @@
 //! `seadock dock`: one simulated sea docking (section 6) with its telemetry,
-//! figures and report, or with `--runs N` a seeded Monte Carlo campaign.
+//! figures and report, or with `--runs N` a seeded Monte Carlo campaign, or
+//! with `--mavlink URL` and a video source the docking of a real (or
+//! `seadock sim-vehicle`'s) vehicle.
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use seadock_core::Error;
 use seadock_dock::DockError;
+use seadock_core::estimator::{EstimatorConfig, PoseEstimator};
+use seadock_core::ga::RmGa;
+use seadock_core::optim::SearchSpace;
 use seadock_dock::campaign::{Campaign, CampaignConfig, Ranges};
+use seadock_dock::live::{LatencyCsv, LiveConfig, LiveLogs, MavlinkSink, run_live};
 use seadock_dock::report;
 use seadock_dock::sim::{DockConfig, RenderedSensor, SensorKind, run};
 use seadock_dock::telemetry::TelemetryFiles;
 use seadock_lab::sweep::Shard;
 use seadock_sim::WaterConfig;
 
-use super::args::positive;
+use seadock_io::mavlink_link::{Link, LinkConfig};
+
+use super::args::{RigArgs, positive};
 use super::errors::{CliError, Result};
+use super::video::{self, VideoArgs};
 
 /// How the loop measures the pose.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -32,7 +43,10 @@ pub enum SensorArg {
 /// proportional controller, four thrusters and a BlueROV2-class vehicle in
 /// waves and current. Writes DIR/telemetry.csv, telemetry.jsonl, genes.csv,
 /// the paper's figures, report.md and summary.json. With --runs N, a seeded
-/// campaign: DIR/runs.csv (resumable, shardable) and DIR/summary.json.
+/// campaign: DIR/runs.csv (resumable, shardable) and DIR/summary.json. With
+/// --mavlink URL and --stereo (or --left/--right videos), docks a vehicle:
+/// MANUAL_CONTROL from the live video's poses, DIR/telemetry.*, genes.csv
+/// and summary.json.
 #[derive(Debug, Args)]
 #[command(allow_negative_numbers = true)]
 pub struct DockArgs {
@@ -95,6 +109,41 @@ pub struct DockArgs {
     /// No scripted pilot: the vehicle waits, thrusters neutral, for the marker
     #[arg(long)]
     pub no_pilot: bool,
+
+    /// Live: the left camera's video (file, rtsp:// or udp:// URL, .sdp,
+    /// /dev/videoN)
+    #[arg(long, value_name = "SRC", requires = "right")]
+    pub left: Option<String>,
+
+    /// Live: the right camera's video
+    #[arg(long, value_name = "SRC", requires = "left")]
+    pub right: Option<String>,
+
+    #[command(flatten)]
+    pub video: VideoArgs,
+
+    #[command(flatten)]
+    pub rig: RigArgs,
+
+    /// Live, with --mavlink: arm the vehicle once its heartbeat is seen, and
+    /// disarm it at the end; without --arm seadock never arms
+    #[arg(long, requires = "mavlink")]
+    pub arm: bool,
+
+    /// Live, with --mavlink: also send the marker's relative pose as
+    /// ODOMETRY and VISION_POSITION_ESTIMATE
+    #[arg(long, requires = "mavlink")]
+    pub odometry: bool,
+
+    /// Live: stop commanding once the vehicle's heartbeat has been missing
+    /// this long, s
+    #[arg(long, default_value_t = 3.0, value_parser = positive, allow_hyphen_values = true, value_name = "S")]
+    pub vehicle_timeout_s: f64,
+
+    /// Live: act on each pose as measured, not extrapolated over the
+    /// frame's latency (capture -> command)
+    #[arg(long)]
+    pub no_latency_compensation: bool,
 }
 
 /// The flag that sets each configuration field of the docking library.
@@ -150,6 +199,9 @@ impl DockArgs {
 pub fn run_dock(args: &DockArgs) -> Result<()> {
     let config = args.config();
     config.validate().map_err(|e| dock_error(e.into()))?;
+    if args.video.mavlink.is_some() || args.video.stereo.is_some() || args.left.is_some() {
+        return live(args, &config);
+    }
     match args.runs {
         Some(runs) => campaign(args, config, runs),
         None => single(args, &config),
@@ -277,5 +329,109 @@ fn campaign(args: &DockArgs, base: DockConfig, runs: usize) -> Result<()> {
         summary.success_rate * 100.0,
         args.out.join("summary.json").display()
     );
+    Ok(())
+}
+
+/// A raised flag on Ctrl-C (SIGINT, SIGTERM), for a live loop to end on.
+pub fn stop_flag() -> Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let raised = Arc::clone(&stop);
+    ctrlc::set_handler(move || raised.store(true, Ordering::Relaxed))
+        .map_err(|e| CliError::flag("--mavlink", format!("cannot catch Ctrl-C: {e}")))?;
+    Ok(stop)
+}
+
+/// The live docking: the video source, the estimator, the dock loop and
+/// the MAVLink link.
+fn live(args: &DockArgs, config: &DockConfig) -> Result<()> {
+    let v = &args.video;
+    for (flag, given) in [
+        ("--runs", args.runs.is_some()),
+        ("--overlay", v.overlay.is_some()),
+        ("--overlay-dir", v.overlay_dir.is_some()),
+        ("--mcap", v.mcap.is_some()),
+    ] {
+        if given {
+            return Err(CliError::flag(flag, "not with a live docking (--mavlink)"));
+        }
+    }
+    let url = v
+        .mavlink
+        .as_ref()
+        .ok_or_else(|| CliError::flag("--mavlink", "a live docking needs --mavlink URL"))?;
+    let input = video::input(v, args.left.as_deref(), args.right.as_deref())?.ok_or_else(|| {
+        CliError::flag(
+            "--stereo",
+            "a live docking needs --stereo SRC --layout, or --left and --right videos",
+        )
+    })?;
+    let (rig, marker) = args.rig.load()?;
+    create_dir(&args.out)?;
+    let mut files = TelemetryFiles::create(&args.out).map_err(dock_error)?;
+    let mut latency = match &v.latency {
+        Some(path) => Some(LatencyCsv::create(path).map_err(|e| CliError::flag("--latency", e.to_string()))?),
+        None => None,
+    };
+    let solver = RmGa::new(config.estimator.ga, SearchSpace::default(), config.seed)?;
+    let mut estimator = PoseEstimator::new(rig.clone(), marker, EstimatorConfig::default(), solver)?;
+    let mut link_config = LinkConfig::new(url);
+    link_config.dry_run = v.dry_run;
+    link_config.arm = args.arm;
+    link_config.vehicle_timeout = Duration::from_secs_f64(args.vehicle_timeout_s);
+    let link = Link::open(link_config, Box::new(std::io::stderr()))
+        .map_err(|e| CliError::flag("--mavlink", e.to_string()))?;
+    let mut sink = MavlinkSink {
+        link,
+        odometry: args.odometry,
+    };
+    let live_config = LiveConfig {
+        gains: config.gains,
+        strategy: config.strategy,
+        health: config.health,
+        geometry: config.geometry,
+        generations: config.estimator.generations,
+        compensate_latency: !args.no_latency_compensation,
+        timeout_s: Some(config.timeout_s),
+        ..LiveConfig::default()
+    };
+    let stop = stop_flag()?;
+    let mut source = video::open(v, &input, &rig)?;
+    let start = Instant::now();
+    let logs = LiveLogs {
+        telemetry: &mut files,
+        latency: latency.as_mut(),
+    };
+    let outcome = run_live(
+        &live_config,
+        &config.vehicle,
+        config.thrusters,
+        &mut estimator,
+        &mut source,
+        &mut sink,
+        logs,
+        &stop,
+    )
+        .map_err(|e| match e {
+            DockError::Video(e) => video::video_error(&input, e),
+            DockError::Link(e) => CliError::flag("--mavlink", e.to_string()),
+            other => dock_error(other),
+        })?;
+    files.finish().map_err(dock_error)?;
+    let summary = serde_json::json!({
+        "end": outcome.end.name(),
+        "docked": outcome.end == seadock_dock::live::LiveEnd::Docked,
+        "stage": outcome.stage.name(),
+        "t_s": outcome.t_s,
+        "frames": outcome.frames,
+        "commanded": outcome.commanded,
+        "dropped": outcome.counters.dropped,
+        "stage_times_s": outcome.stage_times_s.iter()
+            .map(|(s, t)| serde_json::json!({"stage": s.name(), "t_s": t}))
+            .collect::<Vec<_>>(),
+        "wall_s": start.elapsed().as_secs_f64(),
+    });
+    let text = serde_json::to_string_pretty(&summary).expect("a JSON value serialises");
+    write(&args.out.join("summary.json"), &format!("{text}\n"))?;
+    eprintln!("seadock: dock: {outcome}");
     Ok(())
 }

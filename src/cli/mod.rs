@@ -10,6 +10,7 @@ mod experiment;
 mod output;
 mod progress;
 mod render;
+mod sim_vehicle;
 mod track;
 mod video;
 
@@ -40,8 +41,12 @@ enum Command {
     Sweep(experiment::SweepArgs),
     /// Detection and error per water, scene and method (RM-GA, blob)
     Robustness(experiment::RobustnessArgs),
-    /// Simulate a sea docking (section 6), or a campaign with --runs
+    /// Simulate a sea docking (section 6), or a campaign with --runs, or
+    /// dock a vehicle over MAVLink with --mavlink
     Dock(dock::DockArgs),
+    /// A simulated ArduSub vehicle in real time: MAVLink and a live stereo
+    /// stream, for dock --mavlink without hardware
+    SimVehicle(sim_vehicle::SimVehicleArgs),
 }
 
 /// Runs the command line; the process's exit status.
@@ -71,6 +76,7 @@ pub fn main() -> ExitCode {
         Command::Sweep(a) => experiment::sweep(a),
         Command::Robustness(a) => experiment::robustness(a),
         Command::Dock(a) => dock::run_dock(a),
+        Command::SimVehicle(a) => sim_vehicle::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

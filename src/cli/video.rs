@@ -16,7 +16,7 @@ use seadock_core::sequence::{
     FrameSource, FrameTiming, SequenceFrame, SourceCounters, SourcedFrame,
 };
 use seadock_io::VideoError;
-use seadock_io::ffmpeg::Input;
+use seadock_io::ffmpeg::{Input, StreamClock};
 use seadock_io::latency::{FrameLatency, LatencySummary};
 use seadock_io::mavlink_link::{Link, LinkConfig};
 use seadock_io::mcap_log::{McapError, McapLog};
@@ -33,6 +33,16 @@ pub enum LayoutArg {
     Sbs,
     /// Top-bottom: left image on the top half
     Tb,
+}
+
+/// Whose clock a live stream's timestamps are on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ClockArg {
+    /// This machine's, as each packet arrives (cameras, BlueROV2)
+    Reception,
+    /// The sender's Unix time in its MPEG-TS timestamps, on a clock shared
+    /// with this machine (seadock sim-vehicle's stream)
+    Sender,
 }
 
 /// The video flags of `track`.
@@ -56,6 +66,11 @@ pub struct VideoArgs {
     /// beyond this and the newest pair is tracked
     #[arg(long, value_name = "N", default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub queue: u32,
+
+    /// Whose clock a live stream's timestamps (the capture time, t_s) are
+    /// on: reception (this machine's, as packets arrive) or sender
+    #[arg(long, value_enum, value_name = "CLOCK", default_value_t = ClockArg::Reception)]
+    pub stream_clock: ClockArg,
 
     /// Write each frame's latency (capture → decoded → pose → command, ms)
     /// to this CSV
@@ -145,6 +160,10 @@ pub fn open(args: &VideoArgs, input: &StereoInput, rig: &StereoRig) -> Result<Vi
     let options = VideoOptions {
         tolerance_s: args.pair_tolerance_ms / 1000.0,
         queue: args.queue as usize,
+        clock: match args.stream_clock {
+            ClockArg::Reception => StreamClock::Reception,
+            ClockArg::Sender => StreamClock::Sender,
+        },
     };
     VideoStereo::open(input, rig, options).map_err(|e| video_error(input, e))
 }

@@ -183,11 +183,19 @@ impl Controller {
             }
         }
         self.last = Some(m);
+        self.voltages_from_state(m, self.rate, set)
+    }
+
+    /// Eqs. (2)–(5) with the same gains on a position `m` (x, y, z mm, yaw
+    /// degrees) and rate `rate` (mm/s, °/s) that the caller estimated (the
+    /// live loop's [`crate::predictor::Predictor`]): no memory is used or
+    /// kept.
+    pub fn voltages_from_state(&self, m: [f64; 4], rate: [f64; 4], set: &SetPoint) -> Voltages {
         let d = [set.x_mm, set.y_mm, set.z_mm, set.yaw_deg];
         let (kp, kd) = (self.gains.proportional(), self.gains.derivative());
         let mut v = [NEUTRAL_V; 4];
         for k in 0..4 {
-            v[k] = (kp[k] * (d[k] - m[k]) - kd[k] * self.rate[k] + NEUTRAL_V).clamp(0.0, MAX_V);
+            v[k] = (kp[k] * (d[k] - m[k]) - kd[k] * rate[k] + NEUTRAL_V).clamp(0.0, MAX_V);
         }
         Voltages(v)
     }

@@ -41,6 +41,13 @@ pub enum DockError {
         /// What is wrong.
         message: String,
     },
+    /// The MAVLink link to the vehicle failed.
+    #[error(transparent)]
+    Link(#[from] seadock_io::mavlink_link::LinkError),
+    /// The video (decoding the cameras, or streaming the simulated ones)
+    /// failed.
+    #[error(transparent)]
+    Video(#[from] seadock_io::VideoError),
     /// A campaign was resumed with settings other than those it began with.
     #[error("{} was started with other settings (seed, runs or scenario); use another --out", path.display())]
     SettingsDiffer {

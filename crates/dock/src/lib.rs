@@ -13,6 +13,12 @@
 //! - [`controller`]: the proportional law;
 //! - [`strategy`]: the stage machine and the failure causes;
 //! - [`sim`]: the loop (render → estimate → control → thrusters → dynamics);
+//! - [`live`]: the same loop on a vehicle (live video → estimate → control
+//!   → MAVLink), with the frames' capture time as its clock;
+//! - [`predictor`]: the live loop's pose now from poses a latency old (a
+//!   Kalman filter on the vehicle's model and the commands sent);
+//! - [`sim_vehicle`]: a simulated vehicle in real time (dynamics, thrusters,
+//!   rendered cameras) that a live loop can dock across processes;
 //! - [`telemetry`]: per-period rows and genes, written as the run goes;
 //! - [`report`]: the paper's Figs. 18, 19, 21–25 and `report.md`;
 //! - [`campaign`]: seeded Monte Carlo runs, parallel, resumable, shardable.
@@ -24,8 +30,11 @@ pub mod campaign;
 pub mod controller;
 pub mod environment;
 pub mod error;
+pub mod live;
+pub mod predictor;
 pub mod report;
 pub mod sim;
+pub mod sim_vehicle;
 pub mod station;
 pub mod strategy;
 pub mod telemetry;

@@ -359,41 +359,57 @@ impl RenderedSensor {
 
     /// Estimates the pose in a rendered pair and reads the population.
     pub fn estimate(&mut self, period: u64, pair: &seadock_sim::StereoPair) -> Result<Observation> {
-        let e = self.estimator.track(
+        observe_pair(
+            &mut self.estimator,
+            self.generations,
+            period,
             &pair.left,
             &pair.right,
-            Budget::Iterations(self.generations),
-        )?;
-        let solver = self.estimator.solver();
-        let population = solver.population();
-        let top = solver_selected(population.len());
-        let genes = population
-            .iter()
-            .enumerate()
-            .filter_map(|(rank, ind)| {
-                let pose = solver.decode(ind.chromosome).to_pose()?;
-                let t = pose.translation_mm();
-                Some(GeneRow {
-                    period,
-                    t_s: 0.0,
-                    rank: rank as u32,
-                    top: rank < top,
-                    x_mm: t.x,
-                    y_mm: t.y,
-                    z_mm: t.z,
-                    yaw_deg: yaw_deg(&pose),
-                    fitness: ind.fitness,
-                })
-            })
-            .collect();
-        Ok(Observation {
-            fitness: e.fitness,
-            pose: e.pose,
-            generations: e.generations,
-            evaluations: e.evaluations,
-            genes,
-        })
+        )
     }
+}
+
+/// One frame through `estimator` (RM-GA, its population kept from frame to
+/// frame) for `generations` generations: the pose, its fitness and the
+/// population, best first. The loop here and the live loop both observe
+/// through it.
+pub fn observe_pair(
+    estimator: &mut PoseEstimator,
+    generations: u64,
+    period: u64,
+    left: &image::RgbImage,
+    right: &image::RgbImage,
+) -> Result<Observation> {
+    let e = estimator.track(left, right, Budget::Iterations(generations))?;
+    let solver = estimator.solver();
+    let population = solver.population();
+    let top = solver_selected(population.len());
+    let genes = population
+        .iter()
+        .enumerate()
+        .filter_map(|(rank, ind)| {
+            let pose = solver.decode(ind.chromosome).to_pose()?;
+            let t = pose.translation_mm();
+            Some(GeneRow {
+                period,
+                t_s: 0.0,
+                rank: rank as u32,
+                top: rank < top,
+                x_mm: t.x,
+                y_mm: t.y,
+                z_mm: t.z,
+                yaw_deg: yaw_deg(&pose),
+                fitness: ind.fitness,
+            })
+        })
+        .collect();
+    Ok(Observation {
+        fitness: e.fitness,
+        pose: e.pose,
+        generations: e.generations,
+        evaluations: e.evaluations,
+        genes,
+    })
 }
 
 /// The share of the population the paper calls the top genes: its selection
@@ -527,7 +543,7 @@ fn pilot_voltages(
 }
 
 /// Backing off: astern at half power, nothing else.
-const BACK_OFF: Voltages = Voltages([NEUTRAL_V + 1.25, NEUTRAL_V, NEUTRAL_V, NEUTRAL_V]);
+pub const BACK_OFF: Voltages = Voltages([NEUTRAL_V + 1.25, NEUTRAL_V, NEUTRAL_V, NEUTRAL_V]);
 
 /// The marker's pose in Σ_H for the vehicle in `state`, the marker at
 /// (0, 0, [`MARKER_DEPTH_MM`]) in W with Σ_M aligned to W.

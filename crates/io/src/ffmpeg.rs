@@ -37,6 +37,40 @@ pub fn available() -> bool {
         .is_ok_and(|s| s.success())
 }
 
+/// Whose clock a live stream's timestamps are read on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StreamClock {
+    /// This machine's, as each packet is received: the capture time as
+    /// seen here (a camera's own timestamps have an unknown origin).
+    #[default]
+    Reception,
+    /// The sender's: its MPEG-TS timestamps are its Unix time (as
+    /// [`Encoder::stream`] sends them, on a clock shared with this machine),
+    /// 33 bits of 90 kHz, so they wrap every 2³³/90000 s (≈ 26.5 h) and are
+    /// unwrapped against this machine's clock by [`unwrap_sender_time`].
+    Sender,
+}
+
+/// The period of MPEG-TS timestamps, s: 2³³ ticks of the 90 kHz clock
+/// (ISO/IEC 13818-1, the PES header's 33-bit PTS).
+pub const MPEG_TS_WRAP_S: f64 = 8_589_934_592.0 / 90_000.0;
+
+/// The sender's Unix time of a timestamp `pts_s` of a [`StreamClock::Sender`]
+/// stream (the Unix time modulo [`MPEG_TS_WRAP_S`], perhaps shifted by whole
+/// periods where FFmpeg unwrapped it) received at Unix time `now_s`: the
+/// latest time at or before `now_s` with that remainder.
+///
+/// ```
+/// use seadock_io::ffmpeg::{MPEG_TS_WRAP_S, unwrap_sender_time};
+/// let sent = 1_797_289_301.25;
+/// let pts = sent % MPEG_TS_WRAP_S;
+/// assert!((unwrap_sender_time(pts, sent + 0.12) - sent).abs() < 1e-6);
+/// assert!((unwrap_sender_time(pts + MPEG_TS_WRAP_S, sent + 0.12) - sent).abs() < 1e-6);
+/// ```
+pub fn unwrap_sender_time(pts_s: f64, now_s: f64) -> f64 {
+    now_s - (now_s - pts_s).rem_euclid(MPEG_TS_WRAP_S)
+}
+
 /// Where a video comes from, as FFmpeg opens it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Input {
@@ -92,14 +126,15 @@ impl Input {
         }
     }
 
-    /// FFmpeg's input options and `-i`.
-    fn args(&self) -> Vec<String> {
+    /// FFmpeg's input options and `-i`, timestamps on `clock` when live.
+    fn args(&self, clock: StreamClock) -> Vec<String> {
         let s = |v: &[&str]| v.iter().map(|a| a.to_string()).collect::<Vec<_>>();
         let mut args = Vec::new();
         if self.is_live() {
-            // Live: no input buffering, a short probe, and each packet's
-            // timestamp taken from this machine's clock as it is received
-            // (kept by -copyts): the capture time on our clock.
+            // Live: no input buffering, a short probe, and (on the
+            // reception clock) each packet's timestamp taken from this
+            // machine's clock as it is received (kept by -copyts): the
+            // capture time on our clock.
             args.extend(s(&[
                 "-fflags",
                 "nobuffer",
@@ -109,12 +144,13 @@ impl Input {
                 "500000",
                 "-analyzeduration",
                 "500000",
-                "-use_wallclock_as_timestamps",
-                "1",
                 // Frame threading holds frames back; slices do not.
                 "-thread_type",
                 "slice",
             ]));
+            if clock == StreamClock::Reception {
+                args.extend(s(&["-use_wallclock_as_timestamps", "1"]));
+            }
         }
         // Timestamps as the source has them (FFmpeg would otherwise shift
         // each input to start at 0, and two cameras could no longer be
@@ -196,11 +232,15 @@ pub struct Decoder {
 
 impl Decoder {
     /// Starts FFmpeg on `input`, whose frames must be `size` (width, height)
-    /// pixels.
-    pub fn spawn(input: Input, size: (u32, u32)) -> Result<Decoder, VideoError> {
+    /// pixels, a live input's timestamps read on `clock`.
+    pub fn spawn(
+        input: Input,
+        size: (u32, u32),
+        clock: StreamClock,
+    ) -> Result<Decoder, VideoError> {
         let mut cmd = Command::new(program());
         cmd.args(["-hide_banner", "-nostats", "-nostdin", "-loglevel", "info"])
-            .args(input.args())
+            .args(input.args(clock))
             .args([
                 "-an",
                 "-sn",
@@ -401,6 +441,48 @@ impl Encoder {
         })
     }
 
+    /// Starts FFmpeg streaming `size` frames live to `url` (e.g.
+    /// `udp://127.0.0.1:5600?pkt_size=1316`) as MPEG-TS H.264 for the
+    /// lowest latency: x264's `ultrafast` preset tuned `zerolatency` (no
+    /// look-ahead, no B-frames, slices), a keyframe every half second at
+    /// `fps` so that a receiver joining late starts soon, no muxing delay,
+    /// every packet flushed. Each frame is stamped with this machine's Unix
+    /// time as FFmpeg reads it, which a receiver on
+    /// [`StreamClock::Sender`] takes as its capture time.
+    pub fn stream(url: &str, size: (u32, u32), fps: f64) -> Result<Encoder, VideoError> {
+        let gop = (fps / 2.0).round().max(1.0);
+        let mut child = Command::new(program())
+            .args(["-hide_banner", "-nostats", "-loglevel", "error", "-nostdin"])
+            .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-s"])
+            .arg(format!("{}x{}", size.0, size.1))
+            .arg("-framerate")
+            .arg(format!("{fps}"))
+            .args(["-use_wallclock_as_timestamps", "1", "-i", "-", "-an"])
+            .args(["-c:v", "libx264", "-preset", "ultrafast", "-tune", "zerolatency"])
+            .args(["-bf", "0", "-pix_fmt", "yuv420p", "-g"])
+            .arg(format!("{gop}"))
+            // The frames' own times, at 90 kHz: not rounded to a frame rate.
+            .args(["-fps_mode", "passthrough", "-enc_time_base", "1/90000", "-copyts"])
+            .args(["-muxdelay", "0", "-muxpreload", "0", "-flush_packets", "1"])
+            .args(["-f", "mpegts", url])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|source| VideoError::Spawn {
+                program: program(),
+                source,
+            })?;
+        let stdin = child.stdin.take();
+        Ok(Encoder {
+            path: PathBuf::from(url),
+            child,
+            stdin,
+            size,
+            frames: 0,
+        })
+    }
+
     /// Appends one frame, of the size given at creation.
     pub fn write(&mut self, image: &RgbImage) -> Result<(), VideoError> {
         if image.dimensions() != self.size {
@@ -477,16 +559,18 @@ mod tests {
             Input::Device("/dev/video0".into())
         );
         assert_eq!(Input::parse("a.MKV"), Input::File("a.MKV".into()));
-        let args = Input::parse("udp://127.0.0.1:5600").args();
-        assert!(args.contains(&"-use_wallclock_as_timestamps".to_string()));
+        let udp = Input::parse("udp://127.0.0.1:5600");
+        let wallclock = "-use_wallclock_as_timestamps".to_string();
+        assert!(udp.args(StreamClock::Reception).contains(&wallclock));
+        assert!(!udp.args(StreamClock::Sender).contains(&wallclock));
         assert!(
             !Input::parse("a.mp4")
-                .args()
+                .args(StreamClock::Reception)
                 .contains(&"-fflags".to_string())
         );
         assert!(
             Input::parse("s.sdp")
-                .args()
+                .args(StreamClock::Reception)
                 .contains(&"file,udp,rtp".to_string())
         );
     }

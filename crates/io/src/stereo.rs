@@ -26,7 +26,7 @@ use seadock_core::sequence::{
 };
 
 use crate::error::VideoError;
-use crate::ffmpeg::{Decoder, Input, Killer, RawFrame};
+use crate::ffmpeg::{Decoder, Input, Killer, RawFrame, StreamClock, unwrap_sender_time};
 
 /// How one source packs both cameras' images into a frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -77,6 +77,9 @@ pub struct VideoOptions {
     /// Frames kept per decoder before a live source drops its oldest (or a
     /// recording's decoder waits).
     pub queue: usize,
+    /// Whose clock a live source's timestamps are on (this machine's at
+    /// reception by default).
+    pub clock: StreamClock,
 }
 
 impl Default for VideoOptions {
@@ -84,6 +87,7 @@ impl Default for VideoOptions {
         VideoOptions {
             tolerance_s: 0.015,
             queue: 4,
+            clock: StreamClock::Reception,
         }
     }
 }
@@ -123,6 +127,7 @@ pub struct VideoStereo {
     /// Each camera's size, for splitting a packed frame.
     sizes: [(u32, u32); 2],
     live: bool,
+    clock: StreamClock,
     tolerance_s: f64,
     index: usize,
     /// The first pair's timestamp: live times count from it.
@@ -144,8 +149,8 @@ impl VideoStereo {
         let (decoders, layout) = match input {
             StereoInput::Pair { left, right } => (
                 vec![
-                    Decoder::spawn(left.clone(), sizes[0])?,
-                    Decoder::spawn(right.clone(), sizes[1])?,
+                    Decoder::spawn(left.clone(), sizes[0], options.clock)?,
+                    Decoder::spawn(right.clone(), sizes[1], options.clock)?,
                 ],
                 None,
             ),
@@ -155,7 +160,7 @@ impl VideoStereo {
                     Layout::SideBySide => (wl + wr, hl.max(hr)),
                     Layout::TopBottom => (wl.max(wr), hl + hr),
                 };
-                (vec![Decoder::spawn(input.clone(), packed)?], Some(*layout))
+                (vec![Decoder::spawn(input.clone(), packed, options.clock)?], Some(*layout))
             }
         };
         let live = input.is_live();
@@ -178,6 +183,7 @@ impl VideoStereo {
             layout,
             sizes,
             live,
+            clock: options.clock,
             tolerance_s: options.tolerance_s,
             index: 0,
             t0: None,
@@ -340,14 +346,21 @@ impl FrameSource for VideoStereo {
         };
         let decoded = Instant::now();
         let now = SystemTime::now();
-        let pts = first.pts_s;
+        let pts = match self.clock {
+            StreamClock::Sender if self.live => {
+                let now_s = now.duration_since(UNIX_EPOCH).unwrap_or_default();
+                unwrap_sender_time(first.pts_s, now_s.as_secs_f64())
+            }
+            _ => first.pts_s,
+        };
         let (left, right) = match (second, self.layout) {
             (Some(right), _) => (first.image, right.image),
             (None, Some(layout)) => self.split(&first.image, layout),
             (None, None) => unreachable!("one decoder is a packed layout"),
         };
-        // Live timestamps are this machine's clock at reception: the
-        // capture time as seen here. Recordings keep their own timeline.
+        // Live timestamps are this machine's clock at reception (the
+        // capture time as seen here) or the sender's capture time on a
+        // shared clock. Recordings keep their own timeline.
         let (t_s, capture_to_decoded) = if self.live {
             let t0 = *self.t0.get_or_insert(pts);
             let captured = UNIX_EPOCH + std::time::Duration::from_secs_f64(pts.max(0.0));

@@ -11,10 +11,10 @@ use std::time::{Duration, Instant};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use seadock_core::Error;
-use seadock_dock::DockError;
 use seadock_core::estimator::{EstimatorConfig, PoseEstimator};
 use seadock_core::ga::RmGa;
 use seadock_core::optim::SearchSpace;
+use seadock_dock::DockError;
 use seadock_dock::campaign::{Campaign, CampaignConfig, Ranges};
 use seadock_dock::live::{LatencyCsv, LiveConfig, LiveLogs, MavlinkSink, run_live};
 use seadock_dock::report;
@@ -369,11 +369,14 @@ fn live(args: &DockArgs, config: &DockConfig) -> Result<()> {
     create_dir(&args.out)?;
     let mut files = TelemetryFiles::create(&args.out).map_err(dock_error)?;
     let mut latency = match &v.latency {
-        Some(path) => Some(LatencyCsv::create(path).map_err(|e| CliError::flag("--latency", e.to_string()))?),
+        Some(path) => {
+            Some(LatencyCsv::create(path).map_err(|e| CliError::flag("--latency", e.to_string()))?)
+        }
         None => None,
     };
     let solver = RmGa::new(config.estimator.ga, SearchSpace::default(), config.seed)?;
-    let mut estimator = PoseEstimator::new(rig.clone(), marker, EstimatorConfig::default(), solver)?;
+    let mut estimator =
+        PoseEstimator::new(rig.clone(), marker, EstimatorConfig::default(), solver)?;
     let mut link_config = LinkConfig::new(url);
     link_config.dry_run = v.dry_run;
     link_config.arm = args.arm;
@@ -411,11 +414,11 @@ fn live(args: &DockArgs, config: &DockConfig) -> Result<()> {
         logs,
         &stop,
     )
-        .map_err(|e| match e {
-            DockError::Video(e) => video::video_error(&input, e),
-            DockError::Link(e) => CliError::flag("--mavlink", e.to_string()),
-            other => dock_error(other),
-        })?;
+    .map_err(|e| match e {
+        DockError::Video(e) => video::video_error(&input, e),
+        DockError::Link(e) => CliError::flag("--mavlink", e.to_string()),
+        other => dock_error(other),
+    })?;
     files.finish().map_err(dock_error)?;
     let summary = serde_json::json!({
         "end": outcome.end.name(),

@@ -159,7 +159,10 @@ pub fn run(args: &SimVehicleArgs) -> Result<()> {
         // MPEG-TS in whole 188-byte packets per datagram, 7 a datagram.
         format!("{}?pkt_size=1316", args.video)
     };
-    let size = (rig.camera(seadock_core::camera::Side::Left).width() * 2, rig.camera(seadock_core::camera::Side::Left).height());
+    let size = (
+        rig.camera(seadock_core::camera::Side::Left).width() * 2,
+        rig.camera(seadock_core::camera::Side::Left).height(),
+    );
     let mut stream = Encoder::stream(&url, size, args.fps)
         .map_err(|e| CliError::flag("--video", e.to_string()))?;
     let stop = stop_flag()?;

@@ -39,8 +39,8 @@ use seadock_io::latency::{FrameLatency, LatencySummary};
 use seadock_io::mavlink_link::{Commanded, Link, ThrusterVolts};
 
 use crate::controller::{Controller, Gains, yaw_deg};
-use crate::predictor::{Predictor, PredictorNoise};
 use crate::error::{DockError, Result};
+use crate::predictor::{Predictor, PredictorNoise};
 use crate::sim::{BACK_OFF, observe_pair};
 use crate::station::DockGeometry;
 use crate::strategy::{Action, Failure, Stage, Strategy, StrategyConfig};
@@ -142,9 +142,7 @@ impl CommandSink for MavlinkSink {
         capture_unix_s: Option<f64>,
     ) -> Result<bool> {
         self.link.arm_if_asked()?;
-        let sent = self
-            .link
-            .send_manual_control(command.map(volts).as_ref())?;
+        let sent = self.link.send_manual_control(command.map(volts).as_ref())?;
         if let (true, Some(pose), Commanded::Sent(_)) = (self.odometry, pose, sent) {
             let usec = (capture_unix_s.unwrap_or(0.0).max(0.0) * 1e6).round() as u64;
             self.link.send_odometry(pose, usec)?;
@@ -243,9 +241,7 @@ impl LatencyCsv {
             path: path.to_path_buf(),
             out: std::io::BufWriter::new(file),
         };
-        csv.line(
-            "frame,t_s,capture_to_decoded_ms,decoded_to_pose_ms,pose_to_command_ms,total_ms",
-        )?;
+        csv.line("frame,t_s,capture_to_decoded_ms,decoded_to_pose_ms,pose_to_command_ms,total_ms")?;
         Ok(csv)
     }
 
@@ -332,10 +328,15 @@ where
             tm.capture_to_decoded.unwrap_or_default().as_secs_f64()
                 + tm.decoded.elapsed().as_secs_f64()
         });
-        let capture_unix_s = timing.as_ref().and_then(|tm| tm.capture_to_decoded).map(|_| {
-            let now = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default();
-            now.as_secs_f64() - age_s
-        });
+        let capture_unix_s = timing
+            .as_ref()
+            .and_then(|tm| tm.capture_to_decoded)
+            .map(|_| {
+                let now = SystemTime::now()
+                    .duration_since(UNIX_EPOCH)
+                    .unwrap_or_default();
+                now.as_secs_f64() - age_s
+            });
         let action = strategy.step(t, dt, state_health, usable.then_some(&obs.pose));
         let now = t + age_s;
         let (command, set_x) = match action {
@@ -343,9 +344,15 @@ where
                 let m = obs.pose.translation_mm();
                 let measured = [m.x, m.y, m.z, yaw_deg(&obs.pose)];
                 let (p, rate) = predictor.update(measured, t, now);
-                (Some(controller.voltages_from_state(p, rate, &set)), Some(set.x_mm))
+                (
+                    Some(controller.voltages_from_state(p, rate, &set)),
+                    Some(set.x_mm),
+                )
             }
-            Action::Servo(set) => (Some(controller.voltages(&obs.pose, &set, dt)), Some(set.x_mm)),
+            Action::Servo(set) => (
+                Some(controller.voltages(&obs.pose, &set, dt)),
+                Some(set.x_mm),
+            ),
             Action::BackOff => {
                 controller.reset();
                 predictor.reset();
@@ -358,7 +365,11 @@ where
             }
         };
         predictor.commanded(command.unwrap_or(Voltages::NEUTRAL), now);
-        let sent = sink.send(command.as_ref(), usable.then_some(&obs.pose), capture_unix_s)?;
+        let sent = sink.send(
+            command.as_ref(),
+            usable.then_some(&obs.pose),
+            capture_unix_s,
+        )?;
         let command_done = Instant::now();
         commanded += u64::from(sent);
         if let Some(timing) = &timing {
@@ -443,7 +454,11 @@ where
         frames,
         t_s: t,
         commanded,
-        stage_times_s: strategy.transitions().iter().map(|&(t, s)| (s, t)).collect(),
+        stage_times_s: strategy
+            .transitions()
+            .iter()
+            .map(|&(t, s)| (s, t))
+            .collect(),
         latencies,
         counters: source.counters(),
     })

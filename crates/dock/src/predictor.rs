@@ -249,7 +249,10 @@ mod tests {
             p.commanded(Voltages::NEUTRAL, t + 0.12);
         }
         for k in 0..4 {
-            assert!((out.0[k] - [600.0, 10.0, -5.0, 2.0][k]).abs() < 0.5, "{out:?}");
+            assert!(
+                (out.0[k] - [600.0, 10.0, -5.0, 2.0][k]).abs() < 0.5,
+                "{out:?}"
+            );
             assert!(out.1[k].abs() < 1.0, "{out:?}");
         }
     }

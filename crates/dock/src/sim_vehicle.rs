@@ -295,7 +295,10 @@ pub fn run_vehicle(
                 (Voltages::NEUTRAL, false)
             };
             let wrench = thrusters.step(&volts, step_s);
-            let fluid = dock.scenario.sea.fluid_at(vehicle.state().position_m, t_sim);
+            let fluid = dock
+                .scenario
+                .sea
+                .fluid_at(vehicle.state().position_m, t_sim);
             vehicle.step(&wrench, &fluid, step_s);
             t_sim += step_s;
             let pose = relative_pose(vehicle.state());

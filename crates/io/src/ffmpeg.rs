@@ -458,11 +458,24 @@ impl Encoder {
             .arg("-framerate")
             .arg(format!("{fps}"))
             .args(["-use_wallclock_as_timestamps", "1", "-i", "-", "-an"])
-            .args(["-c:v", "libx264", "-preset", "ultrafast", "-tune", "zerolatency"])
+            .args([
+                "-c:v",
+                "libx264",
+                "-preset",
+                "ultrafast",
+                "-tune",
+                "zerolatency",
+            ])
             .args(["-bf", "0", "-pix_fmt", "yuv420p", "-g"])
             .arg(format!("{gop}"))
             // The frames' own times, at 90 kHz: not rounded to a frame rate.
-            .args(["-fps_mode", "passthrough", "-enc_time_base", "1/90000", "-copyts"])
+            .args([
+                "-fps_mode",
+                "passthrough",
+                "-enc_time_base",
+                "1/90000",
+                "-copyts",
+            ])
             .args(["-muxdelay", "0", "-muxpreload", "0", "-flush_packets", "1"])
             .args(["-f", "mpegts", url])
             .stdin(Stdio::piped())

@@ -457,7 +457,8 @@ impl Link {
             return Ok(false);
         }
         let target = (self.config.target_system, self.config.target_component);
-        self.sender().send("COMMAND_LONG", &arm_command(target, true))?;
+        self.sender()
+            .send("COMMAND_LONG", &arm_command(target, true))?;
         arming.requests += 1;
         arming.last = Some(Instant::now());
         Ok(true)
@@ -659,17 +660,17 @@ mod tests {
         drop(link);
         let sent = commands(&printed);
         assert_eq!(sent.len(), 2, "{sent:?}");
-        assert!(sent[0].contains("MAV_CMD_COMPONENT_ARM_DISARM") && sent[0].contains("param1: 1.0"));
+        assert!(
+            sent[0].contains("MAV_CMD_COMPONENT_ARM_DISARM") && sent[0].contains("param1: 1.0")
+        );
         assert!(sent[1].contains("param1: 0.0"), "{sent:?}");
     }
 
     #[test]
     fn odometry_is_the_vehicle_in_the_marker_frame_in_metres() {
         use nalgebra::{UnitQuaternion, Vector3};
-        let marker = MarkerPose::from_parts(
-            Vector3::new(600.0, -50.0, 20.0),
-            UnitQuaternion::identity(),
-        );
+        let marker =
+            MarkerPose::from_parts(Vector3::new(600.0, -50.0, 20.0), UnitQuaternion::identity());
         let MavMessage::ODOMETRY(o) = odometry(&marker, 7) else {
             panic!("odometry")
         };

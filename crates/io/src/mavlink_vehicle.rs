@@ -18,8 +18,8 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use mavlink::ardupilotmega::{
-    ATTITUDE_DATA, COMMAND_ACK_DATA, HEARTBEAT_DATA, MavAutopilot, MavCmd, MavMessage,
-    MavModeFlag, MavResult, MavState, MavType, SYS_STATUS_DATA,
+    ATTITUDE_DATA, COMMAND_ACK_DATA, HEARTBEAT_DATA, MavAutopilot, MavCmd, MavMessage, MavModeFlag,
+    MavResult, MavState, MavType, SYS_STATUS_DATA,
 };
 use mavlink::{MavConnection, MavHeader};
 
@@ -221,12 +221,10 @@ impl VehicleEndpoint {
             ("ATTITUDE", &attitude),
             ("SYS_STATUS", &status),
         ] {
-            send(&*self.conn, &self.sequence, self.system_id, m).map_err(|e| {
-                LinkError::Send {
-                    url: self.url.clone(),
-                    message: name,
-                    reason: e.to_string(),
-                }
+            send(&*self.conn, &self.sequence, self.system_id, m).map_err(|e| LinkError::Send {
+                url: self.url.clone(),
+                message: name,
+                reason: e.to_string(),
             })?;
         }
         Ok(true)

@@ -160,7 +160,10 @@ impl VideoStereo {
                     Layout::SideBySide => (wl + wr, hl.max(hr)),
                     Layout::TopBottom => (wl.max(wr), hl + hr),
                 };
-                (vec![Decoder::spawn(input.clone(), packed, options.clock)?], Some(*layout))
+                (
+                    vec![Decoder::spawn(input.clone(), packed, options.clock)?],
+                    Some(*layout),
+                )
             }
         };
         let live = input.is_live();

@@ -1,0 +1,265 @@
+//! `seadock dock --mavlink` against `seadock sim-vehicle`, two processes on
+//! loopback, as on a vehicle: the simulated vehicle streams its rendered
+//! cameras as live MPEG-TS H.264 over UDP and answers MAVLink as ArduSub;
+//! the docking loop decodes the stream, estimates, and commands
+//! MANUAL_CONTROL. The vehicle's own log (its true state) says whether the
+//! rod went into the hole.
+//!
+//! These tests need the `ffmpeg` program. Without it they fail when
+//! `SEADOCK_REQUIRE_FFMPEG` is set (as `.ci/run` sets it) and otherwise skip
+//! with a printed reason.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// The two tests share two cores: one pair of processes at a time.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+/// Whether FFmpeg is here to run the test; panics if it must be.
+fn ffmpeg_here() -> bool {
+    if seadock_io::ffmpeg::available() {
+        return true;
+    }
+    assert!(
+        std::env::var_os("SEADOCK_REQUIRE_FFMPEG").is_none(),
+        "ffmpeg is not installed, and SEADOCK_REQUIRE_FFMPEG is set"
+    );
+    eprintln!("skipped: ffmpeg is not installed (SEADOCK_REQUIRE_FFMPEG makes this a failure)");
+    false
+}
+
+fn free_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A simulated vehicle writing to `out`, with `extra` flags: the process,
+/// its MAVLink and video ports, once its rig file is written.
+fn sim_vehicle(out: &Path, extra: &[&str]) -> (Child, u16, u16) {
+    let (mavlink, video) = (free_port(), free_port());
+    let child = Command::new(env!("CARGO_BIN_EXE_seadock"))
+        .arg("sim-vehicle")
+        .args(["--mavlink", &format!("udpin:127.0.0.1:{mavlink}")])
+        .args(["--video", &format!("udp://127.0.0.1:{video}")])
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rig = out.join("rig.toml");
+    let start = Instant::now();
+    while !rig.is_file() {
+        assert!(start.elapsed() < Duration::from_secs(10), "no {rig:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    (child, mavlink, video)
+}
+
+/// `seadock dock` live against the vehicle on `mavlink`/`video`.
+fn dock(dir: &Path, mavlink: u16, video: u16, rig: &Path, extra: &[&str]) -> Child {
+    // The stream ends 2 s after its last packet (FFmpeg's read timeout).
+    let url = format!("udp://127.0.0.1:{video}?timeout=2000000&overrun_nonfatal=1");
+    Command::new(env!("CARGO_BIN_EXE_seadock"))
+        .arg("dock")
+        .args(["--mavlink", &format!("udpout:127.0.0.1:{mavlink}")])
+        .args([
+            "--stereo",
+            &url,
+            "--layout",
+            "sbs",
+            "--stream-clock",
+            "sender",
+        ])
+        .arg("--calib")
+        .arg(rig)
+        .arg("--out")
+        .arg(dir)
+        .args(extra)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits for `child` at most `limit`, killing it (and failing) beyond.
+fn finish(mut child: Child, limit: Duration, what: &str) -> String {
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > limit {
+            let _ = child.kill();
+            let out = child.wait_with_output().unwrap();
+            panic!(
+                "{what} still running after {limit:?}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(out.status.success(), "{what}: {stderr}");
+    stderr
+}
+
+/// The vehicle's log: its per-frame rows and its last line.
+fn vehicle_log(out: &Path) -> (Vec<serde_json::Value>, serde_json::Value) {
+    let text = std::fs::read_to_string(out.join("state.jsonl")).unwrap();
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let end = lines.last().cloned().expect("a log");
+    assert_eq!(end["event"], "end", "{end}");
+    let rows = lines
+        .into_iter()
+        .filter(|l| l.get("armed").is_some())
+        .collect();
+    (rows, end)
+}
+
+fn temp() -> (tempfile::TempDir, PathBuf, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let (sv, dk) = (dir.path().join("vehicle"), dir.path().join("dock"));
+    (dir, sv, dk)
+}
+
+#[test]
+fn dock_over_mavlink_docks_the_simulated_vehicle_across_processes() {
+    if !ffmpeg_here() {
+        return;
+    }
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (dir, sv, dk) = temp();
+    // 1 m out, off the docking line, turned, in small waves and a current.
+    let (vehicle, mavlink, video) = sim_vehicle(
+        &sv,
+        &[
+            "--start-lateral-mm",
+            "50",
+            "--start-depth-mm",
+            "30",
+            "--start-heading-deg",
+            "4",
+            "--wave-height-mm",
+            "30",
+            "--current-mm-s",
+            "20",
+            "--duration-s",
+            "60",
+        ],
+    );
+    let latency = dir.path().join("latency.csv");
+    let lat = latency.display().to_string();
+    let docking = dock(
+        &dk,
+        mavlink,
+        video,
+        &sv.join("rig.toml"),
+        &[
+            "--arm",
+            "--odometry",
+            "--latency",
+            &lat,
+            "--timeout-s",
+            "55",
+        ],
+    );
+    let dock_err = finish(docking, Duration::from_secs(70), "dock");
+    let vehicle_err = finish(vehicle, Duration::from_secs(70), "sim-vehicle");
+    let (rows, end) = vehicle_log(&sv);
+    // The vehicle's own account: the rod entered the hole within the
+    // clearance, within a minute of wall time; armed once, disarmed once.
+    assert_eq!(end["docked"], true, "{end}\n{dock_err}\n{vehicle_err}");
+    assert!(end["contact_t_s"].as_f64().unwrap() <= 60.0, "{end}");
+    assert!(end["insertion_error_mm"].as_f64().unwrap() <= 60.0, "{end}");
+    assert_eq!(
+        (
+            end["arm_commands"].as_u64(),
+            end["disarm_commands"].as_u64()
+        ),
+        (Some(1), Some(1)),
+        "{end}"
+    );
+    // Disarmed, the thrusters gave nothing whatever came.
+    let before: Vec<_> = rows.iter().take_while(|r| r["armed"] == false).collect();
+    assert!(
+        before
+            .iter()
+            .all(|r| r["commanded"] == false
+                && r["volts"] == serde_json::json!([2.5, 2.5, 2.5, 2.5]))
+    );
+    assert!(rows.iter().any(|r| r["commanded"] == true));
+    // The docking loop's account agrees, and says so on one line.
+    assert!(dock_err.contains("seadock: dock: docked at"), "{dock_err}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dk.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["docked"], true);
+    assert!(dk.join("telemetry.csv").is_file() && dk.join("genes.csv").is_file());
+    // Every frame's capture time is the sender's: the whole latency from
+    // the rendering to the command is measured, and it stays bounded.
+    let csv = std::fs::read_to_string(&latency).unwrap();
+    let mut totals: Vec<f64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let cols: Vec<&str> = l.split(',').collect();
+            assert!(!cols[2].is_empty() && !cols[4].is_empty(), "{l}");
+            cols[5].parse().unwrap()
+        })
+        .collect();
+    assert!(totals.len() > 100, "{} frames", totals.len());
+    totals.sort_by(f64::total_cmp);
+    let p99 = totals[(totals.len() * 99).div_ceil(100) - 1];
+    assert!(p99 < 500.0, "capture → command p99 {p99} ms");
+    assert!(totals[0] > 0.0);
+}
+
+#[test]
+fn without_arm_the_simulated_vehicle_is_commanded_but_never_armed_and_never_moves() {
+    if !ffmpeg_here() {
+        return;
+    }
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let (_dir, sv, dk) = temp();
+    let (vehicle, mavlink, video) = sim_vehicle(&sv, &["--duration-s", "7"]);
+    let docking = dock(
+        &dk,
+        mavlink,
+        video,
+        &sv.join("rig.toml"),
+        &["--timeout-s", "3"],
+    );
+    let dock_err = finish(docking, Duration::from_secs(20), "dock");
+    finish(vehicle, Duration::from_secs(20), "sim-vehicle");
+    let (rows, end) = vehicle_log(&sv);
+    assert_eq!(
+        (end["arm_commands"].as_u64(), end["docked"].as_bool()),
+        (Some(0), Some(false)),
+        "{end}"
+    );
+    assert!(
+        rows.iter()
+            .all(|r| r["armed"] == false && r["commanded"] == false),
+        "armed or thrusting"
+    );
+    // Its surge and sway never changed (only its slight buoyancy lifts it).
+    let x = |r: &serde_json::Value, k: usize| r["position_mm"][k].as_f64().unwrap();
+    assert!(
+        rows.iter()
+            .all(|r| (x(r, 0) - x(&rows[0], 0)).abs() < 0.5
+                && (x(r, 1) - x(&rows[0], 1)).abs() < 0.5)
+    );
+    // Yet the docking loop did servo and command it.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dk.join("summary.json")).unwrap()).unwrap();
+    assert!(
+        summary["commanded"].as_u64().unwrap() > 30,
+        "{summary}\n{dock_err}"
+    );
+    assert_eq!(summary["end"], "timeout", "{summary}");
+}

@@ -263,3 +263,35 @@ fn without_arm_the_simulated_vehicle_is_commanded_but_never_armed_and_never_move
     );
     assert_eq!(summary["end"], "timeout", "{summary}");
 }
+
+#[test]
+fn a_live_docking_names_what_it_lacks_or_refuses_on_one_line() {
+    let seadock = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_seadock"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr).trim().to_string();
+        assert_eq!(err.lines().count(), 1, "{err}");
+        err
+    };
+    let link = ["dock", "--mavlink", "udpout:127.0.0.1:9"];
+    assert!(seadock(&link).starts_with("seadock: --stereo: a live docking needs"));
+    let stream = ["--stereo", "udp://127.0.0.1:9", "--layout", "sbs"];
+    let overlay = seadock(&[&link[..], &stream, &["--overlay", "o.mp4"]].concat());
+    assert!(
+        overlay.starts_with("seadock: --overlay: not with a live docking"),
+        "{overlay}"
+    );
+    // Arming needs a link; a simulated vehicle needs a UDP stream.
+    assert!(seadock(&["dock", "--arm"]).contains("--mavlink"));
+    let vehicle = seadock(&[
+        "sim-vehicle",
+        "--mavlink",
+        "udpin:127.0.0.1:9",
+        "--video",
+        "x.ts",
+    ]);
+    assert!(vehicle.starts_with("seadock: --video:"), "{vehicle}");
+}

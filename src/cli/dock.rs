@@ -332,7 +332,7 @@ fn campaign(args: &DockArgs, base: DockConfig, runs: usize) -> Result<()> {
     Ok(())
 }
 
-/// A raised flag on Ctrl-C (SIGINT, SIGTERM), for a live loop to end on.
+/// A flag raised on Ctrl-C (SIGINT), for a live loop to end on.
 pub fn stop_flag() -> Result<Arc<AtomicBool>> {
     let stop = Arc::new(AtomicBool::new(false));
     let raised = Arc::clone(&stop);

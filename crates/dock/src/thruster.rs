@@ -14,7 +14,7 @@
 //! With the paper's law `v = k (d − m) + 2.5` and a positive gain, a marker
 //! measured beyond its set point (`m > d`: too far, too far right, too low,
 //! turned clockwise) gives `v < 2.5 V` and a push along the positive axis,
-//! toward it, which is what closes the loop ([`tests`] prove it per axis).
+//! toward it, which is what closes the loop (the module's tests prove it per axis).
 //!
 //! The paper's text has slips that this resolves physically: Eq. (3) reuses
 //! `k_p1` and names X_H for the sway thruster (it is its own gain along

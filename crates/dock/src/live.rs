@@ -463,3 +463,151 @@ where
         counters: source.counters(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{DockConfig, RenderedSensor, View};
+    use crate::telemetry::Collect;
+    use nalgebra::{UnitQuaternion, Vector3};
+    use seadock_core::estimator::EstimatorConfig;
+    use seadock_core::ga::RmGa;
+    use seadock_core::marker::MarkerModel;
+    use seadock_core::optim::SearchSpace;
+    use seadock_core::sequence::{Frames, SequenceFrame};
+
+    /// What the loop sent, frame by frame.
+    #[derive(Default)]
+    struct Recorded {
+        sent: Vec<(Option<Voltages>, bool)>,
+        finished: u32,
+    }
+
+    impl CommandSink for Recorded {
+        fn send(
+            &mut self,
+            volts: Option<&Voltages>,
+            pose: Option<&MarkerPose>,
+            _: Option<f64>,
+        ) -> Result<bool> {
+            self.sent.push((volts.copied(), pose.is_some()));
+            Ok(true)
+        }
+
+        fn attitude_deg(&self) -> Option<[f64; 2]> {
+            None
+        }
+
+        fn finish(&mut self) -> Result<()> {
+            self.finished += 1;
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn neutral_while_warming_up_servo_when_healthy_neutral_from_the_frame_the_marker_hides() {
+        // The marker 700 mm ahead, 40 mm to starboard, turned 3°: frames
+        // 0-11 see it, 12-17 do not, at 30 fps.
+        let mut config = DockConfig::default();
+        config.scenario.water = seadock_sim::WaterConfig::default();
+        let seen = RenderedSensor::new(&config).unwrap();
+        config.show_marker = false;
+        let hidden = RenderedSensor::new(&config).unwrap();
+        let pose = MarkerPose::from_parts(
+            Vector3::new(700.0, 40.0, 10.0),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, 3f64.to_radians()),
+        );
+        let view = View {
+            down: [0.0, 0.0, 1.0],
+            depth_mm: 1000.0,
+        };
+        let frames: Vec<_> = (0..18u64)
+            .map(|k| {
+                let sensor = if k < 12 { &seen } else { &hidden };
+                let pair = sensor.render(k, &pose, &view)?;
+                Ok::<_, DockError>(SequenceFrame {
+                    index: k as usize,
+                    t_s: k as f64 / 30.0,
+                    left: pair.left,
+                    right: pair.right,
+                    truth: None,
+                })
+            })
+            .collect();
+        let mut source = Frames::new(frames.into_iter());
+        let solver = RmGa::new(config.estimator.ga, SearchSpace::default(), 3).unwrap();
+        let mut estimator = PoseEstimator::new(
+            config.rig(),
+            MarkerModel::default(),
+            EstimatorConfig::default(),
+            solver,
+        )
+        .unwrap();
+        let (mut sink, mut telemetry) = (Recorded::default(), Collect::default());
+        let logs = LiveLogs {
+            telemetry: &mut telemetry,
+            latency: None,
+        };
+        let stop = AtomicBool::new(false);
+        let live = LiveConfig {
+            generations: 40,
+            ..LiveConfig::default()
+        };
+        let outcome = run_live(
+            &live,
+            &config.vehicle,
+            config.thrusters,
+            &mut estimator,
+            &mut source,
+            &mut sink,
+            logs,
+            &stop,
+        )
+        .unwrap();
+        assert_eq!(
+            (outcome.end, outcome.frames, sink.finished),
+            (LiveEnd::SourceEnded, 18, 1)
+        );
+        assert_eq!(telemetry.rows.len(), 18);
+        assert!(telemetry.rows[0].true_x_mm.is_nan());
+        // Warming up: detected, but neutral (no voltages) for the first
+        // frames; then servoing: the marker beyond 600 mm and to starboard
+        // asks for thrust forward and to starboard (below 2.5 V).
+        assert_eq!(sink.sent[0], (None, true));
+        let servo: Vec<_> = sink.sent[..12].iter().filter_map(|s| s.0).collect();
+        assert!(servo.len() >= 8, "{:?}", sink.sent);
+        assert!(
+            servo.iter().all(|v| v.0[0] < 2.5 && v.0[1] < 2.5),
+            "{servo:?}"
+        );
+        // From the first frame without the marker: no pose, neutral.
+        assert!(
+            sink.sent[12..].iter().all(|s| *s == (None, false)),
+            "{:?}",
+            &sink.sent[12..]
+        );
+        // Interrupted before the first frame: nothing sent, the sink finished.
+        stop.store(true, Ordering::Relaxed);
+        let mut none = Frames::new(std::iter::empty::<Result<SequenceFrame, DockError>>());
+        let mut sink = Recorded::default();
+        let logs = LiveLogs {
+            telemetry: &mut telemetry,
+            latency: None,
+        };
+        let outcome = run_live(
+            &live,
+            &config.vehicle,
+            config.thrusters,
+            &mut estimator,
+            &mut none,
+            &mut sink,
+            logs,
+            &stop,
+        )
+        .unwrap();
+        assert_eq!(
+            (outcome.end, sink.sent.len(), sink.finished),
+            (LiveEnd::Interrupted, 0, 1)
+        );
+    }
+}

@@ -279,10 +279,10 @@ fn a_live_docking_names_what_it_lacks_or_refuses_on_one_line() {
     let link = ["dock", "--mavlink", "udpout:127.0.0.1:9"];
     assert!(seadock(&link).starts_with("seadock: --stereo: a live docking needs"));
     let stream = ["--stereo", "udp://127.0.0.1:9", "--layout", "sbs"];
-    let overlay = seadock(&[&link[..], &stream, &["--overlay", "o.mp4"]].concat());
+    let mcap = seadock(&[&link[..], &stream, &["--mcap", "run.mcap"]].concat());
     assert!(
-        overlay.starts_with("seadock: --overlay: not with a live docking"),
-        "{overlay}"
+        mcap.starts_with("seadock: --mcap: not with a live docking"),
+        "{mcap}"
     );
     // Arming needs a link; a simulated vehicle needs a UDP stream.
     assert!(seadock(&["dock", "--arm"]).contains("--mavlink"));

@@ -24,6 +24,7 @@ use seadock_lab::sweep::Shard;
 use seadock_sim::WaterConfig;
 
 use seadock_io::mavlink_link::{Link, LinkConfig};
+use seadock_io::overlay::{Overlay, OverlayWriter};
 
 use super::args::{RigArgs, positive};
 use super::errors::{CliError, Result};
@@ -347,8 +348,6 @@ fn live(args: &DockArgs, config: &DockConfig) -> Result<()> {
     let v = &args.video;
     for (flag, given) in [
         ("--runs", args.runs.is_some()),
-        ("--overlay", v.overlay.is_some()),
-        ("--overlay-dir", v.overlay_dir.is_some()),
         ("--mcap", v.mcap.is_some()),
     ] {
         if given {
@@ -375,6 +374,7 @@ fn live(args: &DockArgs, config: &DockConfig) -> Result<()> {
         None => None,
     };
     let solver = RmGa::new(config.estimator.ga, SearchSpace::default(), config.seed)?;
+    let drawer = Overlay::new(rig.clone(), marker.clone());
     let mut estimator =
         PoseEstimator::new(rig.clone(), marker, EstimatorConfig::default(), solver)?;
     let mut link_config = LinkConfig::new(url);
@@ -400,9 +400,23 @@ fn live(args: &DockArgs, config: &DockConfig) -> Result<()> {
     let stop = stop_flag()?;
     let mut source = video::open(v, &input, &rig)?;
     let start = Instant::now();
+    let mut overlay = if v.overlay.is_some() || v.overlay_dir.is_some() {
+        Some(
+            OverlayWriter::create(
+                v.overlay.as_deref(),
+                v.overlay_dir.as_deref(),
+                drawer.size(),
+                1.0 / config.period_s,
+            )
+            .map_err(|e| video::overlay_error(v, e))?,
+        )
+    } else {
+        None
+    };
     let logs = LiveLogs {
         telemetry: &mut files,
         latency: latency.as_mut(),
+        overlay: overlay.as_mut().map(|w| (&drawer, w)),
     };
     let outcome = run_live(
         &live_config,
@@ -417,8 +431,12 @@ fn live(args: &DockArgs, config: &DockConfig) -> Result<()> {
     .map_err(|e| match e {
         DockError::Video(e) => video::video_error(&input, e),
         DockError::Link(e) => CliError::flag("--mavlink", e.to_string()),
+        DockError::Overlay(e) => video::overlay_error(v, e),
         other => dock_error(other),
     })?;
+    if let Some(writer) = overlay {
+        writer.finish().map_err(|e| video::overlay_error(v, e))?;
+    }
     files.finish().map_err(dock_error)?;
     let summary = serde_json::json!({
         "end": outcome.end.name(),

@@ -23,6 +23,7 @@ use super::args::{BudgetArgs, RigArgs, SearchArgs, frames, positive};
 use super::output::{LazyFileSink, RECORD_EXTENSIONS, check_file};
 use super::progress::Progress;
 use super::video::{self, CliSource, RunLog, VideoArgs};
+use seadock_io::overlay::Caption;
 
 /// Tracks the marker through a stereo sequence and prints one JSON object
 /// per frame. Without --left/--right it tracks the built-in rendered approach
@@ -163,7 +164,12 @@ pub fn run(args: &TrackArgs) -> Result<()> {
             }
             None => None,
         };
-        log.overlay(&args.video, &frame, &estimate)?;
+        let caption = Caption {
+            health: record.health,
+            camera_faults: record.camera_faults,
+            dock: None,
+        };
+        log.overlay(&args.video, &frame, &estimate, &caption)?;
         log.mcap(&frame, &estimate, latency.as_ref(), frames.counters())?;
         tally.add(&record, truth.as_ref());
         if let Some(trace) = trace.as_mut() {

@@ -20,7 +20,7 @@ use seadock_io::ffmpeg::{Input, StreamClock};
 use seadock_io::latency::{FrameLatency, LatencyTally};
 use seadock_io::mavlink_link::{Link, LinkConfig};
 use seadock_io::mcap_log::{McapError, McapLog};
-use seadock_io::overlay::{Overlay, OverlayWriter};
+use seadock_io::overlay::{Caption, Overlay, OverlayWriter, Shown};
 use seadock_io::stereo::{Layout, StereoInput, VideoOptions, VideoStereo};
 
 use super::args::positive;
@@ -208,7 +208,7 @@ pub struct RunLog {
 }
 
 /// An overlay error named by its flag.
-fn overlay_error(args: &VideoArgs, e: VideoError) -> CliError {
+pub fn overlay_error(args: &VideoArgs, e: VideoError) -> CliError {
     let flag = match (&args.overlay, &e) {
         (_, VideoError::Io { .. }) if args.overlay_dir.is_some() => "--overlay-dir",
         (Some(_), _) => "--overlay",
@@ -315,16 +315,21 @@ impl RunLog {
         }
     }
 
-    /// Draws the overlay of `frame` with its `estimate`, where one is asked.
+    /// Draws the overlay of `frame` with its `estimate` and `caption`,
+    /// where one is asked.
     pub fn overlay(
         &mut self,
         args: &VideoArgs,
         frame: &SequenceFrame,
         estimate: &Estimate,
+        caption: &Caption,
     ) -> Result<()> {
         if let Some((overlay, writer)) = &mut self.overlay {
             writer
-                .write(frame.index, &overlay.draw(frame, estimate))
+                .write(
+                    frame.index,
+                    &overlay.draw(frame, &Shown::from(estimate), caption),
+                )
                 .map_err(|e| overlay_error(args, e))?;
         }
         Ok(())

@@ -48,6 +48,9 @@ pub enum DockError {
     /// failed.
     #[error(transparent)]
     Video(#[from] seadock_io::VideoError),
+    /// The overlay (PNGs or its video) could not be written.
+    #[error("overlay: {0}")]
+    Overlay(seadock_io::VideoError),
     /// A campaign was resumed with settings other than those it began with.
     #[error("{} was started with other settings (seed, runs or scenario); use another --out", path.display())]
     SettingsDiffer {

@@ -35,8 +35,9 @@ use seadock_core::estimator::{DETECTION_THRESHOLD, PoseEstimator};
 use seadock_core::geometry::MarkerPose;
 use seadock_core::health::{CameraFault, CameraWatch, HealthConfig, HealthMonitor};
 use seadock_core::sequence::{FrameSource, SourceCounters, SourcedFrame};
-use seadock_io::latency::{FrameLatency, LatencySummary};
+use seadock_io::latency::{FrameLatency, LatencySummary, LatencyTally};
 use seadock_io::mavlink_link::{Commanded, Link, ThrusterVolts};
+use seadock_io::overlay::{Caption, DockCaption, Overlay, OverlayWriter, Shown};
 
 use crate::controller::{Controller, Gains, yaw_deg};
 use crate::error::{DockError, Result};
@@ -203,8 +204,8 @@ pub struct LiveOutcome {
     pub commanded: u64,
     /// Each stage's start, s.
     pub stage_times_s: Vec<(Stage, f64)>,
-    /// Each frame's latency.
-    pub latencies: Vec<FrameLatency>,
+    /// The frames' latencies, tallied.
+    pub latency: LatencySummary,
     /// What the source left out.
     pub counters: SourceCounters,
 }
@@ -221,7 +222,7 @@ impl std::fmt::Display for LiveOutcome {
             self.frames,
             self.commanded,
             self.counters.dropped,
-            LatencySummary::new(&self.latencies)
+            self.latency
         )
     }
 }
@@ -270,6 +271,9 @@ pub struct LiveLogs<'a> {
     pub telemetry: &'a mut dyn TelemetrySink,
     /// Each frame's latency, where asked.
     pub latency: Option<&'a mut LatencyCsv>,
+    /// Each frame's overlay (both images, the pose, its health, the stage
+    /// and the commands), where asked.
+    pub overlay: Option<(&'a Overlay, &'a mut OverlayWriter)>,
 }
 
 /// Runs the docking on `source`'s frames with `estimator`, commanding
@@ -290,14 +294,17 @@ where
     S: FrameSource,
     S::Error: Into<DockError>,
 {
-    let LiveLogs { telemetry, latency } = logs;
-    let mut latency = latency;
+    let LiveLogs {
+        telemetry,
+        mut latency,
+        mut overlay,
+    } = logs;
     let mut controller = Controller::new(config.gains);
     let mut predictor = Predictor::new(vehicle, thrusters, config.predictor);
     let mut strategy = Strategy::new(config.strategy);
     let mut health = HealthMonitor::new(config.health);
     let mut cameras = CameraWatch::new();
-    let mut latencies = Vec::new();
+    let mut latencies = LatencyTally::new();
     let (mut frames, mut commanded, mut home) = (0u64, 0u64, 0u32);
     let mut last_t: Option<f64> = None;
     let mut t = 0.0;
@@ -379,7 +386,32 @@ where
             if let Some(csv) = latency.as_deref_mut() {
                 csv.row(frame.index as u64, t, &l)?;
             }
-            latencies.push(l);
+            latencies.add(&l);
+        }
+        if let Some((drawer, writer)) = overlay.as_mut() {
+            let shown = Shown {
+                pose: obs.pose,
+                fitness: obs.fitness,
+                detected: usable,
+                generations: obs.generations,
+                elapsed_ms: timing.as_ref().map_or(f64::NAN, |tm| {
+                    pose_done
+                        .saturating_duration_since(tm.decoded)
+                        .as_secs_f64()
+                        * 1000.0
+                }),
+            };
+            let caption = Caption {
+                health: Some(state_health),
+                camera_faults: obs.camera_faults,
+                dock: Some(DockCaption {
+                    stage: strategy.stage().name(),
+                    volts: command.map(|v| v.0),
+                }),
+            };
+            writer
+                .write(frame.index, &drawer.draw(&frame, &shown, &caption))
+                .map_err(DockError::Overlay)?;
         }
         let placement = config.geometry.placement(&obs.pose);
         let through = usable
@@ -463,7 +495,7 @@ where
             .iter()
             .map(|&(t, s)| (s, t))
             .collect(),
-        latencies,
+        latency: latencies.summary(),
         counters: source.counters(),
     })
 }
@@ -548,9 +580,14 @@ mod tests {
         )
         .unwrap();
         let (mut sink, mut telemetry) = (Recorded::default(), Collect::default());
+        let dir = tempfile::tempdir().unwrap();
+        let drawer = Overlay::new(config.rig(), MarkerModel::default());
+        let mut writer =
+            OverlayWriter::create(None, Some(dir.path()), drawer.size(), 30.0).unwrap();
         let logs = LiveLogs {
             telemetry: &mut telemetry,
             latency: None,
+            overlay: Some((&drawer, &mut writer)),
         };
         let stop = AtomicBool::new(false);
         let live = LiveConfig {
@@ -574,6 +611,21 @@ mod tests {
         );
         assert_eq!(telemetry.rows.len(), 18);
         assert!(telemetry.rows[0].true_x_mm.is_nan());
+        // An overlay per frame, its banner's third line (the stage and the
+        // voltages) drawn.
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 18);
+        let still = image::open(dir.path().join("000005.png"))
+            .unwrap()
+            .to_rgb8();
+        let banner = seadock_io::overlay::BANNER_PX;
+        let line3 = (0..400).flat_map(|x| (46..banner - 2).map(move |y| (x, y)));
+        assert!(
+            line3
+                .filter(|&(x, y)| still.get_pixel(x, y).0[0] > 150)
+                .count()
+                > 100,
+            "text on the third line"
+        );
         // Warming up: detected, but neutral (no voltages) for the first
         // frames; then servoing: the marker beyond 600 mm and to starboard
         // asks for thrust forward and to starboard (below 2.5 V).
@@ -597,6 +649,7 @@ mod tests {
         let logs = LiveLogs {
             telemetry: &mut telemetry,
             latency: None,
+            overlay: None,
         };
         let outcome = run_live(
             &live,

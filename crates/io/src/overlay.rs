@@ -1,5 +1,7 @@
 //! The overlay: what a user looks at first. Both raw images side by side
-//! under a banner (frame, time, fitness, detection, position), each ball's
+//! under a banner (frame, time, fitness, detection, health, camera faults,
+//! position; in a docking, the stage and the four thrusters' voltages), each
+//! ball's
 //! projected outline at the estimated pose in its paint's colour (the exact
 //! silhouette of the sphere, whose inside and outside rings Eq. (1) samples),
 //! and the marker's axes (x red, y green, z blue, 60 mm). Written as PNGs or
@@ -14,15 +16,65 @@ use plotters::prelude::*;
 use plotters::style::FontStyle;
 use seadock_core::camera::{Side, StereoRig};
 use seadock_core::estimator::Estimate;
-use seadock_core::geometry::{Marker, Point};
+use seadock_core::geometry::{Marker, MarkerPose, Point};
+use seadock_core::health::{CameraFault, CameraFaults, Health};
 use seadock_core::marker::MarkerModel;
 use seadock_core::sequence::SequenceFrame;
 
 use crate::error::VideoError;
 use crate::ffmpeg::Encoder;
 
-/// Height of the banner above the images, pixels.
-pub const BANNER_PX: u32 = 44;
+/// Height of the banner above the images, pixels: three lines of text.
+pub const BANNER_PX: u32 = 64;
+
+/// The pose an overlay shows and how it was found.
+#[derive(Debug, Clone, Copy)]
+pub struct Shown {
+    /// The pose of Σ_M in Σ_H.
+    pub pose: MarkerPose,
+    /// Eq. (1) at the pose.
+    pub fitness: f64,
+    /// Whether the pose is used (a detection).
+    pub detected: bool,
+    /// Generations run on the frame.
+    pub generations: u64,
+    /// Time the estimate took, milliseconds.
+    pub elapsed_ms: f64,
+}
+
+impl From<&Estimate> for Shown {
+    fn from(e: &Estimate) -> Self {
+        Shown {
+            pose: e.pose,
+            fitness: e.fitness,
+            detected: e.detected,
+            generations: e.generations,
+            elapsed_ms: e.elapsed.as_secs_f64() * 1000.0,
+        }
+    }
+}
+
+/// What the banner says of a frame besides its pose: the pose's health and
+/// the cameras' faults, and in a docking the stage and the commands.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Caption {
+    /// The pose's health, where a monitor follows the frames.
+    pub health: Option<Health>,
+    /// The cameras' faults on the frame.
+    pub camera_faults: CameraFaults,
+    /// The docking strategy's stage and the voltages commanded.
+    pub dock: Option<DockCaption>,
+}
+
+/// A docking's part of the banner.
+#[derive(Debug, Clone, Copy)]
+pub struct DockCaption {
+    /// The strategy's stage.
+    pub stage: &'static str,
+    /// The voltages commanded after the frame, Eqs. (2)–(5): surge, sway,
+    /// heave, yaw (2.5 V neutral); `None` when nothing is commanded.
+    pub volts: Option<[f64; 4]>,
+}
 
 /// Length of the drawn marker axes, millimetres.
 const AXIS_MM: f64 = 60.0;
@@ -125,8 +177,8 @@ impl Overlay {
             .collect()
     }
 
-    /// The overlay of `frame` with its estimate.
-    pub fn draw(&self, frame: &SequenceFrame, estimate: &Estimate) -> RgbImage {
+    /// The overlay of `frame` showing `shown` with `caption`.
+    pub fn draw(&self, frame: &SequenceFrame, shown: &Shown, caption: &Caption) -> RgbImage {
         let (w, h) = self.size();
         let mut canvas = RgbImage::new(w, h);
         let lw = self.rig.camera(Side::Left).width();
@@ -136,7 +188,7 @@ impl Overlay {
             let root = BitMapBackend::with_buffer(&mut canvas, (w, h)).into_drawing_area();
             // Drawing into memory cannot fail but for a bad size, which the
             // canvas rules out; a failed stroke leaves the pixels as they are.
-            let _ = self.draw_on(&root, frame, estimate, lw);
+            let _ = self.draw_on(&root, frame, shown, caption, lw);
             let _ = root.present();
         }
         canvas
@@ -146,7 +198,8 @@ impl Overlay {
         &self,
         root: &DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>,
         frame: &SequenceFrame,
-        estimate: &Estimate,
+        estimate: &Shown,
+        caption: &Caption,
         left_width: u32,
     ) -> Result<(), DrawingAreaErrorKind<<BitMapBackend<'a> as DrawingBackend>::ErrorType>> {
         let (w, _) = self.size();
@@ -161,28 +214,58 @@ impl Overlay {
             ("not detected", RGBColor(255, 110, 90))
         };
         let font: TextStyle = ("sans-serif", 17).into_font().into();
-        let line1 = format!(
-            "frame {}   t {:.3} s   fitness {:+.3}   ",
-            frame.index, frame.t_s, estimate.fitness
-        );
-        root.draw(&Text::new(line1.clone(), (8, 4), font.color(&WHITE)))?;
-        let x = 8 + root
-            .estimate_text_size(&line1, &font)
-            .map_or(0, |(w, _)| w as i32);
-        root.draw(&Text::new(state.0, (x, 4), font.color(&state.1)))?;
+        // Line 1: frame, time, fitness, then the detection, the health and
+        // any camera fault, each in its colour.
+        let mut x = 8;
+        let mut say = |text: String, colour: RGBColor| {
+            let width = root
+                .estimate_text_size(&text, &font)
+                .map_or(0, |(w, _)| w as i32);
+            let drawn = root.draw(&Text::new(text, (x, 4), font.color(&colour)));
+            x += width;
+            drawn
+        };
+        say(
+            format!(
+                "frame {}   t {:.3} s   fitness {:+.3}   ",
+                frame.index, frame.t_s, estimate.fitness
+            ),
+            WHITE,
+        )?;
+        say(state.0.to_string(), state.1)?;
+        if let Some(health) = caption.health {
+            let colour = match health {
+                Health::Healthy => RGBColor(120, 230, 120),
+                Health::Degraded | Health::WarmingUp => RGBColor(250, 210, 90),
+                Health::Stale => RGBColor(255, 110, 90),
+            };
+            say(format!("   {health}"), colour)?;
+        }
+        let faults = caption.camera_faults;
+        for (name, fault) in [("left", faults.left), ("right", faults.right)] {
+            if let Some(fault) = fault {
+                say(
+                    format!("   {name} camera {}", CameraFault::name(fault)),
+                    RGBColor(255, 110, 90),
+                )?;
+            }
+        }
+        let grey = font.color(&RGBColor(200, 200, 210));
         let line2 = format!(
             "marker in vehicle frame: x {:.1}  y {:.1}  z {:.1} mm   {} generations, {:.1} ms",
-            p.x,
-            p.y,
-            p.z,
-            estimate.generations,
-            estimate.elapsed.as_secs_f64() * 1000.0
+            p.x, p.y, p.z, estimate.generations, estimate.elapsed_ms
         );
-        root.draw(&Text::new(
-            line2,
-            (8, 24),
-            font.color(&RGBColor(200, 200, 210)),
-        ))?;
+        root.draw(&Text::new(line2, (8, 24), grey.clone()))?;
+        if let Some(dock) = &caption.dock {
+            let commands = match dock.volts {
+                Some([surge, sway, heave, yaw]) => format!(
+                    "surge {surge:.2} V  sway {sway:.2} V  heave {heave:.2} V  yaw {yaw:.2} V"
+                ),
+                None => "no command".to_string(),
+            };
+            let line3 = format!("stage {}   {commands}", dock.stage);
+            root.draw(&Text::new(line3, (8, 44), grey))?;
+        }
         for (side, dx) in [(Side::Left, 0), (Side::Right, left_width as i32)] {
             let cam_from_marker = self.rig.camera_from_vehicle(side) * estimate.pose;
             let shift = |(u, v): (i32, i32)| (u + dx, v + BANNER_PX as i32);

@@ -222,7 +222,7 @@ impl<T> Thinned<T> {
 
     /// Offers the next item of the stream.
     pub fn push(&mut self, item: T) {
-        if self.seen % self.stride == 0 {
+        if self.seen.is_multiple_of(self.stride) {
             if self.items.len() == self.capacity {
                 let mut keep = false;
                 self.items.retain(|_| {
@@ -231,7 +231,7 @@ impl<T> Thinned<T> {
                 });
                 self.stride *= 2;
             }
-            if self.seen % self.stride == 0 {
+            if self.seen.is_multiple_of(self.stride) {
                 self.items.push(item);
             }
         }

@@ -5,6 +5,12 @@
 //! MANUAL_CONTROL. The vehicle's own log (its true state) says whether the
 //! rod went into the hole.
 //!
+//! And `seadock dock --mavlink` against a stand-in ArduSub vehicle written
+//! with pymavlink (tests/py/ardusub_vehicle.py), fed a rendered video in
+//! real time: seadock's heartbeat claims nothing armed, MANUAL_CONTROL comes
+//! once per frame at 30 Hz in ArduSub's ranges, neutral from the first frame
+//! without the marker, and none once the vehicle's heartbeat has stopped.
+//!
 //! These tests need the `ffmpeg` program. Without it they fail when
 //! `SEADOCK_REQUIRE_FFMPEG` is set (as `.ci/run` sets it) and otherwise skip
 //! with a printed reason.
@@ -294,4 +300,234 @@ fn a_live_docking_names_what_it_lacks_or_refuses_on_one_line() {
         "x.ts",
     ]);
     assert!(vehicle.starts_with("seadock: --video:"), "{vehicle}");
+}
+
+/// Whether python3 with pymavlink is here; panics if it must be.
+fn pymavlink_here() -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", "import pymavlink"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        assert!(
+            std::env::var_os("SEADOCK_REQUIRE_PYTHON").is_none(),
+            "python3 with pymavlink is missing, and SEADOCK_REQUIRE_PYTHON is set"
+        );
+        eprintln!("skipped: python3 with pymavlink is missing");
+    }
+    ok
+}
+
+fn ffmpeg(args: &[&str]) {
+    let out = Command::new("ffmpeg")
+        .args(["-y", "-loglevel", "error"])
+        .args(args)
+        .output()
+        .expect("ffmpeg runs");
+    assert!(
+        out.status.success(),
+        "ffmpeg {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn an_ardusub_stand_in_gets_the_docks_commands_at_the_frame_rate_neutral_when_hidden_none_when_lost()
+ {
+    if !ffmpeg_here() || !pymavlink_here() {
+        return;
+    }
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name);
+    // The rendered approach, 40 frames with the marker and 30 without it,
+    // as one side-by-side H.264 video (no B-frames, as a vehicle sends).
+    let s = |p: PathBuf| p.display().to_string();
+    for (name, extra) in [("seen", None), ("hidden", Some("--no-marker"))] {
+        let mut args = vec!["render", "--frames", "70", "--seed", "3", "--out"];
+        let out = s(d(name));
+        args.push(&out);
+        args.extend(extra);
+        let status = Command::new(env!("CARGO_BIN_EXE_seadock"))
+            .args(&args)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .unwrap();
+        assert!(status.success());
+    }
+    for side in ["left", "right"] {
+        std::fs::create_dir_all(d("seq").join(side)).unwrap();
+        for k in 0..70 {
+            let from = if k < 40 { "seen" } else { "hidden" };
+            let name = format!("{k:06}.png");
+            std::fs::copy(
+                d(from).join(side).join(&name),
+                d("seq").join(side).join(&name),
+            )
+            .unwrap();
+        }
+    }
+    let sbs = s(d("sbs.mp4"));
+    let (lp, rp) = (s(d("seq/left/%06d.png")), s(d("seq/right/%06d.png")));
+    ffmpeg(&[
+        "-framerate",
+        "30",
+        "-i",
+        &lp,
+        "-framerate",
+        "30",
+        "-i",
+        &rp,
+        "-filter_complex",
+        "hstack",
+        "-c:v",
+        "libx264",
+        "-bf",
+        "0",
+        "-g",
+        "10",
+        "-pix_fmt",
+        "yuv420p",
+        &sbs,
+    ]);
+    // The stand-in vehicle: its heartbeat for 3.5 s of its clock, then none.
+    let (mavlink, video) = (free_port(), free_port());
+    let seen_path = d("seen.json");
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/py/ardusub_vehicle.py");
+    let mut vehicle = Command::new("python3")
+        .arg(script)
+        .arg(format!("udpin:127.0.0.1:{mavlink}"))
+        .args(["--duration", "7.5", "--heartbeat-until", "3.5", "--out"])
+        .arg(&seen_path)
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut ready = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(vehicle.stdout.take().unwrap()),
+        &mut ready,
+    )
+    .unwrap();
+    assert_eq!(ready.trim(), "ready");
+    let url = format!("udp://127.0.0.1:{video}?timeout=1500000&overrun_nonfatal=1");
+    let dock = Command::new(env!("CARGO_BIN_EXE_seadock"))
+        .args(["dock", "--mavlink", &format!("udpout:127.0.0.1:{mavlink}")])
+        .args([
+            "--stereo",
+            &url,
+            "--layout",
+            "sbs",
+            "--vehicle-timeout-s",
+            "1",
+        ])
+        .arg("--calib")
+        .arg(d("seen/rig.toml"))
+        .arg("--out")
+        .arg(d("dock"))
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(700));
+    // Twice the 70 frames in real time (4.7 s): seen, hidden, seen, hidden.
+    ffmpeg(&[
+        "-re",
+        "-stream_loop",
+        "1",
+        "-i",
+        &sbs,
+        "-c",
+        "copy",
+        "-f",
+        "mpegts",
+        &format!("udp://127.0.0.1:{video}?pkt_size=1316"),
+    ]);
+    let stderr = finish(dock, Duration::from_secs(20), "dock");
+    assert!(vehicle.wait().unwrap().success());
+    let seen: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(&seen_path).unwrap()).unwrap();
+    let of = |kind: &str| -> Vec<&serde_json::Value> {
+        seen.iter().filter(|m| m["type"] == kind).collect()
+    };
+    // seadock's heartbeat: an onboard controller, no autopilot, nothing
+    // armed, about once a second.
+    let beats = of("HEARTBEAT");
+    assert!(beats.len() >= 4, "{} heartbeats", beats.len());
+    for b in &beats {
+        let f = &b["fields"];
+        assert_eq!(
+            (f["type"].as_u64(), f["autopilot"].as_u64()),
+            (Some(18), Some(8)),
+            "{f}"
+        );
+        assert_eq!(
+            f["base_mode"].as_u64().unwrap() & 128,
+            0,
+            "claims armed: {f}"
+        );
+    }
+    // MANUAL_CONTROL: one per frame while the vehicle's heartbeat is fresh,
+    // in ArduSub's ranges, at the frames' rate.
+    let commands = of("MANUAL_CONTROL");
+    assert!(
+        commands.len() >= 40,
+        "{} commands; {stderr}",
+        commands.len()
+    );
+    let value = |m: &serde_json::Value, k: &str| m["fields"][k].as_i64().unwrap();
+    for m in &commands {
+        for k in ["x", "y", "r"] {
+            assert!((-1000..=1000).contains(&value(m, k)), "{m}");
+        }
+        assert!((0..=1000).contains(&value(m, "z")), "{m}");
+    }
+    let times: Vec<f64> = commands.iter().map(|m| m["t"].as_f64().unwrap()).collect();
+    let mut gaps: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+    gaps.sort_by(f64::total_cmp);
+    let median = gaps[gaps.len() / 2];
+    assert!(
+        (0.020..=0.050).contains(&median),
+        "median interval {median:.3} s"
+    );
+    // Nothing once the heartbeat has been gone for the 1 s timeout (and a
+    // frame's slack), though the stream went on.
+    let last = times.last().unwrap();
+    assert!(*last < 3.5 + 1.0 + 0.3, "a command at {last:.2} s");
+    // The n-th command is the n-th frame's (loopback keeps them in order):
+    // with the dock's telemetry, servo commands while the marker is seen,
+    // neutral from the first frame it is hidden.
+    let telemetry = std::fs::read_to_string(d("dock/telemetry.csv")).unwrap();
+    let mut rows = telemetry.lines();
+    let header: Vec<&str> = rows.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (detected, surge) = (col("detected"), col("v_surge"));
+    let rows: Vec<Vec<&str>> = rows.map(|r| r.split(',').collect()).collect();
+    let neutral = |m: &serde_json::Value| {
+        [value(m, "x"), value(m, "y"), value(m, "z"), value(m, "r")] == [0, 0, 500, 0]
+    };
+    let hidden_at = rows
+        .iter()
+        .zip(rows.iter().skip(1))
+        .position(|(a, b)| a[detected] == "true" && b[detected] == "false")
+        .map(|k| k + 1)
+        .unwrap_or_else(|| panic!("the marker never hid: {telemetry}"));
+    assert!(
+        hidden_at < commands.len(),
+        "hidden at frame {hidden_at}, {} commands",
+        commands.len()
+    );
+    assert!(
+        commands[..hidden_at].iter().any(|m| !neutral(m)),
+        "servo commands while the marker is seen"
+    );
+    eprintln!(
+        "{} commands, median interval {median:.3} s, the last at {last:.2} s; hidden at frame {hidden_at}",
+        commands.len()
+    );
+    assert!(
+        neutral(commands[hidden_at]),
+        "frame {hidden_at}: {}",
+        commands[hidden_at]
+    );
+    assert_eq!(rows[hidden_at][surge], "2.5", "the telemetry agrees");
 }

@@ -174,7 +174,10 @@ fn videos_track_as_their_frames_do_as_two_files_and_side_by_side() {
         .arg(&overlay)
         .output()
         .expect("ffprobe runs");
-    assert_eq!(String::from_utf8_lossy(&probe.stdout).trim(), "1280,524,12");
+    assert_eq!(
+        String::from_utf8_lossy(&probe.stdout).trim(),
+        format!("1280,{},12", 480 + seadock_io::overlay::BANNER_PX)
+    );
     // The latency CSV: a header and a row per frame, no capture time for a
     // recording.
     let csv = std::fs::read_to_string(&latency).unwrap();

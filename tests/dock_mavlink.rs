@@ -15,34 +15,17 @@
 //! `SEADOCK_REQUIRE_FFMPEG` is set (as `.ci/run` sets it) and otherwise skip
 //! with a printed reason.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
+use common::{encode_side_by_side, ffmpeg, ffmpeg_here, free_port, python_with};
+
 /// The two tests share two cores: one pair of processes at a time.
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
-
-/// Whether FFmpeg is here to run the test; panics if it must be.
-fn ffmpeg_here() -> bool {
-    if seadock_io::ffmpeg::available() {
-        return true;
-    }
-    assert!(
-        std::env::var_os("SEADOCK_REQUIRE_FFMPEG").is_none(),
-        "ffmpeg is not installed, and SEADOCK_REQUIRE_FFMPEG is set"
-    );
-    eprintln!("skipped: ffmpeg is not installed (SEADOCK_REQUIRE_FFMPEG makes this a failure)");
-    false
-}
-
-fn free_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 /// A simulated vehicle writing to `out`, with `extra` flags: the process,
 /// its MAVLink and video ports, once its rig file is written.
@@ -302,39 +285,10 @@ fn a_live_docking_names_what_it_lacks_or_refuses_on_one_line() {
     assert!(vehicle.starts_with("seadock: --video:"), "{vehicle}");
 }
 
-/// Whether python3 with pymavlink is here; panics if it must be.
-fn pymavlink_here() -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", "import pymavlink"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        assert!(
-            std::env::var_os("SEADOCK_REQUIRE_PYTHON").is_none(),
-            "python3 with pymavlink is missing, and SEADOCK_REQUIRE_PYTHON is set"
-        );
-        eprintln!("skipped: python3 with pymavlink is missing");
-    }
-    ok
-}
-
-fn ffmpeg(args: &[&str]) {
-    let out = Command::new("ffmpeg")
-        .args(["-y", "-loglevel", "error"])
-        .args(args)
-        .output()
-        .expect("ffmpeg runs");
-    assert!(
-        out.status.success(),
-        "ffmpeg {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
 #[test]
 fn an_ardusub_stand_in_gets_the_docks_commands_at_the_frame_rate_neutral_when_hidden_none_when_lost()
  {
-    if !ffmpeg_here() || !pymavlink_here() {
+    if !ffmpeg_here() || !python_with("pymavlink") {
         return;
     }
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
@@ -370,27 +324,7 @@ fn an_ardusub_stand_in_gets_the_docks_commands_at_the_frame_rate_neutral_when_hi
     }
     let sbs = s(d("sbs.mp4"));
     let (lp, rp) = (s(d("seq/left/%06d.png")), s(d("seq/right/%06d.png")));
-    ffmpeg(&[
-        "-framerate",
-        "30",
-        "-i",
-        &lp,
-        "-framerate",
-        "30",
-        "-i",
-        &rp,
-        "-filter_complex",
-        "hstack",
-        "-c:v",
-        "libx264",
-        "-bf",
-        "0",
-        "-g",
-        "10",
-        "-pix_fmt",
-        "yuv420p",
-        &sbs,
-    ]);
+    encode_side_by_side(&lp, &rp, &sbs);
     // The stand-in vehicle: its heartbeat for 3.5 s of its clock, then none.
     let (mavlink, video) = (free_port(), free_port());
     let seen_path = d("seen.json");

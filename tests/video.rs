@@ -13,33 +13,6 @@ use std::process::{Command, Stdio};
 
 use common::*;
 
-/// Whether FFmpeg is here to run the test; panics if it must be.
-fn ffmpeg_here() -> bool {
-    if seadock_io::ffmpeg::available() {
-        return true;
-    }
-    assert!(
-        std::env::var_os("SEADOCK_REQUIRE_FFMPEG").is_none(),
-        "ffmpeg is not installed, and SEADOCK_REQUIRE_FFMPEG is set"
-    );
-    eprintln!("skipped: ffmpeg is not installed (SEADOCK_REQUIRE_FFMPEG makes this a failure)");
-    false
-}
-
-/// Runs FFmpeg quietly with `args`, asserting success.
-fn ffmpeg(args: &[&str]) {
-    let out = Command::new("ffmpeg")
-        .args(["-hide_banner", "-loglevel", "error", "-y"])
-        .args(args)
-        .output()
-        .expect("ffmpeg runs");
-    assert!(
-        out.status.success(),
-        "ffmpeg {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
 /// A rendered approach in random scenes (`seadock render`), `frames` long.
 fn render(dir: &Path, frames: usize, seed: u64) {
     let out = dir.display().to_string();
@@ -310,33 +283,8 @@ fn a_live_udp_stream_is_tracked_newest_pair_first_with_drops_counted() {
         seq.join("right/%06d.png").display().to_string(),
     );
     let sbs = dir.path().join("sbs.mp4");
-    // As a vehicle's camera sends it: H.264, no B-frames.
-    ffmpeg(&[
-        "-framerate",
-        "30",
-        "-i",
-        &lp,
-        "-framerate",
-        "30",
-        "-i",
-        &rp,
-        "-filter_complex",
-        "hstack",
-        "-c:v",
-        "libx264",
-        "-bf",
-        "0",
-        "-g",
-        "10",
-        "-pix_fmt",
-        "yuv420p",
-        &sbs.display().to_string(),
-    ]);
-    let port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    encode_side_by_side(&lp, &rp, &sbs.display().to_string());
+    let port = free_port();
     // The stream ends 1.5 s after its last packet (FFmpeg's read timeout).
     let url = format!("udp://127.0.0.1:{port}?timeout=1500000&overrun_nonfatal=1");
     let latency = dir.path().join("latency.csv");

@@ -12,22 +12,6 @@ use std::process::Command;
 
 use common::*;
 
-/// Whether `python3` can import `module`; panics if it must.
-fn python_with(module: &str) -> bool {
-    let ok = Command::new("python3")
-        .args(["-c", &format!("import {module}")])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        assert!(
-            std::env::var_os("SEADOCK_REQUIRE_PYTHON").is_none(),
-            "python3 cannot import {module}, and SEADOCK_REQUIRE_PYTHON is set"
-        );
-        eprintln!("skipped: python3 cannot import {module} (pip install {module})");
-    }
-    ok
-}
-
 #[test]
 fn the_mcap_log_reads_back_in_foxgloves_reader_with_every_topic_and_count() {
     if !python_with("mcap") {

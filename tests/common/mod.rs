@@ -89,3 +89,84 @@ pub fn angle_deg(a: &serde_json::Value, b: &serde_json::Value) -> f64 {
 pub fn quantile(v: &[f64], p: f64) -> f64 {
     seadock_core::stats::quantile(v, p).expect("values to summarise")
 }
+
+/// Whether FFmpeg is here to run a test; panics if it must be (as `.ci/run`
+/// says with `SEADOCK_REQUIRE_FFMPEG`), otherwise prints why it skips.
+pub fn ffmpeg_here() -> bool {
+    if seadock_io::ffmpeg::available() {
+        return true;
+    }
+    assert!(
+        std::env::var_os("SEADOCK_REQUIRE_FFMPEG").is_none(),
+        "ffmpeg is not installed, and SEADOCK_REQUIRE_FFMPEG is set"
+    );
+    eprintln!("skipped: ffmpeg is not installed (SEADOCK_REQUIRE_FFMPEG makes this a failure)");
+    false
+}
+
+/// Runs FFmpeg quietly with `args`, asserting success.
+pub fn ffmpeg(args: &[&str]) {
+    let out = Command::new("ffmpeg")
+        .args(["-hide_banner", "-loglevel", "error", "-y"])
+        .args(args)
+        .output()
+        .expect("ffmpeg runs");
+    assert!(
+        out.status.success(),
+        "ffmpeg {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// Encodes the image sequences `left` and `right` (FFmpeg patterns such as
+/// `dir/left/%06d.png`) side by side into `out` at 30 fps, as a vehicle's
+/// camera sends it: H.264, no B-frames, a key frame every 10.
+pub fn encode_side_by_side(left: &str, right: &str, out: &str) {
+    ffmpeg(&[
+        "-framerate",
+        "30",
+        "-i",
+        left,
+        "-framerate",
+        "30",
+        "-i",
+        right,
+        "-filter_complex",
+        "hstack",
+        "-c:v",
+        "libx264",
+        "-bf",
+        "0",
+        "-g",
+        "10",
+        "-pix_fmt",
+        "yuv420p",
+        out,
+    ]);
+}
+
+/// Whether `python3` can import `module`; panics if it must (as `.ci/run`
+/// says with `SEADOCK_REQUIRE_PYTHON`), otherwise prints why it skips.
+pub fn python_with(module: &str) -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", &format!("import {module}")])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        assert!(
+            std::env::var_os("SEADOCK_REQUIRE_PYTHON").is_none(),
+            "python3 cannot import {module}, and SEADOCK_REQUIRE_PYTHON is set"
+        );
+        eprintln!("skipped: python3 cannot import {module} (pip install {module})");
+    }
+    ok
+}
+
+/// A UDP port free on loopback now.
+pub fn free_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .expect("a loopback socket")
+        .local_addr()
+        .expect("its address")
+        .port()
+}

@@ -1,6 +1,7 @@
 //! Fuzzed parsers, as bounded property tests: every reader of outside input
 //! (OpenCV FileStorage YAML, ROS camera_info, the rig and marker TOML,
-//! PNG/JPEG images, the sweep's CSV files read by `--resume` and `merge`)
+//! PNG/JPEG images, the sweep's CSV files read by `--resume` and `merge`,
+//! the MAVLink frames the vehicle sends the link)
 //! is fed seeded mutations of a corpus of real files (`tests/fuzz-corpus/`)
 //! and must return a `Result`, never panic, with every error on one line.
 //!
@@ -312,5 +313,113 @@ fn sweep_csv_files() {
     let path = Path::new("budget.csv");
     fuzz("sweep-budget", corpus("sweep", &["budget.csv"]), |b| {
         parse_budget(path, b).map(drop).map_err(|e| e.to_string())
+    });
+}
+
+/// What a vehicle sends the link, frame by frame: the seed
+/// `tests/fuzz-corpus/mavlink/vehicle.bin` (`SEADOCK_BLESS=1` rewrites it).
+/// An ArduSub heartbeat (armed, mode 19), its attitude and battery, a ground
+/// station's heartbeat (mode 4, to be ignored), seadock's own heartbeat
+/// echoed back (to be ignored), a MAVLink 1 frame and a frame with a broken
+/// checksum, with line noise between frames.
+fn vehicle_stream() -> Vec<u8> {
+    use mavlink::ardupilotmega::{
+        ATTITUDE_DATA, HEARTBEAT_DATA, MavAutopilot, MavMessage, MavModeFlag, MavState, MavType,
+        SYS_STATUS_DATA,
+    };
+    use mavlink::{MavHeader, write_v1_msg, write_v2_msg};
+    let header = |system_id, component_id, sequence| MavHeader {
+        system_id,
+        component_id,
+        sequence,
+    };
+    let heartbeat = |mavtype, autopilot, base_mode, custom_mode| {
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode,
+            mavtype,
+            autopilot,
+            base_mode,
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        })
+    };
+    let vehicle = heartbeat(
+        MavType::MAV_TYPE_SUBMARINE,
+        MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED | MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+        19,
+    );
+    let gcs = heartbeat(
+        MavType::MAV_TYPE_GCS,
+        MavAutopilot::MAV_AUTOPILOT_INVALID,
+        MavModeFlag::empty(),
+        4,
+    );
+    let attitude = MavMessage::ATTITUDE(ATTITUDE_DATA {
+        time_boot_ms: 123_456,
+        roll: 0.05,
+        pitch: -0.1,
+        yaw: 1.5,
+        rollspeed: 0.0,
+        pitchspeed: 0.0,
+        yawspeed: 0.01,
+    });
+    let battery = MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+        voltage_battery: 15_800,
+        ..Default::default()
+    });
+    let mut out = Vec::new();
+    write_v2_msg(&mut out, header(1, 1, 0), &vehicle).unwrap();
+    out.extend_from_slice(b"\x00\xfd\x55 noise");
+    write_v2_msg(&mut out, header(1, 1, 1), &attitude).unwrap();
+    write_v2_msg(&mut out, header(1, 1, 2), &battery).unwrap();
+    write_v2_msg(&mut out, header(255, 190, 0), &gcs).unwrap();
+    write_v2_msg(&mut out, header(1, 191, 7), &seadock_io::mavlink_link::heartbeat()).unwrap();
+    write_v1_msg(&mut out, header(1, 1, 3), &vehicle).unwrap();
+    let mut broken = Vec::new();
+    write_v2_msg(&mut broken, header(1, 1, 4), &gcs).unwrap();
+    let last = broken.len() - 1;
+    broken[last] ^= 0xff;
+    out.extend_from_slice(&broken);
+    out
+}
+
+/// The vehicle's state after the link's reader has taken in every frame of
+/// `bytes`, parsed as the link's MAVLink 2 connection parses them.
+fn read_vehicle(bytes: &[u8]) -> seadock_io::mavlink_link::VehicleState {
+    use mavlink::ardupilotmega::MavMessage;
+    use mavlink::error::MessageReadError;
+    use mavlink::{MavlinkVersion, peek_reader::PeekReader, read_versioned_msg};
+    let mut reader = PeekReader::new(bytes);
+    let mut vehicle = seadock_io::mavlink_link::VehicleState::default();
+    let now = std::time::Instant::now();
+    loop {
+        match read_versioned_msg::<MavMessage, _>(&mut reader, MavlinkVersion::V2) {
+            Ok((header, message)) => vehicle.observe((1, 191), &header, &message, now),
+            Err(MessageReadError::Io(_)) => return vehicle,
+            Err(_) => {}
+        }
+    }
+}
+
+#[test]
+fn mavlink_vehicle_stream() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz-corpus/mavlink/vehicle.bin");
+    if std::env::var_os("SEADOCK_BLESS").is_some() {
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, vehicle_stream()).unwrap();
+    }
+    let seeds = corpus("mavlink", &["vehicle.bin"]);
+    assert_eq!(seeds[0].1, vehicle_stream(), "{} is stale", path.display());
+    // The seed itself: the vehicle's heartbeat, attitude and battery taken
+    // in; the ground station's heartbeat and seadock's own echo ignored.
+    let v = read_vehicle(&seeds[0].1);
+    assert!(v.last_heartbeat.is_some() && v.armed);
+    assert_eq!(v.mode, 19);
+    assert_eq!(v.attitude_rad, Some([0.05, -0.1, 1.5]));
+    assert_eq!(v.battery_mv, Some(15_800));
+    fuzz("mavlink", seeds, |b| {
+        read_vehicle(b);
+        Ok(())
     });
 }

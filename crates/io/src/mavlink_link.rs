@@ -106,6 +106,43 @@ pub struct VehicleState {
     pub battery_mv: Option<u16>,
 }
 
+impl VehicleState {
+    /// Takes in one message as the link's reader received it (the header and
+    /// message the mavlink crate parsed from the vehicle's bytes) at `now`.
+    /// Messages from `own` (seadock's system and component ids: its own
+    /// echoes) are ignored, as are heartbeats that are not a vehicle's.
+    pub fn observe(
+        &mut self,
+        own: (u8, u8),
+        header: &MavHeader,
+        message: &MavMessage,
+        now: Instant,
+    ) {
+        if (header.system_id, header.component_id) == own {
+            return;
+        }
+        match message {
+            // Only a vehicle's heartbeat: not a ground station's, not
+            // another companion's.
+            MavMessage::HEARTBEAT(h)
+                if h.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
+                    && h.mavtype != MavType::MAV_TYPE_GCS =>
+            {
+                self.last_heartbeat = Some(now);
+                self.mode = h.custom_mode;
+                self.armed = h
+                    .base_mode
+                    .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+            }
+            MavMessage::ATTITUDE(ATTITUDE_DATA {
+                roll, pitch, yaw, ..
+            }) => self.attitude_rad = Some([*roll, *pitch, *yaw]),
+            MavMessage::SYS_STATUS(s) => self.battery_mv = Some(s.voltage_battery),
+            _ => {}
+        }
+    }
+}
+
 /// The paper's four thruster voltages, Eqs. (2)–(5): 0–5 V, 2.5 V neutral.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ThrusterVolts {
@@ -261,29 +298,7 @@ impl Link {
                     std::thread::sleep(Duration::from_millis(5));
                     continue;
                 };
-                if (header.system_id, header.component_id) == own {
-                    continue;
-                }
-                let mut v = lock(&vehicle);
-                match message {
-                    // Only a vehicle's heartbeat: not a ground station's, not
-                    // another companion's.
-                    MavMessage::HEARTBEAT(h)
-                        if h.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
-                            && h.mavtype != MavType::MAV_TYPE_GCS =>
-                    {
-                        v.last_heartbeat = Some(Instant::now());
-                        v.mode = h.custom_mode;
-                        v.armed = h
-                            .base_mode
-                            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
-                    }
-                    MavMessage::ATTITUDE(ATTITUDE_DATA {
-                        roll, pitch, yaw, ..
-                    }) => v.attitude_rad = Some([roll, pitch, yaw]),
-                    MavMessage::SYS_STATUS(s) => v.battery_mv = Some(s.voltage_battery),
-                    _ => {}
-                }
+                lock(&vehicle).observe(own, &header, &message, Instant::now());
             }
         });
     }

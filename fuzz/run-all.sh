@@ -3,13 +3,15 @@
 # prints the table of the README ("Bad input, interruptions and deadlines").
 #
 #   fuzz/run-all.sh [RUNS] [TARGET...]     (RUNS defaults to 10000000)
+#   FUZZ_SECONDS=600 fuzz/run-all.sh ...   (also stop each target after 600 s)
 #
 # Needs a nightly toolchain and cargo-fuzz (`cargo install cargo-fuzz`).
 # Each target's corpus, fuzz/corpus/TARGET/, is seeded from the real files
 # of tests/fuzz-corpus/ (the CI property test's seeds) and keeps what
 # libFuzzer adds; crashes go to fuzz/artifacts/TARGET/, logs to fuzz/runs/.
 # Built without a sanitizer (`-s none`: the parsers are safe Rust, and a
-# sanitizer halves the speed) but with overflow checks and debug assertions.
+# sanitizer halves the speed) but with overflow checks and debug assertions;
+# the sweep_* targets into fuzz/target-csv/ with csv_core uninstrumented.
 set -euo pipefail
 cd "$(dirname "$0")"
 runs=${1:-10000000}
@@ -60,7 +62,17 @@ dict() {
 }
 
 nice -n 19 cargo +nightly fuzz build -s none >&2
-bin=target/x86_64-unknown-linux-gnu/release
+# The sweep targets again, csv_core uninstrumented (see rustc-no-sancov.sh).
+for t in sweep_trials sweep_timings sweep_budget; do
+  RUSTC_WRAPPER=$PWD/rustc-no-sancov.sh NO_SANCOV_CRATES=csv_core \
+    nice -n 19 cargo +nightly fuzz build -s none --target-dir target-csv "$t" >&2
+done
+bin() {
+  case $1 in
+    sweep_*) echo target-csv/x86_64-unknown-linux-gnu/release/"$1" ;;
+    *) echo target/x86_64-unknown-linux-gnu/release/"$1" ;;
+  esac
+}
 mkdir -p runs
 echo "| target | inputs | exec/s | wall s | cov | ft | corpus | peak RSS MB | crashes/timeouts/OOMs |"
 echo "|---|---:|---:|---:|---:|---:|---:|---:|---|"
@@ -70,9 +82,9 @@ for t in "${targets[@]}"; do
   log=runs/$t.log
   start=$(date +%s)
   status=0
-  nice -n 19 "$bin/$t" corpus/"$t" -runs="$runs" -max_len="$(max_len "$t")" \
+  nice -n 19 "$(bin "$t")" corpus/"$t" -runs="$runs" -max_len="$(max_len "$t")" \
     -rss_limit_mb=2048 -timeout=10 -dict="$(dict "$t")" -print_final_stats=1 \
-    -artifact_prefix=artifacts/"$t"/ 2> "$log" || status=$?
+    -artifact_prefix=artifacts/"$t"/ -max_total_time="${FUZZ_SECONDS:-0}" 2> "$log" || status=$?
   wall=$(( $(date +%s) - start ))
   stat() { sed -n "s/^stat::$1: *//p" "$log" | tail -1; }
   last=$(grep -E '^#[0-9]+' "$log" | tail -1)

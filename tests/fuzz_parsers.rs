@@ -374,7 +374,12 @@ fn vehicle_stream() -> Vec<u8> {
     write_v2_msg(&mut out, header(1, 1, 1), &attitude).unwrap();
     write_v2_msg(&mut out, header(1, 1, 2), &battery).unwrap();
     write_v2_msg(&mut out, header(255, 190, 0), &gcs).unwrap();
-    write_v2_msg(&mut out, header(1, 191, 7), &seadock_io::mavlink_link::heartbeat()).unwrap();
+    write_v2_msg(
+        &mut out,
+        header(1, 191, 7),
+        &seadock_io::mavlink_link::heartbeat(),
+    )
+    .unwrap();
     write_v1_msg(&mut out, header(1, 1, 3), &vehicle).unwrap();
     let mut broken = Vec::new();
     write_v2_msg(&mut broken, header(1, 1, 4), &gcs).unwrap();

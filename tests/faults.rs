@@ -12,9 +12,10 @@
 //! comes back, and reads the health from its JSON lines and its CSV.
 //!
 //! For the dock loop: a pose that goes stale while servoing, or a camera
-//! that goes black, leaves the thrusters neutral from the next period on
-//! (the estimate of frame k acts in period k + 1), and the telemetry names
-//! the camera's fault.
+//! that goes black, saturated or frozen, leaves the thrusters neutral from
+//! the next period on (the estimate of frame k acts in period k + 1), the
+//! telemetry names the camera's fault, and servoing resumes after it; an
+//! exposure step is no fault and servoing goes on through it.
 //!
 //! The scenes vary (clear water, 3 FTU and Jerlov coastal water, different
 //! poses and noise seeds) so that nothing is tuned to one image.
@@ -641,14 +642,15 @@ fn the_dock_loop_is_neutral_within_one_period_of_a_stale_pose() {
     );
 }
 
-/// The rendered sensor with the left camera dead (black) during periods
-/// `dead`.
-struct DeadCamera {
+/// The rendered sensor with a camera fault during periods `during`.
+struct FaultyCamera {
     sensor: RenderedSensor,
-    dead: std::ops::Range<u64>,
+    fault: Fault,
+    during: std::ops::Range<u64>,
+    previous_left: Option<image::RgbImage>,
 }
 
-impl PoseSensor for DeadCamera {
+impl PoseSensor for FaultyCamera {
     fn observe(
         &mut self,
         period: u64,
@@ -656,15 +658,29 @@ impl PoseSensor for DeadCamera {
         view: &View,
     ) -> seadock_dock::Result<Observation> {
         let mut pair = self.sensor.render(period, truth, view)?;
-        if self.dead.contains(&period) {
-            pair.left.pixels_mut().for_each(|p| p.0 = [0; 3]);
+        if self.during.contains(&period) {
+            match self.fault {
+                Fault::LeftBlack => pair.left.pixels_mut().for_each(|p| p.0 = [0; 3]),
+                Fault::RightSaturated => pair.right.pixels_mut().for_each(|p| p.0 = [255; 3]),
+                Fault::LeftFrozen => pair.left = self.previous_left.clone().unwrap(),
+                Fault::Exposure(e) => {
+                    for image in [&mut pair.left, &mut pair.right] {
+                        image.pixels_mut().for_each(|p| {
+                            p.0 = p.0.map(|c| (c as f32 * e).round().min(255.0) as u8)
+                        });
+                    }
+                }
+                Fault::None | Fault::Hidden => {}
+            }
         }
+        self.previous_left = Some(pair.left.clone());
         self.sensor.estimate(period, &pair)
     }
 }
 
-#[test]
-fn the_dock_loop_with_a_dead_camera_is_neutral_and_logs_it() {
+/// A docking in Jerlov II water from 700 mm, servoing by period 45, with
+/// `fault` during periods 45..60.
+fn dock_with(fault: Fault) -> Vec<seadock_dock::telemetry::TelemetryRow> {
     let mut config = DockConfig {
         seed: 8,
         timeout_s: 4.0,
@@ -679,32 +695,81 @@ fn the_dock_loop_with_a_dead_camera_is_neutral_and_logs_it() {
         depth_mm: 30.0,
         heading_deg: 4.0,
     };
-    let dead = 45..60;
-    let mut sensor = DeadCamera {
+    let mut sensor = FaultyCamera {
         sensor: RenderedSensor::new(&config).unwrap(),
-        dead: dead.clone(),
+        fault,
+        during: DOCK_FAULT,
+        previous_left: None,
     };
     let mut sink = Collect::default();
     run(&config, &mut sensor, &mut sink, &mut |_| {}).unwrap();
-    let rows = &sink.rows;
-    let (from, to) = (dead.start as usize, dead.end as usize);
-    assert!(rows.len() > to + 6, "{} periods", rows.len());
-    assert!(
-        moving(&rows[from]) && ["servo", "docking"].contains(&rows[from].stage),
-        "servoing before the fault: {:?}",
-        rows[from]
-    );
+    sink.rows
+}
+
+/// When [`dock_with`]'s fault lasts.
+const DOCK_FAULT: std::ops::Range<u64> = 45..60;
+
+#[test]
+fn the_dock_loop_with_a_camera_black_saturated_or_frozen_is_neutral_and_logs_it() {
+    for (fault, left, right) in [
+        (Fault::LeftBlack, "black", ""),
+        (Fault::RightSaturated, "", "saturated"),
+        (Fault::LeftFrozen, "frozen", ""),
+    ] {
+        let rows = dock_with(fault);
+        let (from, to) = (DOCK_FAULT.start as usize, DOCK_FAULT.end as usize);
+        assert!(rows.len() > to + 6, "{fault:?}: {} periods", rows.len());
+        assert!(
+            moving(&rows[from]) && ["servo", "docking"].contains(&rows[from].stage),
+            "{fault:?}: servoing before the fault: {:?}",
+            rows[from]
+        );
+        for (k, row) in rows.iter().enumerate().take(to).skip(from) {
+            assert_eq!(
+                (row.left_camera_fault, row.right_camera_fault, row.detected),
+                (left, right, false),
+                "{fault:?}: period {k}"
+            );
+            // No pose used: neutral from the next period on.
+            assert!(
+                !moving(&rows[k + 1]),
+                "{fault:?}: period {}: {:?}",
+                k + 1,
+                rows[k + 1]
+            );
+        }
+        assert_eq!(rows[from].health, "degraded", "{fault:?}");
+        assert!(
+            rows[from..to].iter().any(|r| r.health == "stale"),
+            "{fault:?}"
+        );
+        assert!(
+            rows[to..]
+                .iter()
+                .all(|r| r.left_camera_fault.is_empty() && r.right_camera_fault.is_empty()),
+            "{fault:?}"
+        );
+        assert!(
+            (to..to + 6).any(|k| moving(&rows[k])),
+            "{fault:?}: servoing again"
+        );
+    }
+}
+
+#[test]
+fn the_dock_loop_servos_through_an_exposure_step() {
+    // Half the light for half a second: not a camera fault, the pose stays
+    // in use (degraded at worst), the thrusters keep working.
+    let rows = dock_with(Fault::Exposure(0.5));
+    let (from, to) = (DOCK_FAULT.start as usize, DOCK_FAULT.end as usize);
     for (k, row) in rows.iter().enumerate().take(to).skip(from) {
-        assert_eq!(
-            (row.left_camera_fault, row.right_camera_fault, row.detected),
-            ("black", "", false),
+        assert!(
+            row.left_camera_fault.is_empty() && row.right_camera_fault.is_empty(),
             "period {k}"
         );
-        // No pose used: neutral from the next period on.
-        assert!(!moving(&rows[k + 1]), "period {}: {:?}", k + 1, rows[k + 1]);
+        assert_ne!(row.health, "stale", "period {k}: {row:?}");
     }
-    assert_eq!(rows[from].health, "degraded");
-    assert!(rows[from..to].iter().any(|r| r.health == "stale"));
-    assert!(rows[to..].iter().all(|r| r.left_camera_fault.is_empty()));
-    assert!((to..to + 6).any(|k| moving(&rows[k])), "servoing again");
+    let used = rows[from..to].iter().filter(|r| r.detected).count();
+    assert!(used >= 12, "the pose used in {used} of 15 periods");
+    assert!(rows[from + 1..=to].iter().filter(|r| moving(r)).count() >= 12);
 }

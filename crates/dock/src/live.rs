@@ -667,4 +667,85 @@ mod tests {
             (LiveEnd::Interrupted, 0, 1)
         );
     }
+
+    #[test]
+    fn a_cpu_stall_and_clock_jumps_neither_stop_nor_upset_the_servoing() {
+        // The marker seen throughout, 700 mm ahead and to starboard; the
+        // frames' clock: 30 fps, a stall of 0.3 s before frame 10, a jump
+        // of +10 s before frame 14 and one of -20 s before frame 18.
+        let mut config = DockConfig::default();
+        config.scenario.water = seadock_sim::WaterConfig::default();
+        let sensor = RenderedSensor::new(&config).unwrap();
+        let pose = MarkerPose::from_parts(
+            Vector3::new(700.0, 40.0, 10.0),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, 3f64.to_radians()),
+        );
+        let view = View {
+            down: [0.0, 0.0, 1.0],
+            depth_mm: 1000.0,
+        };
+        let mut t = 0.0;
+        let frames: Vec<_> = (0..24u64)
+            .map(|k| {
+                t += match k {
+                    0 => 0.0,
+                    10 => 0.3,
+                    14 => 10.0,
+                    18 => -20.0,
+                    _ => 1.0 / 30.0,
+                };
+                let pair = sensor.render(k, &pose, &view)?;
+                Ok::<_, DockError>(SequenceFrame {
+                    index: k as usize,
+                    t_s: t,
+                    left: pair.left,
+                    right: pair.right,
+                    truth: None,
+                })
+            })
+            .collect();
+        let mut source = Frames::new(frames.into_iter());
+        let solver = RmGa::new(config.estimator.ga, SearchSpace::default(), 4).unwrap();
+        let mut estimator = PoseEstimator::new(
+            config.rig(),
+            MarkerModel::default(),
+            EstimatorConfig::default(),
+            solver,
+        )
+        .unwrap();
+        let (mut sink, mut telemetry) = (Recorded::default(), Collect::default());
+        let logs = LiveLogs {
+            telemetry: &mut telemetry,
+            latency: None,
+            overlay: None,
+        };
+        let live = LiveConfig {
+            generations: 40,
+            ..LiveConfig::default()
+        };
+        let outcome = run_live(
+            &live,
+            &config.vehicle,
+            config.thrusters,
+            &mut estimator,
+            &mut source,
+            &mut sink,
+            logs,
+            &AtomicBool::new(false),
+        )
+        .unwrap();
+        assert_eq!((outcome.end, outcome.frames), (LiveEnd::SourceEnded, 24));
+        // Servoing from the warm-up on, through the stall and both jumps:
+        // every command in range, toward the marker, none stale.
+        let rows = &telemetry.rows;
+        for (k, (row, sent)) in rows.iter().zip(&sink.sent).enumerate().skip(4) {
+            assert_ne!(row.health, "stale", "frame {k}: {row:?}");
+            let v = sent.0.unwrap_or_else(|| panic!("frame {k}: no command"));
+            assert!(
+                v.0.iter().all(|x| x.is_finite() && (0.0..=5.0).contains(x)),
+                "frame {k}: {v:?}"
+            );
+            assert!(v.0[0] < 2.5, "frame {k}: forward, {v:?}");
+        }
+    }
 }

@@ -540,10 +540,14 @@ mod tests {
         }
     }
 
-    #[test]
-    fn neutral_while_warming_up_servo_when_healthy_neutral_from_the_frame_the_marker_hides() {
-        // The marker 700 mm ahead, 40 mm to starboard, turned 3°: frames
-        // 0-11 see it, 12-17 do not, at 30 fps.
+    /// The marker 700 mm ahead, 40 mm to starboard, turned 3°, in clear
+    /// water: `n` frames stamped `t_s[k]`, the marker hidden from frame
+    /// `hide_from` on.
+    fn frames(
+        n: usize,
+        hide_from: usize,
+        t_s: &[f64],
+    ) -> Frames<std::vec::IntoIter<Result<SequenceFrame>>> {
         let mut config = DockConfig::default();
         config.scenario.water = seadock_sim::WaterConfig::default();
         let seen = RenderedSensor::new(&config).unwrap();
@@ -557,21 +561,37 @@ mod tests {
             down: [0.0, 0.0, 1.0],
             depth_mm: 1000.0,
         };
-        let frames: Vec<_> = (0..18u64)
+        let frames: Vec<_> = (0..n)
             .map(|k| {
-                let sensor = if k < 12 { &seen } else { &hidden };
-                let pair = sensor.render(k, &pose, &view)?;
-                Ok::<_, DockError>(SequenceFrame {
-                    index: k as usize,
-                    t_s: k as f64 / 30.0,
+                let sensor = if k < hide_from { &seen } else { &hidden };
+                let pair = sensor.render(k as u64, &pose, &view)?;
+                Ok(SequenceFrame {
+                    index: k,
+                    t_s: t_s[k],
                     left: pair.left,
                     right: pair.right,
                     truth: None,
                 })
             })
             .collect();
-        let mut source = Frames::new(frames.into_iter());
-        let solver = RmGa::new(config.estimator.ga, SearchSpace::default(), 3).unwrap();
+        Frames::new(frames.into_iter())
+    }
+
+    /// Runs the live loop (RM-GA seeded `seed`, 40 generations a frame) on
+    /// `source` into `sink` and `logs`.
+    fn run<S>(
+        seed: u64,
+        source: &mut S,
+        sink: &mut Recorded,
+        logs: LiveLogs<'_>,
+        stop: &AtomicBool,
+    ) -> LiveOutcome
+    where
+        S: FrameSource,
+        S::Error: Into<DockError>,
+    {
+        let config = DockConfig::default();
+        let solver = RmGa::new(config.estimator.ga, SearchSpace::default(), seed).unwrap();
         let mut estimator = PoseEstimator::new(
             config.rig(),
             MarkerModel::default(),
@@ -579,9 +599,31 @@ mod tests {
             solver,
         )
         .unwrap();
+        let live = LiveConfig {
+            generations: 40,
+            ..LiveConfig::default()
+        };
+        run_live(
+            &live,
+            &config.vehicle,
+            config.thrusters,
+            &mut estimator,
+            source,
+            sink,
+            logs,
+            stop,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn neutral_while_warming_up_servo_when_healthy_neutral_from_the_frame_the_marker_hides() {
+        // Frames 0-11 see the marker, 12-17 do not, at 30 fps.
+        let clock: Vec<f64> = (0..18).map(|k| k as f64 / 30.0).collect();
+        let mut source = frames(18, 12, &clock);
         let (mut sink, mut telemetry) = (Recorded::default(), Collect::default());
         let dir = tempfile::tempdir().unwrap();
-        let drawer = Overlay::new(config.rig(), MarkerModel::default());
+        let drawer = Overlay::new(DockConfig::default().rig(), MarkerModel::default());
         let mut writer =
             OverlayWriter::create(None, Some(dir.path()), drawer.size(), 30.0).unwrap();
         let logs = LiveLogs {
@@ -590,21 +632,7 @@ mod tests {
             overlay: Some((&drawer, &mut writer)),
         };
         let stop = AtomicBool::new(false);
-        let live = LiveConfig {
-            generations: 40,
-            ..LiveConfig::default()
-        };
-        let outcome = run_live(
-            &live,
-            &config.vehicle,
-            config.thrusters,
-            &mut estimator,
-            &mut source,
-            &mut sink,
-            logs,
-            &stop,
-        )
-        .unwrap();
+        let outcome = run(3, &mut source, &mut sink, logs, &stop);
         assert_eq!(
             (outcome.end, outcome.frames, sink.finished),
             (LiveEnd::SourceEnded, 18, 1)
@@ -651,17 +679,7 @@ mod tests {
             latency: None,
             overlay: None,
         };
-        let outcome = run_live(
-            &live,
-            &config.vehicle,
-            config.thrusters,
-            &mut estimator,
-            &mut none,
-            &mut sink,
-            logs,
-            &stop,
-        )
-        .unwrap();
+        let outcome = run(3, &mut none, &mut sink, logs, &stop);
         assert_eq!(
             (outcome.end, sink.sent.len(), sink.finished),
             (LiveEnd::Interrupted, 0, 1)
@@ -670,22 +688,11 @@ mod tests {
 
     #[test]
     fn a_cpu_stall_and_clock_jumps_neither_stop_nor_upset_the_servoing() {
-        // The marker seen throughout, 700 mm ahead and to starboard; the
-        // frames' clock: 30 fps, a stall of 0.3 s before frame 10, a jump
-        // of +10 s before frame 14 and one of -20 s before frame 18.
-        let mut config = DockConfig::default();
-        config.scenario.water = seadock_sim::WaterConfig::default();
-        let sensor = RenderedSensor::new(&config).unwrap();
-        let pose = MarkerPose::from_parts(
-            Vector3::new(700.0, 40.0, 10.0),
-            UnitQuaternion::from_euler_angles(0.0, 0.0, 3f64.to_radians()),
-        );
-        let view = View {
-            down: [0.0, 0.0, 1.0],
-            depth_mm: 1000.0,
-        };
+        // The marker seen throughout; the frames' clock: 30 fps, a stall of
+        // 0.3 s before frame 10, a jump of +10 s before frame 14 and one of
+        // -20 s before frame 18.
         let mut t = 0.0;
-        let frames: Vec<_> = (0..24u64)
+        let clock: Vec<f64> = (0..24)
             .map(|k| {
                 t += match k {
                     0 => 0.0,
@@ -694,46 +701,17 @@ mod tests {
                     18 => -20.0,
                     _ => 1.0 / 30.0,
                 };
-                let pair = sensor.render(k, &pose, &view)?;
-                Ok::<_, DockError>(SequenceFrame {
-                    index: k as usize,
-                    t_s: t,
-                    left: pair.left,
-                    right: pair.right,
-                    truth: None,
-                })
+                t
             })
             .collect();
-        let mut source = Frames::new(frames.into_iter());
-        let solver = RmGa::new(config.estimator.ga, SearchSpace::default(), 4).unwrap();
-        let mut estimator = PoseEstimator::new(
-            config.rig(),
-            MarkerModel::default(),
-            EstimatorConfig::default(),
-            solver,
-        )
-        .unwrap();
+        let mut source = frames(24, 24, &clock);
         let (mut sink, mut telemetry) = (Recorded::default(), Collect::default());
         let logs = LiveLogs {
             telemetry: &mut telemetry,
             latency: None,
             overlay: None,
         };
-        let live = LiveConfig {
-            generations: 40,
-            ..LiveConfig::default()
-        };
-        let outcome = run_live(
-            &live,
-            &config.vehicle,
-            config.thrusters,
-            &mut estimator,
-            &mut source,
-            &mut sink,
-            logs,
-            &AtomicBool::new(false),
-        )
-        .unwrap();
+        let outcome = run(4, &mut source, &mut sink, logs, &AtomicBool::new(false));
         assert_eq!((outcome.end, outcome.frames), (LiveEnd::SourceEnded, 24));
         // Servoing from the warm-up on, through the stall and both jumps:
         // every command in range, toward the marker, none stale.

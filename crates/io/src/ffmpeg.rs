@@ -412,7 +412,8 @@ impl Encoder {
     /// `.mp4`, `.mkv`, …) from `size` frames at `fps`, in H.264 (yuv420p, so
     /// that every player opens it).
     pub fn create(path: &Path, size: (u32, u32), fps: f64) -> Result<Encoder, VideoError> {
-        let mut child = Command::new(program())
+        let mut command = Command::new(program());
+        command
             .args(["-hide_banner", "-nostats", "-loglevel", "error", "-y"])
             .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-s"])
             .arg(format!("{}x{}", size.0, size.1))
@@ -422,23 +423,8 @@ impl Encoder {
             .args(["-crf", "20", "-pix_fmt", "yuv420p"])
             // H.264 in yuv420p needs even sizes.
             .args(["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"])
-            .arg(path)
-            .stdin(Stdio::piped())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .map_err(|source| VideoError::Spawn {
-                program: program(),
-                source,
-            })?;
-        let stdin = child.stdin.take();
-        Ok(Encoder {
-            path: path.to_path_buf(),
-            child,
-            stdin,
-            size,
-            frames: 0,
-        })
+            .arg(path);
+        Encoder::spawn(command, path.to_path_buf(), size)
     }
 
     /// Starts FFmpeg streaming `size` frames live to `url` (e.g.
@@ -451,7 +437,8 @@ impl Encoder {
     /// [`StreamClock::Sender`] takes as its capture time.
     pub fn stream(url: &str, size: (u32, u32), fps: f64) -> Result<Encoder, VideoError> {
         let gop = (fps / 2.0).round().max(1.0);
-        let mut child = Command::new(program())
+        let mut command = Command::new(program());
+        command
             .args(["-hide_banner", "-nostats", "-loglevel", "error", "-nostdin"])
             .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-s"])
             .arg(format!("{}x{}", size.0, size.1))
@@ -477,7 +464,14 @@ impl Encoder {
                 "-copyts",
             ])
             .args(["-muxdelay", "0", "-muxpreload", "0", "-flush_packets", "1"])
-            .args(["-f", "mpegts", url])
+            .args(["-f", "mpegts", url]);
+        Encoder::spawn(command, PathBuf::from(url), size)
+    }
+
+    /// Starts `command` (FFmpeg reading raw RGB frames of `size` on its
+    /// standard input) as the encoder of `path`.
+    fn spawn(mut command: Command, path: PathBuf, size: (u32, u32)) -> Result<Encoder, VideoError> {
+        let mut child = command
             .stdin(Stdio::piped())
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
@@ -488,7 +482,7 @@ impl Encoder {
             })?;
         let stdin = child.stdin.take();
         Ok(Encoder {
-            path: PathBuf::from(url),
+            path,
             child,
             stdin,
             size,

@@ -188,6 +188,9 @@ fn dock_over_mavlink_docks_the_simulated_vehicle_across_processes() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dk.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["docked"], true);
+    // The fields a simulated docking's summary has, as the contract names them.
+    assert_eq!(summary["stage"], "complete");
+    assert!(summary["time_s"].as_f64().unwrap() > 0.0 && summary["failure"].is_null());
     assert!(dk.join("telemetry.csv").is_file() && dk.join("genes.csv").is_file());
     // Every frame's capture time is the sender's: the whole latency from
     // the rendering to the command is measured, and it stays bounded.

@@ -442,6 +442,12 @@ fn live(args: &DockArgs, config: &DockConfig) -> Result<()> {
         "end": outcome.end.name(),
         "docked": outcome.end == seadock_dock::live::LiveEnd::Docked,
         "stage": outcome.stage.name(),
+        // The contract's fields of a simulated docking's summary.
+        "time_s": outcome.t_s,
+        "failure": match outcome.end {
+            seadock_dock::live::LiveEnd::Aborted(f) => Some(f.name()),
+            _ => None,
+        },
         "t_s": outcome.t_s,
         "frames": outcome.frames,
         "commanded": outcome.commanded,

@@ -34,8 +34,9 @@
 
 use image::RgbImage;
 
-use super::HueClassMap;
 use super::classify::{hue_deg, within};
+use super::flat::{FlatMeans, box_side, noise_levels};
+use super::{HueClassMap, Labeller};
 use crate::marker::MarkerModel;
 
 /// Cells of the background grid along the image's longer side.
@@ -56,6 +57,17 @@ pub const MIN_RELATIVE_SATURATION: f32 = 0.12;
 const DARK_VALUE: f32 = 0.2;
 /// The saturation below which a dark pixel counts as grey.
 const DARK_SATURATION: f32 = 0.15;
+/// How many standard deviations of a flat box's mean its difference from
+/// the background must reach in some channel.
+const FLAT_DIFFERENCE_SIGMAS: f32 = 4.0;
+/// How many standard deviations of a flat box's corrected saturation (from
+/// the sensor noise) a ball's must reach.
+const FLAT_SATURATION_SIGMAS: f32 = 5.0;
+/// The lowest corrected saturation of a flat box that counts as a colour:
+/// below it, a panel's stain or the background's own gradient.
+const MIN_FLAT_SATURATION: f32 = 0.07;
+/// The share of a blurred blob's peak saturation at which its outline lies.
+const HALO_SHARE: f32 = 0.5;
 
 /// Classifies pixels by their colour relative to the local background.
 ///
@@ -117,50 +129,175 @@ impl BackgroundClassifier {
         let background = Background::of(image);
         let (w, h) = (image.width() as usize, image.height() as usize);
         let pixels = image.as_raw();
-        // First pass: every pixel's corrected hue and saturation, quantised
-        // (hue in 2° steps, saturation in 1/255), and the frame's histogram
-        // of saturations; 255 marks a pixel too close to the background.
-        let mut corrected = vec![(0u8, 255u8); w * h];
-        let mut histogram = [0u32; 256];
+        let noise = noise_levels(image);
+        let side = box_side(image.width(), image.height());
+        let mut flat = FlatMeans::new(image, side, noise);
+        // A box's mean is `side` times less noisy than a pixel: so much less
+        // contrast and saturation stand out from the noise there.
+        let flat_difference: [f32; 3] =
+            std::array::from_fn(|k| (FLAT_DIFFERENCE_SIGMAS * noise[k] / side as f32).max(1.0));
+        let darkest = background.darkest();
+        let flat_floor = (0..3)
+            .map(|k| noise[k] / side as f32 / (darkest[k] + DARK_OFFSET_LEVELS))
+            .fold(0.0, f32::max)
+            * FLAT_SATURATION_SIGMAS
+            * std::f32::consts::SQRT_2;
+        let flat_floor = flat_floor.max(MIN_FLAT_SATURATION);
+        // First pass: every pixel's own corrected colour and, where its box
+        // is flat, its box's; the frame's histograms of both saturations.
+        let mut corrected = vec![[Relative::NONE; 2]; w * h];
+        let mut flat_box = vec![false; w * h];
+        let mut histograms = [[0u32; 256]; 2];
         let mut row_background = vec![[0.0f32; 3]; w];
         let columns = background.columns(w);
         for y in 0..h {
             background.row(y, &columns, &mut row_background);
+            let means = flat.row(y);
             let src = &pixels[y * w * 3..(y + 1) * w * 3];
             let dst = &mut corrected[y * w..(y + 1) * w];
-            for ((d, px), bg) in dst.iter_mut().zip(src.chunks_exact(3)).zip(&row_background) {
-                let rgb = [px[0], px[1], px[2]];
-                if dark_grey(rgb) {
-                    histogram[0] += 1;
-                    continue;
-                }
-                if let Some((hue, saturation)) = relative_colour(rgb, *bg) {
-                    let s = (saturation * 254.0).round() as u8;
-                    *d = ((hue / 2.0) as u8 % 180, s);
-                    histogram[s as usize] += 1;
-                } else {
-                    histogram[0] += 1;
+            let flats = &mut flat_box[y * w..(y + 1) * w];
+            for ((((d, px), bg), mean), is_flat) in dst
+                .iter_mut()
+                .zip(src.chunks_exact(3))
+                .zip(&row_background)
+                .zip(means)
+                .zip(flats)
+            {
+                *is_flat = mean.is_some();
+                let own = [px[0], px[1], px[2]].map(f32::from);
+                d[0] = Relative::of(own, *bg, [MIN_DIFFERENCE_LEVELS; 3]);
+                histograms[0][d[0].histogram_bin()] += 1;
+                if let Some(m) = mean {
+                    d[1] = Relative::of(*m, *bg, flat_difference);
+                    histograms[1][d[1].histogram_bin()] += 1;
                 }
             }
         }
-        let median = median_level(&histogram) as f32 / 254.0;
-        let floor = (NOISE_FACTOR * median).max(MIN_RELATIVE_SATURATION);
-        let thresholds: Vec<u8> = self
-            .windows
-            .iter()
-            .map(|w| (floor.min(w.min_saturation) * 254.0).round() as u8)
-            .collect();
-        // Second pass: the hue windows at those saturations.
-        for (d, &(hue2, s)) in out.data.iter_mut().zip(&corrected) {
-            *d = 0;
-            if s == 255 {
-                continue;
+        let thresholds = |histogram: &[u32; 256], least: f32| -> Vec<u8> {
+            let median = median_level(histogram) as f32 / 254.0;
+            let floor = (NOISE_FACTOR * median).max(least);
+            self.windows
+                .iter()
+                .map(|w| (floor.min(w.min_saturation) * 254.0).round() as u8)
+                .collect()
+        };
+        let minima = [
+            thresholds(&histograms[0], MIN_RELATIVE_SATURATION),
+            thresholds(&histograms[1], flat_floor),
+        ];
+        // Second pass: the hue windows, on the box's mean where the box is
+        // flat (what the pixel alone shows there is the noise), else on the
+        // pixel's own colour; a class the pixel alone would not have had is
+        // marked as added, for the halo trimming.
+        let mut added = vec![false; w * h];
+        for (((d, c), add), &is_flat) in out
+            .data
+            .iter_mut()
+            .zip(&corrected)
+            .zip(&mut added)
+            .zip(&flat_box)
+        {
+            let own = self.bits(c[0], &minima[0]);
+            *d = own;
+            if is_flat {
+                *d = self.bits(c[1], &minima[1]);
+                *add = *d & !own != 0;
             }
-            let hue = hue2 as f32 * 2.0 + 1.0;
-            for (bit, (w, &min)) in self.windows.iter().zip(&thresholds).enumerate() {
-                let matched = within(hue, w.hue_deg, w.tolerance_deg) && s >= min;
-                *d |= (matched as u8) << bit;
-            }
+        }
+        trim_halos(out, &corrected, &added, self.windows.len());
+    }
+
+    /// The class bits of a corrected colour at the given minimum
+    /// saturations per ball.
+    fn bits(&self, c: Relative, minima: &[u8]) -> u8 {
+        if c.saturation == 255 {
+            return 0;
+        }
+        let hue = c.hue2 as f32 * 2.0 + 1.0;
+        let mut bits = 0;
+        for (bit, (w, &min)) in self.windows.iter().zip(minima).enumerate() {
+            let matched = within(hue, w.hue_deg, w.tolerance_deg) && c.saturation >= min;
+            bits |= (matched as u8) << bit;
+        }
+        bits
+    }
+}
+
+/// Cuts each blurred blob back to its outline. Forward scatter spreads a
+/// ball's colour beyond its edge, fading outward, and a threshold at the
+/// noise keeps all of that halo: a blob then ends where the halo sinks into
+/// the noise, outside the ball. A blurred step is at its edge where it has
+/// half its contrast, so within each blob the pixels that only their box's
+/// mean classified (`added`) with less than [`HALO_SHARE`] of the blob's
+/// peak saturation are dropped; what the pixels' own colours show stays as
+/// it is. The peak is read on the boxes' means where the boxes are flat (a
+/// single pixel's saturation there is mostly noise).
+fn trim_halos(out: &mut HueClassMap, corrected: &[[Relative; 2]], added: &[bool], balls: usize) {
+    let mut labeller = Labeller::default();
+    let mut cut = Vec::new();
+    // A pixel's saturation as classified: its own, or its box's if added.
+    let saturation = |i: usize| corrected[i][added[i] as usize].saturation;
+    // Its least noisy saturation: its box's where that has a colour.
+    let settled = |i: usize| match corrected[i] {
+        [_, flat] if flat.saturation != 255 => flat.saturation,
+        [own, _] => own.saturation,
+    };
+    for bit in 0..balls {
+        cut.clear();
+        labeller.for_each(out, bit as u32, 1, |pixels| {
+            let peak = pixels
+                .iter()
+                .map(|&i| settled(i as usize))
+                .max()
+                .unwrap_or(0);
+            let least = (f32::from(peak) * HALO_SHARE) as u8;
+            cut.extend(pixels.iter().copied().filter(|&i| {
+                let i = i as usize;
+                added[i] && saturation(i) < least
+            }));
+        });
+        for &i in &cut {
+            out.data[i as usize] &= !(1 << bit);
+        }
+    }
+}
+
+/// A colour relative to the background, quantised.
+#[derive(Debug, Clone, Copy)]
+struct Relative {
+    /// Hue in 2° steps.
+    hue2: u8,
+    /// Saturation in 1/254; 255 when the colour is within noise of the
+    /// background, grey, or dark and grey in itself.
+    saturation: u8,
+}
+
+impl Relative {
+    const NONE: Relative = Relative {
+        hue2: 0,
+        saturation: 255,
+    };
+
+    /// Colour `c` relative to background `bg` ([`relative_colour`]).
+    fn of(c: [f32; 3], bg: [f32; 3], min_difference: [f32; 3]) -> Self {
+        if dark_grey(c) {
+            return Relative::NONE;
+        }
+        match relative_colour(c, bg, min_difference) {
+            Some((hue, saturation)) => Relative {
+                hue2: (hue / 2.0) as u8 % 180,
+                saturation: (saturation * 254.0).round() as u8,
+            },
+            None => Relative::NONE,
+        }
+    }
+
+    /// The bin of the frame's saturation histogram: no colour counts as 0.
+    fn histogram_bin(self) -> usize {
+        if self.saturation == 255 {
+            0
+        } else {
+            self.saturation as usize
         }
     }
 }
@@ -178,14 +315,13 @@ fn median_level(histogram: &[u32; 256]) -> usize {
         .unwrap_or(0)
 }
 
-/// The hue (degrees) and saturation of colour `rgb` divided by the
-/// background colour `bg`, channel by channel; `None` when `rgb` is within
-/// sensor noise of the background or the ratio is grey.
+/// The hue (degrees) and saturation of colour `c` divided by the
+/// background colour `bg`, channel by channel; `None` when no channel of
+/// `c` differs from the background by `min_difference` (sensor noise) or
+/// the ratio is grey.
 #[inline]
-fn relative_colour(rgb: [u8; 3], bg: [f32; 3]) -> Option<(f32, f32)> {
-    let c = rgb.map(f32::from);
-    let difference = (0..3).map(|k| (c[k] - bg[k]).abs()).fold(0.0, f32::max);
-    if difference < MIN_DIFFERENCE_LEVELS {
+fn relative_colour(c: [f32; 3], bg: [f32; 3], min_difference: [f32; 3]) -> Option<(f32, f32)> {
+    if (0..3).all(|k| (c[k] - bg[k]).abs() < min_difference[k]) {
         return None;
     }
     let [r, g, b]: [f32; 3] =
@@ -201,11 +337,10 @@ fn relative_colour(rgb: [u8; 3], bg: [f32; 3]) -> Option<(f32, f32)> {
 /// Whether a pixel is dark and grey in its own colour: no hue to read,
 /// whatever the background.
 #[inline]
-fn dark_grey(rgb: [u8; 3]) -> bool {
-    let max = rgb.iter().copied().max().unwrap_or(0);
-    let min = rgb.iter().copied().min().unwrap_or(0);
-    let value = f32::from(max) / 255.0;
-    value < DARK_VALUE && f32::from(max - min) < DARK_SATURATION * f32::from(max)
+fn dark_grey(c: [f32; 3]) -> bool {
+    let max = c[0].max(c[1]).max(c[2]);
+    let min = c[0].min(c[1]).min(c[2]);
+    max / 255.0 < DARK_VALUE && max - min < DARK_SATURATION * max
 }
 
 /// The per-channel median colour of coarse cells, interpolated between
@@ -245,6 +380,16 @@ impl Background {
             cell_px: cell as f32,
             medians,
         }
+    }
+
+    /// The darkest of the cells' medians, per channel.
+    fn darkest(&self) -> [f32; 3] {
+        std::array::from_fn(|k| {
+            self.medians
+                .iter()
+                .map(|m| m[k])
+                .fold(f32::INFINITY, f32::min)
+        })
     }
 
     /// Where pixel `p` of a line falls between the centres of the `n` cells
@@ -336,16 +481,25 @@ mod tests {
 
     #[test]
     fn water_and_grey_have_no_relative_colour_and_each_ball_colour_its_own_hue() {
+        const PIXEL: [f32; 3] = [MIN_DIFFERENCE_LEVELS; 3];
         let water = [40.0, 120.0, 150.0];
-        assert_eq!(relative_colour([40, 120, 150], water), None);
-        assert_eq!(relative_colour([44, 118, 152], water), None, "noise");
-        let hue = |rgb| relative_colour(rgb, water).unwrap().0;
+        assert_eq!(relative_colour([40.0, 120.0, 150.0], water, PIXEL), None);
+        assert_eq!(
+            relative_colour([44.0, 118.0, 152.0], water, PIXEL),
+            None,
+            "noise"
+        );
+        let hue = |rgb: [u8; 3]| relative_colour(rgb.map(f32::from), water, PIXEL).unwrap().0;
         assert!(hue([90, 110, 120]) < 20.0, "redder");
         assert!((hue([30, 170, 130]) - 120.0).abs() < 20.0, "greener");
         assert!((hue([30, 95, 190]) - 240.0).abs() < 20.0, "bluer");
         let grey = [120.0, 120.0, 120.0];
-        let (h, s) = relative_colour([200, 30, 30], grey).unwrap();
+        let (h, s) = relative_colour([200.0, 30.0, 30.0], grey, PIXEL).unwrap();
         assert!(!(20.0..=340.0).contains(&h) && s > 0.8);
-        assert_eq!(relative_colour([100, 100, 100], grey), None, "a shadow");
+        assert_eq!(
+            relative_colour([100.0, 100.0, 100.0], grey, PIXEL),
+            None,
+            "a shadow"
+        );
     }
 }

@@ -51,6 +51,7 @@ mod adaptive;
 mod classify;
 mod components;
 mod discs;
+mod flat;
 mod load;
 mod map;
 mod morphology;

@@ -1,0 +1,246 @@
+//! Flat neighbourhoods: where the pixels in a small box around a pixel agree
+//! to within the sensor's noise, their mean is a better estimate of its
+//! colour than the pixel alone; where the box holds an edge, it is not.
+//!
+//! Through turbid water a ball keeps 5–15 levels of contrast to the veiling
+//! light at 0.5 m, no more than a few times the sensor noise, and forward
+//! scatter has already blurred its outline over ten pixels and more: a
+//! pixel's own colour says little, the mean of its neighbours (noise down by
+//! the box's side) says enough, and averaging loses nothing the water has
+//! not blurred already. In clear water the same box across a sharp outline
+//! would drag the ball's colour outward; there the box is not flat and the
+//! pixel keeps its own colour. Which regime holds is decided per pixel by
+//! the box's variance against the frame's measured noise, not per water.
+
+use image::RgbImage;
+
+/// How much more than the sensor's own variance a box may vary and still
+/// count as flat: room for the gentle gradient of a blurred ball, none for
+/// an edge of ten noise levels.
+const FLAT_VARIANCE_FACTOR: f32 = 3.0;
+/// The least sensor noise assumed, in 8-bit levels: quantisation alone
+/// leaves 0.29, and a clean render must not make every box an edge.
+const MIN_NOISE_LEVELS: f32 = 1.0;
+
+/// The sensor noise of an image per channel, standard deviation in 8-bit
+/// levels, from the median absolute difference of horizontal neighbours
+/// (robust to the edges, which are few).
+pub(super) fn noise_levels(image: &RgbImage) -> [f32; 3] {
+    let w = image.width() as usize;
+    let mut histograms = [[0u32; 256]; 3];
+    // Every second row is plenty for a median and halves the cost.
+    for row in image.as_raw().chunks_exact(w * 3).step_by(2) {
+        for pair in row.windows(6).step_by(3) {
+            for k in 0..3 {
+                histograms[k][pair[k].abs_diff(pair[k + 3]) as usize] += 1;
+            }
+        }
+    }
+    histograms.map(|h| {
+        // Median of |d| for d ~ N(0, 2σ²) is 0.6745·√2·σ.
+        (interpolated_median(&h) / (0.6745 * std::f32::consts::SQRT_2)).max(MIN_NOISE_LEVELS)
+    })
+}
+
+/// The median of integer samples, interpolated within its bin (bin `k`
+/// spans `k − ½ … k + ½`, bin 0 only `0 … ½`: absolute values).
+fn interpolated_median(histogram: &[u32; 256]) -> f32 {
+    let total: u32 = histogram.iter().sum();
+    if total == 0 {
+        return 0.0;
+    }
+    let half = total as f32 / 2.0;
+    let mut below = 0.0;
+    for (k, &n) in histogram.iter().enumerate() {
+        let n = n as f32;
+        if below + n >= half && n > 0.0 {
+            let (lo, width) = if k == 0 {
+                (0.0, 0.5)
+            } else {
+                (k as f32 - 0.5, 1.0)
+            };
+            return lo + width * (half - below) / n;
+        }
+        below += n;
+    }
+    255.0
+}
+
+/// The side of the averaging box for an image: about 1 % of its longer
+/// side, odd, at least 3 (7 at 640 × 480, 5 at 320 × 240), a fraction of a
+/// ball's image at the farthest working range.
+pub(super) fn box_side(width: u32, height: u32) -> usize {
+    2 * (width.max(height) as f32 / 200.0).round().max(1.0) as usize + 1
+}
+
+/// Row by row, the mean colour of each pixel's box where that box is flat.
+pub(super) struct FlatMeans<'a> {
+    pixels: &'a [u8],
+    width: usize,
+    height: usize,
+    side: usize,
+    /// Per column, the sums of each channel and of its square over the
+    /// rows of the current box.
+    columns: Vec<[u32; 6]>,
+    /// The rows summed into `columns`: `first .. first + side`.
+    first: Option<usize>,
+    /// The largest variance, summed over channels, of a flat box.
+    limit: f32,
+    row: Vec<Option<[f32; 3]>>,
+}
+
+impl<'a> FlatMeans<'a> {
+    /// The flat means of `image` with boxes of `side` pixels (odd), its
+    /// noise being `noise` levels per channel.
+    pub(super) fn new(image: &'a RgbImage, side: usize, noise: [f32; 3]) -> Self {
+        let width = image.width() as usize;
+        FlatMeans {
+            pixels: image.as_raw(),
+            width,
+            height: image.height() as usize,
+            side,
+            columns: vec![[0; 6]; width],
+            first: None,
+            limit: FLAT_VARIANCE_FACTOR * noise.iter().map(|s| s * s).sum::<f32>(),
+            row: vec![None; width],
+        }
+    }
+
+    /// Row `y`'s flat means (`None` where the box is not flat or does not
+    /// fit in the image). Rows must be asked for in increasing order.
+    pub(super) fn row(&mut self, y: usize) -> &[Option<[f32; 3]>] {
+        let half = self.side / 2;
+        self.row.fill(None);
+        if y < half || y + half >= self.height || self.width < self.side {
+            return &self.row;
+        }
+        let top = y - half;
+        match self.first {
+            Some(first) if first + 1 == top => {
+                self.add_row(first, false);
+                self.add_row(top + self.side - 1, true);
+            }
+            Some(first) if first == top => {}
+            _ => {
+                self.columns.fill([0; 6]);
+                for r in top..top + self.side {
+                    self.add_row(r, true);
+                }
+            }
+        }
+        self.first = Some(top);
+        let n = (self.side * self.side) as f32;
+        let mut sums = [0u32; 6];
+        for column in &self.columns[..self.side] {
+            for k in 0..6 {
+                sums[k] += column[k];
+            }
+        }
+        for x in half..self.width - half {
+            if x > half {
+                let (old, new) = (&self.columns[x - half - 1], &self.columns[x + half]);
+                for k in 0..6 {
+                    sums[k] = sums[k] + new[k] - old[k];
+                }
+            }
+            let mean: [f32; 3] = std::array::from_fn(|k| sums[k] as f32 / n);
+            let variance: f32 = (0..3)
+                .map(|k| sums[k + 3] as f32 / n - mean[k] * mean[k])
+                .sum();
+            if variance <= self.limit {
+                self.row[x] = Some(mean);
+            }
+        }
+        &self.row
+    }
+
+    /// Adds row `r` to the column sums (`add`) or takes it out.
+    fn add_row(&mut self, r: usize, add: bool) {
+        let line = &self.pixels[r * self.width * 3..(r + 1) * self.width * 3];
+        for (column, px) in self.columns.iter_mut().zip(line.chunks_exact(3)) {
+            for k in 0..3 {
+                let v = u32::from(px[k]);
+                if add {
+                    column[k] += v;
+                    column[k + 3] += v * v;
+                } else {
+                    column[k] -= v;
+                    column[k + 3] -= v * v;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::Rgb;
+    use rand::{RngExt, SeedableRng};
+    use rand_pcg::Pcg64Mcg;
+
+    fn noisy(w: u32, h: u32, sigma: f32, colour: impl Fn(u32, u32) -> [f32; 3]) -> RgbImage {
+        let mut rng = Pcg64Mcg::seed_from_u64(3);
+        // Box–Muller: one normal deviate from two uniforms.
+        let mut normal = move || {
+            let (u, v): (f32, f32) = (rng.random::<f32>().max(1e-9), rng.random());
+            (-2.0 * u.ln()).sqrt() * (std::f32::consts::TAU * v).cos() * sigma
+        };
+        RgbImage::from_fn(w, h, |x, y| {
+            let c = colour(x, y);
+            Rgb(c.map(|v| (v + normal()).round().clamp(0.0, 255.0) as u8))
+        })
+    }
+
+    #[test]
+    fn the_noise_is_measured_per_channel() {
+        let image = noisy(320, 240, 3.0, |x, _| [90.0, 100.0 + x as f32 / 8.0, 110.0]);
+        let noise = noise_levels(&image);
+        for s in noise {
+            assert!((s - 3.0).abs() < 0.3, "{noise:?}");
+        }
+        let clean = RgbImage::from_pixel(64, 48, Rgb([10, 20, 30]));
+        assert_eq!(noise_levels(&clean), [MIN_NOISE_LEVELS; 3]);
+    }
+
+    #[test]
+    fn a_faint_blob_is_flat_and_a_sharp_edge_is_not() {
+        // A faint disc 6 levels redder than the water, and a sharp bright
+        // square; noise of 2 levels.
+        let image = noisy(200, 100, 2.0, |x, y| {
+            let (dx, dy) = (x as f32 - 50.0, y as f32 - 50.0);
+            if (dx * dx + dy * dy).sqrt() < 20.0 {
+                [86.0, 80.0, 80.0]
+            } else if (130..170).contains(&x) && (30..70).contains(&y) {
+                [200.0, 40.0, 40.0]
+            } else {
+                [80.0, 80.0, 80.0]
+            }
+        });
+        let noise = noise_levels(&image);
+        let mut flat = FlatMeans::new(&image, 7, noise);
+        let row = flat.row(50).to_vec();
+        let centre = row[50].expect("the blob's centre is flat");
+        assert!((centre[0] - 86.0).abs() < 1.5 && (centre[1] - 80.0).abs() < 1.5);
+        assert!(
+            row[128].is_none() && row[172].is_none(),
+            "the square's edges"
+        );
+        assert!(row[150].is_some(), "the square's inside");
+        assert!(row[1].is_none(), "the box does not fit");
+        // Rows out of step still give the same answer.
+        let again = FlatMeans::new(&image, 7, noise).row(50).to_vec();
+        assert_eq!(row, again);
+        let mut stepping = FlatMeans::new(&image, 7, noise);
+        let stepped = (0..=50).map(|y| stepping.row(y).to_vec()).last().unwrap();
+        assert_eq!(row, stepped);
+    }
+
+    #[test]
+    fn the_box_grows_with_the_image() {
+        assert_eq!(box_side(640, 480), 7);
+        assert_eq!(box_side(320, 240), 5);
+        assert_eq!(box_side(160, 120), 3);
+        assert_eq!(box_side(1280, 960), 13);
+    }
+}

@@ -28,11 +28,25 @@ use seadock_core::method::PoseMethod;
 use seadock_core::optim::{Budget, SearchSpace, Termination};
 use seadock_core::stats::quantile;
 use seadock_sim::{
-    PoseSampler, RenderOptions, Renderer, SceneConfig, SceneRandomizer, StereoPair, WaterConfig,
+    JerlovType, PoseSampler, RenderOptions, Renderer, SceneConfig, SceneRandomizer, StereoPair,
+    WaterConfig,
 };
 
 /// The estimators compared.
 pub const METHODS: [&str; 2] = ["rmga", "blob"];
+
+/// The range of marker depths a water is measured over, mm: 350–800 mm,
+/// but 350–600 mm in the murkiest (Jerlov 9C, 10 FTU and more), where
+/// nothing is seen much farther and the paper docked (section 6: 10 FTU,
+/// the vehicle held at 600 mm and closing from there).
+fn depth_range_mm(water: &WaterConfig) -> [f64; 2] {
+    let murky = match water {
+        WaterConfig::Jerlov { water_type } => *water_type == JerlovType::C9,
+        WaterConfig::Turbid { ftu, .. } => *ftu >= 10.0,
+        _ => false,
+    };
+    if murky { [350.0, 600.0] } else { PoseSampler::default().x_mm }
+}
 
 /// What a robustness run measures.
 #[derive(Debug, Clone)]
@@ -207,12 +221,16 @@ pub fn run(
             ..SceneConfig::default()
         };
         let renderer = Renderer::new(rig.clone(), marker.clone(), &scene);
+        let sampler = PoseSampler {
+            x_mm: depth_range_mm(&scene.water),
+            ..PoseSampler::default()
+        };
         for &kind in config.scenes() {
             let randomizer = (kind == "cluttered").then(|| SceneRandomizer::new(scene.clone()));
             let cell = |k: usize, show_marker: bool| -> Result<[Outcome; 2]> {
                 let seed = config.seed.wrapping_add(k as u64);
                 let mut rng = Pcg64Mcg::seed_from_u64(seed);
-                let truth = PoseSampler::default().sample(&mut rng, &rig, &marker);
+                let truth = sampler.sample(&mut rng, &rig, &marker);
                 let options = RenderOptions {
                     show_marker,
                     ..RenderOptions::default()
@@ -328,7 +346,8 @@ fn measure(
 
 fn write_markdown(path: &PathBuf, config: &RobustnessConfig, rows: &[RobustnessRow]) -> Result<()> {
     let mut text = format!(
-        "# Robustness\n\n{} seeded poses at 350–800 mm per water and scene ({} without the marker), \
+        "# Robustness\n\n{} seeded poses at 350–800 mm (350–600 mm in 9C and from 10 FTU) per water \
+         and scene ({} without the marker), \
          the paper's rig, RM-GA with {} generations per pair and the blob baseline; the error is the \
          worst ball's centre error of the detections.\n\n\
          | water | scene | method | detected | median mm | p90 mm | median ° | false detections |\n\

@@ -45,7 +45,11 @@ fn depth_range_mm(water: &WaterConfig) -> [f64; 2] {
         WaterConfig::Turbid { ftu, .. } => *ftu >= 10.0,
         _ => false,
     };
-    if murky { [350.0, 600.0] } else { PoseSampler::default().x_mm }
+    if murky {
+        [350.0, 600.0]
+    } else {
+        PoseSampler::default().x_mm
+    }
 }
 
 /// What a robustness run measures.

@@ -57,6 +57,8 @@ pub const MIN_RELATIVE_SATURATION: f32 = 0.12;
 const DARK_VALUE: f32 = 0.2;
 /// The saturation below which a dark pixel counts as grey.
 const DARK_SATURATION: f32 = 0.15;
+/// [`MIN_DIFFERENCE_LEVELS`] in every channel: the test of a single pixel.
+const PIXEL: [f32; 3] = [MIN_DIFFERENCE_LEVELS; 3];
 /// How many standard deviations of a flat box's mean its difference from
 /// the background must reach in some channel.
 const FLAT_DIFFERENCE_SIGMAS: f32 = 4.0;
@@ -132,6 +134,7 @@ impl BackgroundClassifier {
         let noise = noise_levels(image);
         let side = box_side(image.width(), image.height());
         let mut flat = FlatMeans::new(image, side, noise);
+        let mut box_row: Vec<Option<Relative>> = vec![None; w];
         // A box's mean is `side` times less noisy than a pixel: so much less
         // contrast and saturation stand out from the noise there.
         let flat_difference: [f32; 3] =
@@ -143,6 +146,12 @@ impl BackgroundClassifier {
             * FLAT_SATURATION_SIGMAS
             * std::f32::consts::SQRT_2;
         let flat_floor = flat_floor.max(MIN_FLAT_SATURATION);
+        // No threshold below falls under this.
+        let least_flat = self
+            .windows
+            .iter()
+            .map(|w| flat_floor.min(w.min_saturation))
+            .fold(f32::INFINITY, f32::min);
         // First pass: every pixel's own corrected colour and, where its box
         // is flat, its box's; the frame's histograms of both saturations.
         let mut corrected = vec![[Relative::NONE; 2]; w * h];
@@ -153,23 +162,42 @@ impl BackgroundClassifier {
         for y in 0..h {
             background.row(y, &columns, &mut row_background);
             let means = flat.row(y);
+            for ((b, mean), bg) in box_row.iter_mut().zip(means).zip(&row_background) {
+                *b = mean.map(|m| Relative::of(m, *bg, flat_difference));
+            }
             let src = &pixels[y * w * 3..(y + 1) * w * 3];
             let dst = &mut corrected[y * w..(y + 1) * w];
             let flats = &mut flat_box[y * w..(y + 1) * w];
-            for ((((d, px), bg), mean), is_flat) in dst
+            for (x, ((((d, px), bg), boxed), is_flat)) in dst
                 .iter_mut()
                 .zip(src.chunks_exact(3))
                 .zip(&row_background)
-                .zip(means)
+                .zip(&box_row)
                 .zip(flats)
+                .enumerate()
             {
-                *is_flat = mean.is_some();
-                let own = [px[0], px[1], px[2]].map(f32::from);
-                d[0] = Relative::of(own, *bg, [MIN_DIFFERENCE_LEVELS; 3]);
-                histograms[0][d[0].histogram_bin()] += 1;
-                if let Some(m) = mean {
-                    d[1] = Relative::of(*m, *bg, flat_difference);
-                    histograms[1][d[1].histogram_bin()] += 1;
+                *is_flat = boxed.is_some();
+                let own = || Relative::of([px[0], px[1], px[2]].map(f32::from), *bg, PIXEL);
+                match boxed {
+                    None => {
+                        d[0] = own();
+                        histograms[0][d[0].histogram_bin()] += 1;
+                    }
+                    // In a flat box the pixel's own colour matters only
+                    // where the box's could be a ball's (for the halo
+                    // trimming), and for the frame's histogram, which one
+                    // pixel in four fills as well as all.
+                    Some(b) => {
+                        d[1] = *b;
+                        histograms[1][d[1].histogram_bin()] += 1;
+                        let sampled = x % 2 == 0 && y % 2 == 0;
+                        if sampled || self.could_match(d[1], least_flat) {
+                            d[0] = own();
+                        }
+                        if sampled {
+                            histograms[0][d[0].histogram_bin()] += 4;
+                        }
+                    }
                 }
             }
         }
@@ -205,6 +233,18 @@ impl BackgroundClassifier {
             }
         }
         trim_halos(out, &corrected, &added, self.windows.len());
+    }
+
+    /// Whether a corrected colour lies in some ball's hue window at
+    /// saturation `least` or more.
+    fn could_match(&self, c: Relative, least: f32) -> bool {
+        if c.saturation == 255 || f32::from(c.saturation) < least * 254.0 - 0.5 {
+            return false;
+        }
+        let hue = c.hue2 as f32 * 2.0 + 1.0;
+        self.windows
+            .iter()
+            .any(|w| within(hue, w.hue_deg, w.tolerance_deg))
     }
 
     /// The class bits of a corrected colour at the given minimum
@@ -481,7 +521,6 @@ mod tests {
 
     #[test]
     fn water_and_grey_have_no_relative_colour_and_each_ball_colour_its_own_hue() {
-        const PIXEL: [f32; 3] = [MIN_DIFFERENCE_LEVELS; 3];
         let water = [40.0, 120.0, 150.0];
         assert_eq!(relative_colour([40.0, 120.0, 150.0], water, PIXEL), None);
         assert_eq!(

@@ -116,11 +116,13 @@ impl<'a> FlatMeans<'a> {
         }
         let top = y - half;
         match self.first {
-            Some(first) if first + 1 == top => {
-                self.add_row(first, false);
-                self.add_row(top + self.side - 1, true);
+            // A few rows on: slide the box down row by row.
+            Some(first) if first <= top && top - first < self.side => {
+                for r in first..top {
+                    self.add_row(r, false);
+                    self.add_row(r + self.side, true);
+                }
             }
-            Some(first) if first == top => {}
             _ => {
                 self.columns.fill([0; 6]);
                 for r in top..top + self.side {
@@ -129,7 +131,10 @@ impl<'a> FlatMeans<'a> {
             }
         }
         self.first = Some(top);
-        let n = (self.side * self.side) as f32;
+        let n = (self.side * self.side) as u64;
+        let inverse_n = 1.0 / n as f32;
+        // n² · (the variance limit): the test below stays in integers.
+        let limit = (self.limit * (n * n) as f32) as u64;
         let mut sums = [0u32; 6];
         for column in &self.columns[..self.side] {
             for k in 0..6 {
@@ -143,12 +148,12 @@ impl<'a> FlatMeans<'a> {
                     sums[k] = sums[k] + new[k] - old[k];
                 }
             }
-            let mean: [f32; 3] = std::array::from_fn(|k| sums[k] as f32 / n);
-            let variance: f32 = (0..3)
-                .map(|k| sums[k + 3] as f32 / n - mean[k] * mean[k])
+            // n² · variance, summed over the channels.
+            let spread: u64 = (0..3)
+                .map(|k| n * u64::from(sums[k + 3]) - u64::from(sums[k]).pow(2))
                 .sum();
-            if variance <= self.limit {
-                self.row[x] = Some(mean);
+            if spread <= limit {
+                self.row[x] = Some(std::array::from_fn(|k| sums[k] as f32 * inverse_n));
             }
         }
         &self.row
@@ -234,6 +239,9 @@ mod tests {
         let mut stepping = FlatMeans::new(&image, 7, noise);
         let stepped = (0..=50).map(|y| stepping.row(y).to_vec()).last().unwrap();
         assert_eq!(row, stepped);
+        let mut skipping = FlatMeans::new(&image, 7, noise);
+        skipping.row(46);
+        assert_eq!(row, skipping.row(50), "four rows on");
     }
 
     #[test]

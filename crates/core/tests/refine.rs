@@ -5,6 +5,7 @@
 //! should. The quick versions run in CI; `-- --ignored` runs the full ones
 //! whose figures the README quotes.
 
+use nalgebra::{UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
@@ -12,12 +13,13 @@ use seadock_core::baseline::{BlobConfig, BlobEstimator};
 use seadock_core::camera::StereoRig;
 use seadock_core::estimator::{Estimate, EstimatorConfig, PoseEstimator};
 use seadock_core::ga::{GaParams, RmGa};
-use seadock_core::geometry::MarkerPose;
+use seadock_core::geometry::{LeftOptical, MarkerPose, Point};
 use seadock_core::marker::MarkerModel;
 use seadock_core::method::PoseMethod;
 use seadock_core::optim::{Budget, SearchSpace, Termination};
-use seadock_core::refine::{RefineMethod, Refinement};
+use seadock_core::refine::{FrameEvidence, PoseUncertainty, RefineMethod, Refinement};
 use seadock_core::stats::quantile;
+use seadock_core::vision::StereoFrame;
 use seadock_sim::{
     PoseSampler, RenderOptions, Renderer, SceneConfig, SceneRandomizer, WaterConfig,
 };
@@ -34,16 +36,35 @@ struct Outcome {
 }
 
 fn outcome(e: &Estimate, rig: &StereoRig, marker: &MarkerModel, truth: &MarkerPose) -> Outcome {
+    let balls: Vec<_> = e.balls.iter().map(|(_, p)| *p).collect();
+    let (ball_error_mm, normalised) = judged(&e.pose, &balls, e.uncertainty, rig, marker, truth);
+    Outcome {
+        detected: e.detected,
+        refined: e.refinement == Refinement::Accepted,
+        ball_error_mm,
+        normalised,
+    }
+}
+
+/// The worst ball's error of a pose whose balls (left optical frame) are
+/// `balls`, and its error over its uncertainty per axis.
+fn judged(
+    pose: &MarkerPose,
+    balls: &[Point<LeftOptical>],
+    uncertainty: Option<PoseUncertainty>,
+    rig: &StereoRig,
+    marker: &MarkerModel,
+    truth: &MarkerPose,
+) -> (f64, Option<[f64; 6]>) {
     let truth_balls = marker.centres_in(&(rig.left_from_vehicle() * *truth));
-    let ball_error_mm = e
-        .balls
+    let ball_error_mm = balls
         .iter()
         .zip(&truth_balls)
-        .map(|((_, p), t)| p.distance(t))
+        .map(|(p, t)| p.distance(t))
         .fold(0.0, f64::max);
-    let normalised = e.uncertainty.map(|u| {
-        let dt = truth.translation_mm() - e.pose.translation_mm();
-        let omega = (truth.rotation() * e.pose.rotation().inverse()).scaled_axis();
+    let normalised = uncertainty.map(|u| {
+        let dt = truth.translation_mm() - pose.translation_mm();
+        let omega = (truth.rotation() * pose.rotation().inverse()).scaled_axis();
         let (p, o) = (u.position_sd_mm(), u.orientation_sd_deg());
         std::array::from_fn(|i| {
             if i < 3 {
@@ -53,12 +74,7 @@ fn outcome(e: &Estimate, rig: &StereoRig, marker: &MarkerModel, truth: &MarkerPo
             }
         })
     });
-    Outcome {
-        detected: e.detected,
-        refined: e.refinement == Refinement::Accepted,
-        ball_error_mm,
-        normalised,
-    }
+    (ball_error_mm, normalised)
 }
 
 /// RM-GA (600 generations) and the blob baseline, both refined by
@@ -250,5 +266,114 @@ fn full_figures() {
                 }
             }
         }
+    }
+}
+
+/// The edge refiner alone on `n` seeded plain renders in `water` at depths
+/// `x_mm`, started 5.4 mm and 1.5° from the truth (where a search leaves
+/// it): what it makes of the evidence, apart from what the search finds.
+fn from_near_start(water: &str, n: usize, x_mm: [f64; 2], seed: u64) -> Vec<Outcome> {
+    let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
+    let scene = SceneConfig {
+        water: water.parse::<WaterConfig>().unwrap(),
+        ..SceneConfig::default()
+    };
+    let renderer = Renderer::new(rig.clone(), marker.clone(), &scene);
+    let sampler = PoseSampler {
+        x_mm,
+        ..PoseSampler::default()
+    };
+    let classes = StereoFrame::for_rig(&rig);
+    (0..n)
+        .into_par_iter()
+        .map(|k| {
+            let seed = seed + k as u64;
+            let mut rng = Pcg64Mcg::seed_from_u64(seed);
+            let truth = sampler.sample(&mut rng, &rig, &marker);
+            let pair = renderer.render(&truth, &RenderOptions::default(), seed);
+            let start = MarkerPose::from_parts(
+                truth.translation_mm() + Vector3::new(4.0, -3.0, 2.0),
+                UnitQuaternion::from_euler_angles(0.02, -0.01, 0.015) * truth.rotation(),
+            );
+            let mut refiner = RefineMethod::Edges.build(&rig, &marker).unwrap();
+            let evidence = FrameEvidence {
+                images: Some([&pair.left, &pair.right]),
+                classes: &classes,
+            };
+            match refiner.refine(&evidence, &start) {
+                Some(refined) => {
+                    let balls = marker.centres_in(&(rig.left_from_vehicle() * refined.pose));
+                    let (ball_error_mm, normalised) = judged(
+                        &refined.pose,
+                        &balls,
+                        refined.uncertainty,
+                        &rig,
+                        &marker,
+                        &truth,
+                    );
+                    Outcome {
+                        detected: true,
+                        refined: true,
+                        ball_error_mm,
+                        normalised,
+                    }
+                }
+                None => Outcome {
+                    detected: false,
+                    refined: false,
+                    ball_error_mm: f64::NAN,
+                    normalised: None,
+                },
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn the_uncertainty_covers_every_axis_in_clear_and_coastal_water() {
+    // Light from above shifts every outline's centre alike by a few
+    // hundredths of a pixel, which the residuals cannot show: without the
+    // model-error term a quarter of the true vertical positions lay within
+    // 1σ and 40 % within 2σ.
+    for (water, seed) in [("clear", 1000), ("3C", 2000)] {
+        let outcomes = from_near_start(water, 40, [350.0, 800.0], seed);
+        let (median, _, refined) = summary(&format!("edges from near, {water}"), &outcomes);
+        assert_eq!(refined, 40, "{water}");
+        assert!(median <= 0.15, "{water}: median {median:.3} mm");
+        let (one, two) = coverage(&format!("edges from near, {water}"), &outcomes);
+        for axis in 0..6 {
+            assert!(
+                one[axis] >= 0.5,
+                "{water}: axis {axis} within 1σ {:.2}",
+                one[axis]
+            );
+            assert!(
+                two[axis] >= 0.8,
+                "{water}: axis {axis} within 2σ {:.2}",
+                two[axis]
+            );
+        }
+        let (one, two) = pooled(one, two);
+        assert!(
+            one <= 0.9 && two <= 1.0,
+            "{water}: pooled {one:.2}, {two:.2}"
+        );
+    }
+}
+
+/// The refiner alone from a near start in all three waters, 80 poses each
+/// (`-- --ignored --nocapture`): its accuracy and coverage apart from the
+/// search.
+#[test]
+#[ignore]
+fn full_figures_from_a_near_start() {
+    for (water, x_mm) in [
+        ("clear", [350.0, 800.0]),
+        ("3C", [350.0, 800.0]),
+        ("10ftu", [350.0, 600.0]),
+    ] {
+        let outcomes = from_near_start(water, 80, x_mm, 5000);
+        summary(&format!("edges from near, {water}"), &outcomes);
+        coverage(&format!("edges from near, {water}"), &outcomes);
     }
 }

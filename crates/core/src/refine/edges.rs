@@ -37,10 +37,12 @@
 //! new pose and the fit repeated, for [`EdgeConfig::rounds`]. The
 //! covariance is `s² (Jᵀ W J)⁻¹` of the last round, widened by the
 //! correlation of neighbouring normals (their profiles overlap, so they are
-//! not independent measurements).
+//! not independent measurements), plus what the edge model leaves out: a
+//! shift of the outlines' centres by a share of their edges' spread (light
+//! from above moves all outlines alike, which no residual shows).
 
 use image::RgbImage;
-use nalgebra::{Matrix3, Point3, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
 
 use super::solver::{self, Loss, Pose, Residuals};
 use super::{BallVisibility, FrameEvidence, PoseUncertainty, Refined, Refiner};
@@ -120,6 +122,23 @@ enum Reach {
     Blurred,
 }
 
+/// The share of an outline's edge spread by which all outlines' centres
+/// are uncertain together beyond the residuals (see
+/// [`EdgeRefiner::model_error`]). Measured, not derived: on 40 seeded
+/// renders each in clear and Jerlov 3C water the outlines' common shift
+/// was 0.02–0.03 px on edges of 0.55 px spread (light from above), and
+/// with this share 55–70 % of the true vertical positions lie within 1σ
+/// and 98–100 % within 2σ (without it, 25 % and 40 %).
+const COMMON_SHARE: f64 = 0.03;
+/// The share by which each outline's centre is uncertain on its own
+/// (different shading and background behind each ball): the rotations,
+/// which come from the outlines' differences, were under-covered without
+/// it.
+const OWN_SHARE: f64 = 0.015;
+/// The least edge spread the model error assumes, pixels: a pixel's own
+/// width (a uniform pixel's standard deviation is 1/√12).
+const MIN_SPREAD_PX: f64 = 0.29;
+
 /// How much longer a profile is for an edge that the sharp profile missed.
 const BLURRED_REACH: f64 = 2.5;
 /// Offset of the lines beside a blurred edge's normal, pixels.
@@ -142,6 +161,8 @@ struct Edge {
     ball: usize,
     side: usize,
     ray: Vector3<f64>,
+    /// The edge's spread (the standard deviation of its blur), pixels.
+    width_px: f64,
 }
 
 /// The refiner on sub-pixel silhouette edges (see the module documentation).
@@ -352,7 +373,7 @@ impl EdgeRefiner {
                 }
                 self.profile.push(sum.map(|v| v / lines.len() as f32));
             }
-            let Some((s, inside, outside)) = edge_in_profile(
+            let Some((s, width_px, inside, outside)) = edge_in_profile(
                 &self.profile,
                 step,
                 half,
@@ -366,7 +387,12 @@ impl EdgeRefiner {
             let Some(ray) = view.camera.ray(Pixel { u: x, v: y }) else {
                 continue;
             };
-            self.edges.push(Edge { ball, side, ray });
+            self.edges.push(Edge {
+                ball,
+                side,
+                ray,
+                width_px,
+            });
             insides.push(inside);
             outsides.push(outside);
         }
@@ -388,7 +414,7 @@ impl EdgeRefiner {
 
     /// The pose fitted to the measured edges from `start`, with the robust
     /// loss's outlier cut set from the residuals there.
-    fn fit(&self, start: Pose) -> Option<(solver::Solution, f64)> {
+    fn fit(&self, start: Pose) -> Option<(solver::Solution, Loss)> {
         let problem = EdgeResiduals {
             refiner: self,
             edges: &self.edges,
@@ -406,7 +432,7 @@ impl EdgeRefiner {
             cut: (self.config.outlier_sigmas * 1.4826 * mad).max(self.config.min_outlier_px),
         };
         let solution = solver::minimise(&problem, start, &loss, self.config.iterations)?;
-        Some((solution, loss.cut))
+        Some((solution, loss))
     }
 
     /// Inlier edges per ball and camera at `pose` for the loss's cut.
@@ -525,8 +551,8 @@ impl Refiner for EdgeRefiner {
         }
         // The covariance and visibility from the edges found at the final pose.
         self.measure(images, &pose);
-        let (final_fit, cut) = self.fit(pose)?;
-        let visibility = self.visibility(&final_fit.pose, cut);
+        let (final_fit, loss) = self.fit(pose)?;
+        let visibility = self.visibility(&final_fit.pose, loss.cut);
         let seen = visibility.iter().filter(|v| v.visible()).count();
         if seen < 3.min(self.balls.len()) {
             return None;
@@ -536,7 +562,8 @@ impl Refiner for EdgeRefiner {
         Some(Refined {
             pose: refined,
             uncertainty: Some(PoseUncertainty {
-                covariance: final_fit.covariance * inflation,
+                covariance: final_fit.covariance * inflation
+                    + self.model_error(&final_fit.pose, &loss, &final_fit.inverse_hessian),
             }),
             visibility,
         })
@@ -544,6 +571,73 @@ impl Refiner for EdgeRefiner {
 }
 
 impl EdgeRefiner {
+    /// The covariance of the pose from what the edge model leaves out:
+    /// shading, a lopsided blur or a halo move an outline's found edges by
+    /// a share of their spread, more on one side than the other, which
+    /// shifts the outline's centre without showing in its residuals (a
+    /// shift common to all outlines, as light from above gives, is taken up
+    /// by the pose). Each outline's centre is taken as uncertain along the
+    /// image's u and v by a share of its edges' median spread, in common
+    /// with all outlines ([`COMMON_SHARE`]) and on its own
+    /// ([`OWN_SHARE`]); the pose moves by `(JᵀWJ)⁻¹ JᵀW` of that shift.
+    fn model_error(
+        &self,
+        pose: &Pose,
+        loss: &Loss,
+        inverse_hessian: &Matrix6<f64>,
+    ) -> Matrix6<f64> {
+        let problem = EdgeResiduals {
+            refiner: self,
+            edges: &self.edges,
+        };
+        let centres = self.centres(pose);
+        let outlines = 2 * self.balls.len();
+        // Per outline: JᵀW of a unit shift along u and v, and the spreads.
+        let mut pull = vec![[Vector6::<f64>::zeros(); 2]; outlines];
+        let mut spreads: Vec<Vec<f64>> = vec![Vec::new(); outlines];
+        let mut k = 0;
+        problem.each(pose, &mut |e, j| {
+            let edge = &self.edges[k];
+            k += 1;
+            let w = loss.weight(e);
+            if w == 0.0 {
+                return;
+            }
+            let c = centres[edge.ball][edge.side].normalize();
+            // The edge's direction from the outline's centre, in the image's
+            // u and v (the optical x and y across the centre's ray).
+            let out = edge.ray - c * edge.ray.dot(&c);
+            let u = (Vector3::x() - c * c.x).normalize();
+            let v = c.cross(&u);
+            let norm = out.norm().max(1e-12);
+            let o = edge.side * self.balls.len() + edge.ball;
+            // A shift of the outline by one pixel along u moves this edge's
+            // residual by cos φ pixels.
+            pull[o][0] += j * (w * out.dot(&u) / norm);
+            pull[o][1] += j * (w * out.dot(&v) / norm);
+            spreads[o].push(edge.width_px);
+        });
+        let mut covariance = Matrix6::zeros();
+        let mut common = [Vector6::<f64>::zeros(); 2];
+        for (pull, spreads) in pull.iter().zip(&mut spreads) {
+            if spreads.is_empty() {
+                continue;
+            }
+            let mid = spreads.len() / 2;
+            let spread = *spreads.select_nth_unstable_by(mid, f64::total_cmp).1;
+            let spread = spread.max(MIN_SPREAD_PX);
+            for (axis, p) in pull.iter().enumerate() {
+                let moved = inverse_hessian * p * spread;
+                covariance += moved * moved.transpose() * OWN_SHARE.powi(2);
+                common[axis] += moved * COMMON_SHARE;
+            }
+        }
+        for moved in common {
+            covariance += moved * moved.transpose();
+        }
+        covariance
+    }
+
     /// How many normals measure one independent edge: the correlation
     /// length against the spacing of the normals on the nearest ball's
     /// outline, at least 1.
@@ -617,7 +711,7 @@ fn srgb_to_linear() -> [f32; 256] {
 /// to `half` (outside), on the colour projected on the line from the outer
 /// quarter's mean to the inner quarter's (0 outside, 1 inside): by
 /// [`steepest_fall`] or [`half_way`] as `reach` says, within `window_px`;
-/// with the two means. `None` when the ends differ by less than
+/// with the edge's spread (pixels) and the two means. `None` when the ends differ by less than
 /// `min_contrast` levels or no edge is found.
 fn edge_in_profile(
     profile: &[[f32; 3]],
@@ -626,7 +720,7 @@ fn edge_in_profile(
     min_contrast: f32,
     window_px: f64,
     reach: Reach,
-) -> Option<(f64, [f32; 3], [f32; 3])> {
+) -> Option<(f64, f64, [f32; 3], [f32; 3])> {
     let n = profile.len();
     let quarter = (n / 4).max(1);
     let mean = |s: &[[f32; 3]]| -> [f32; 3] {
@@ -647,14 +741,15 @@ fn edge_in_profile(
         Reach::Sharp => steepest_fall(&levels, step, half, window_px),
         Reach::Blurred => half_way(&levels, step, half, window_px),
     };
-    best.map(|s| (s, inside, outside))
+    best.map(|(s, width)| (s, width, inside, outside))
 }
 
 /// A sharp edge: the centroid of the level's fall over a window around its
 /// steepest point, above the profile's slow slope (shading inside the ball,
 /// a gradient in the water). For a symmetric blur it is the edge, wherever
-/// in the window the steepest sample happens to lie.
-fn steepest_fall(levels: &[f32], step: f64, half: f64, window_px: f64) -> Option<f64> {
+/// in the window the steepest sample happens to lie; the fall's standard
+/// deviation about it is the edge's spread.
+fn steepest_fall(levels: &[f32], step: f64, half: f64, window_px: f64) -> Option<(f64, f64)> {
     // The fall between neighbouring samples, at their middle.
     let fall: Vec<f32> = levels.windows(2).map(|w| w[0] - w[1]).collect();
     let (peak, &top) = fall.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
@@ -672,19 +767,26 @@ fn steepest_fall(levels: &[f32], step: f64, half: f64, window_px: f64) -> Option
         .select_nth_unstable_by(mid, f32::total_cmp)
         .1
         .max(0.0);
-    let (mut sum, mut moment) = (0.0f64, 0.0f64);
+    let (mut sum, mut moment, mut second) = (0.0f64, 0.0f64, 0.0f64);
     for (j, &g) in fall.iter().enumerate().take(hi + 1).skip(lo) {
         let g = (g - slope).max(0.0) as f64;
+        let s = -half + (j as f64 + 0.5) * step;
         sum += g;
-        moment += g * (-half + (j as f64 + 0.5) * step);
+        moment += g * s;
+        second += g * s * s;
     }
-    (sum > 0.0).then(|| moment / sum)
+    (sum > 0.0).then(|| {
+        let mean = moment / sum;
+        (mean, (second / sum - mean * mean).max(0.0).sqrt())
+    })
 }
 
 /// A blurred edge, where single samples are noise: the level smoothed over
 /// `window_px`, and where it crosses half way from the ball down to the
-/// background, nearest the predicted edge.
-fn half_way(levels: &[f32], step: f64, half: f64, window_px: f64) -> Option<f64> {
+/// background, nearest the predicted edge; the spread from the slope there
+/// (a Gaussian blur of a step of height 1 falls by `1/(σ√(2π))` per pixel
+/// at its middle).
+fn half_way(levels: &[f32], step: f64, half: f64, window_px: f64) -> Option<(f64, f64)> {
     let w = ((0.5 * window_px / step).round() as usize).max(1);
     let n = levels.len();
     let smooth: Vec<f32> = (0..n)
@@ -693,13 +795,15 @@ fn half_way(levels: &[f32], step: f64, half: f64, window_px: f64) -> Option<f64>
             levels[lo..=hi].iter().sum::<f32>() / (hi - lo + 1) as f32
         })
         .collect();
-    let mut best: Option<f64> = None;
+    let mut best: Option<(f64, f64)> = None;
     for j in 1..n {
         let (a, b) = (smooth[j - 1] - 0.5, smooth[j] - 0.5);
         if a >= 0.0 && b < 0.0 {
             let s = -half + ((j - 1) as f64 + (a / (a - b)) as f64) * step;
-            if best.is_none_or(|x| s.abs() < x.abs()) {
-                best = Some(s);
+            if best.is_none_or(|(x, _)| s.abs() < x.abs()) {
+                let slope = (a - b) as f64 / step;
+                let width = 1.0 / (slope * (std::f64::consts::TAU).sqrt());
+                best = Some((s, width.min(half)));
             }
         }
     }
@@ -738,9 +842,11 @@ mod tests {
                 std::array::from_fn(|k| ball[k] * (1.0 - t) + water[k] * t)
             })
             .collect();
-        let (s, inside, _) =
+        let (s, width, inside, _) =
             edge_in_profile(&profile, step, half, 6.0, EDGE_WINDOW_PX, Reach::Sharp).unwrap();
         assert!((s - 0.3).abs() < 1e-6, "edge at {s}");
+        // A 2 px linear ramp: its fall's standard deviation is 2/√12.
+        assert!((width - 2.0 / 12f64.sqrt()).abs() < 0.1, "spread {width}");
         assert_eq!(inside, ball);
         // Flat: no edge.
         let flat = vec![water; 17];

@@ -49,7 +49,7 @@ pub(super) struct Loss {
 
 impl Loss {
     /// The IRLS weight of residual `e` (0 for an outlier).
-    fn weight(&self, e: f64) -> f64 {
+    pub(super) fn weight(&self, e: f64) -> f64 {
         let a = e.abs();
         if a > self.cut {
             0.0
@@ -111,6 +111,10 @@ pub(super) struct Solution {
     /// the weighted residual variance, in the residuals' unit squared per
     /// parameter unit squared.
     pub covariance: Matrix6<f64>,
+    /// `(Jᵀ W J)⁻¹` at the solution: how the solution moves when the
+    /// residuals do (`δ = −(JᵀWJ)⁻¹ JᵀW δe`), in parameter units squared
+    /// per residual unit squared.
+    pub inverse_hessian: Matrix6<f64>,
 }
 
 /// Smallest ratio of the normal matrix's smallest eigenvalue to its largest
@@ -166,6 +170,7 @@ pub(super) fn minimise(
     Some(Solution {
         pose,
         covariance: inverse * variance,
+        inverse_hessian: inverse,
     })
 }
 

@@ -361,6 +361,22 @@ fn the_uncertainty_covers_every_axis_in_clear_and_coastal_water() {
     }
 }
 
+#[test]
+fn the_uncertainty_at_10_ftu_is_as_wide_as_its_error() {
+    // Forward scatter blurs every edge over ten pixels and shading moves
+    // the blurred ones by pixels: the σ must say so (without the blurred
+    // outlines' larger model error, 3–31 % lay within 1σ).
+    let outcomes = from_near_start("10ftu", 24, [350.0, 600.0], 3000);
+    let (_, _, refined) = summary("edges from near, 10ftu", &outcomes);
+    assert!(refined >= 20, "{refined} refined");
+    let (one, two) = coverage("edges from near, 10ftu", &outcomes);
+    for axis in 0..6 {
+        assert!(two[axis] >= 0.75, "axis {axis} within 2σ {:.2}", two[axis]);
+    }
+    let (one, _) = pooled(one, two);
+    assert!(one >= 0.5, "pooled within 1σ {one:.2}");
+}
+
 /// The refiner alone from a near start in all three waters, 80 poses each
 /// (`-- --ignored --nocapture`): its accuracy and coverage apart from the
 /// search.

@@ -135,6 +135,14 @@ const COMMON_SHARE: f64 = 0.03;
 /// which come from the outlines' differences, were under-covered without
 /// it.
 const OWN_SHARE: f64 = 0.015;
+/// How many times larger both shares are on an outline whose edges were
+/// looked for blurred: the half-way crossing there is read against the
+/// profile's far ends, and shading inside the ball moves it by up to a
+/// quarter of the spread (1–3 px on edges of 8–9 px spread at 10 FTU). With
+/// it, 53–63 % of the true positions and rotations lie within 1σ and 88–100 %
+/// within 2σ from a near start on 40 seeded 10 FTU renders (without it,
+/// 3–31 % and 6–53 %).
+const BLURRED_SHARES: f64 = 10.0;
 /// The least edge spread the model error assumes, pixels: a pixel's own
 /// width (a uniform pixel's standard deviation is 1/√12).
 const MIN_SPREAD_PX: f64 = 0.29;
@@ -163,6 +171,8 @@ struct Edge {
     ray: Vector3<f64>,
     /// The edge's spread (the standard deviation of its blur), pixels.
     width_px: f64,
+    /// How it was looked for.
+    reach: Reach,
 }
 
 /// The refiner on sub-pixel silhouette edges (see the module documentation).
@@ -392,6 +402,7 @@ impl EdgeRefiner {
                 side,
                 ray,
                 width_px,
+                reach,
             });
             insides.push(inside);
             outsides.push(outside);
@@ -579,7 +590,8 @@ impl EdgeRefiner {
     /// by the pose). Each outline's centre is taken as uncertain along the
     /// image's u and v by a share of its edges' median spread, in common
     /// with all outlines ([`COMMON_SHARE`]) and on its own
-    /// ([`OWN_SHARE`]); the pose moves by `(JᵀWJ)⁻¹ JᵀW` of that shift.
+    /// ([`OWN_SHARE`]), both [`BLURRED_SHARES`] times larger on a blurred
+    /// outline; the pose moves by `(JᵀWJ)⁻¹ JᵀW` of that shift.
     fn model_error(
         &self,
         pose: &Pose,
@@ -595,6 +607,7 @@ impl EdgeRefiner {
         // Per outline: JᵀW of a unit shift along u and v, and the spreads.
         let mut pull = vec![[Vector6::<f64>::zeros(); 2]; outlines];
         let mut spreads: Vec<Vec<f64>> = vec![Vec::new(); outlines];
+        let mut blurred = vec![false; outlines];
         let mut k = 0;
         problem.each(pose, &mut |e, j| {
             let edge = &self.edges[k];
@@ -616,18 +629,20 @@ impl EdgeRefiner {
             pull[o][0] += j * (w * out.dot(&u) / norm);
             pull[o][1] += j * (w * out.dot(&v) / norm);
             spreads[o].push(edge.width_px);
+            blurred[o] |= edge.reach == Reach::Blurred;
         });
         let mut covariance = Matrix6::zeros();
         let mut common = [Vector6::<f64>::zeros(); 2];
-        for (pull, spreads) in pull.iter().zip(&mut spreads) {
+        for ((pull, spreads), &blurred) in pull.iter().zip(&mut spreads).zip(&blurred) {
             if spreads.is_empty() {
                 continue;
             }
             let mid = spreads.len() / 2;
             let spread = *spreads.select_nth_unstable_by(mid, f64::total_cmp).1;
             let spread = spread.max(MIN_SPREAD_PX);
+            let scale = if blurred { BLURRED_SHARES } else { 1.0 };
             for (axis, p) in pull.iter().enumerate() {
-                let moved = inverse_hessian * p * spread;
+                let moved = inverse_hessian * p * spread * scale;
                 covariance += moved * moved.transpose() * OWN_SHARE.powi(2);
                 common[axis] += moved * COMMON_SHARE;
             }

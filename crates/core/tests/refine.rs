@@ -370,8 +370,8 @@ fn the_uncertainty_at_10_ftu_is_as_wide_as_its_error() {
     let (_, _, refined) = summary("edges from near, 10ftu", &outcomes);
     assert!(refined >= 20, "{refined} refined");
     let (one, two) = coverage("edges from near, 10ftu", &outcomes);
-    for axis in 0..6 {
-        assert!(two[axis] >= 0.75, "axis {axis} within 2σ {:.2}", two[axis]);
+    for (axis, share) in two.iter().enumerate() {
+        assert!(*share >= 0.75, "axis {axis} within 2σ {share:.2}");
     }
     let (one, _) = pooled(one, two);
     assert!(one >= 0.5, "pooled within 1σ {one:.2}");

@@ -1,0 +1,135 @@
+//! Old renderer against new on fixed scenes: run `write DIR` on the old
+//! code, then `compare DIR` on the new; prints, per scene and channel, the
+//! mean absolute difference and the 99th percentile of it in 8-bit levels.
+//! The scenes are rendered without sensor noise (its draws are not the
+//! renderer's physics) so that the table shows what the optics changed;
+//! compare it with the noise σ of 2 levels.
+//!
+//! `cargo run --release -p seadock-sim --example compare_renders -- write /tmp/old`
+//! `cargo run --release -p seadock-sim --example compare_renders -- compare /tmp/old`
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use image::RgbImage;
+use seadock_core::camera::StereoRig;
+use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
+use seadock_core::marker::MarkerModel;
+use seadock_sim::{FrameScene, RenderOptions, Renderer, SceneConfig, SceneRandomizer};
+
+/// The scenes: name, scene, frame, pose.
+fn scenes() -> Vec<(String, SceneConfig, FrameScene, MarkerPose)> {
+    let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
+    let pose = |x: f64| {
+        MarkerPose::from_parts(
+            nalgebra::Vector3::new(x, 20.0, -30.0),
+            rotation_from_rpy_deg(3.0, -5.0, 15.0),
+        )
+    };
+    let mut out = Vec::new();
+    for water in ["clear", "3C", "9C", "10ftu"] {
+        let scene = SceneConfig {
+            water: water.parse().expect("a known water"),
+            ..SceneConfig::default()
+        };
+        for x in [350.0, 600.0, 1000.0] {
+            let frame = FrameScene::plain(&scene);
+            out.push((format!("{water}_{x}mm"), scene.clone(), frame, pose(x)));
+        }
+    }
+    for (seed, water) in [(11, "clear"), (12, "3C"), (13, "10ftu"), (14, "5C")] {
+        let scene = SceneConfig {
+            water: water.parse().expect("a known water"),
+            ..SceneConfig::default()
+        };
+        let mut randomizer = SceneRandomizer::new(scene.clone());
+        // Shot noise and JPEG draw on the sensor's stream too: left out.
+        randomizer.sensor = false;
+        let frame = randomizer.scene(seed, &pose(600.0), &rig, &marker).frame;
+        out.push((format!("random{seed}_{water}"), scene, frame, pose(600.0)));
+    }
+    out
+}
+
+fn render(scene: &SceneConfig, frame: &FrameScene, pose: &MarkerPose) -> [RgbImage; 2] {
+    let renderer = Renderer::new(StereoRig::paper(), MarkerModel::default(), scene);
+    let options = RenderOptions {
+        noise_sigma_dn: 0.0,
+        ..RenderOptions::default()
+    };
+    let pair = renderer
+        .render_scene(pose, &options, frame, 1)
+        .expect("a valid scene");
+    [pair.left, pair.right]
+}
+
+fn path(dir: &Path, name: &str, side: usize) -> PathBuf {
+    dir.join(format!("{name}_{}.png", ["left", "right"][side]))
+}
+
+/// Per channel: mean |a − b| and its 99th percentile, levels.
+fn stats(a: &RgbImage, b: &RgbImage) -> [(f64, u8); 3] {
+    std::array::from_fn(|ch| {
+        let mut d: Vec<u8> = a
+            .pixels()
+            .zip(b.pixels())
+            .map(|(p, q)| p[ch].abs_diff(q[ch]))
+            .collect();
+        let mean = d.iter().map(|&x| x as f64).sum::<f64>() / d.len() as f64;
+        d.sort_unstable();
+        (mean, d[(d.len() * 99 / 100).min(d.len() - 1)])
+    })
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let (mode, dir) = match args.as_slice() {
+        [m, d] if m == "write" || m == "compare" => (m.as_str(), PathBuf::from(d)),
+        _ => {
+            eprintln!("usage: compare_renders write|compare DIR");
+            return ExitCode::from(2);
+        }
+    };
+    if mode == "write"
+        && let Err(e) = std::fs::create_dir_all(&dir)
+    {
+        eprintln!("{}: {e}", dir.display());
+        return ExitCode::from(2);
+    }
+    if mode == "compare" {
+        println!("| scene | side | MAD R | MAD G | MAD B | p99 R | p99 G | p99 B |");
+        println!("|---|---|---|---|---|---|---|---|");
+    }
+    for (name, scene, frame, pose) in scenes() {
+        let images = render(&scene, &frame, &pose);
+        for (side, image) in images.iter().enumerate() {
+            let file = path(&dir, &name, side);
+            if mode == "write" {
+                if let Err(e) = image.save(&file) {
+                    eprintln!("{}: {e}", file.display());
+                    return ExitCode::FAILURE;
+                }
+                continue;
+            }
+            let old = match image::open(&file) {
+                Ok(old) => old.to_rgb8(),
+                Err(e) => {
+                    eprintln!("{}: {e}", file.display());
+                    return ExitCode::FAILURE;
+                }
+            };
+            let s = stats(&old, image);
+            println!(
+                "| {name} | {} | {:.2} | {:.2} | {:.2} | {} | {} | {} |",
+                ["L", "R"][side],
+                s[0].0,
+                s[1].0,
+                s[2].0,
+                s[0].1,
+                s[1].1,
+                s[2].1
+            );
+        }
+    }
+    ExitCode::SUCCESS
+}

@@ -10,24 +10,49 @@
 //! a Gaussian of width `σ = f θ √((1 + b_f z)/3)` pixels (`f` the focal length)
 //! — a range-dependent blur that is cheap: the image is blurred at a few
 //! fixed widths (three box passes each, whose cost does not depend on the
-//! width) and each pixel blends the two levels around its own σ. Open water
+//! width; the wide ones on the image decimated by 2, 4 or 8 and read back
+//! bilinearly) and each pixel blends the two levels around its own σ. Open water
 //! (no surface) is blurred at the widest level: it is all scattered light.
 //!
 //! The gather (each pixel reads its neighbourhood at its own width) keeps a
 //! uniform image uniform and conserves its light; near a depth edge it is the
 //! usual approximation of a scatter.
 
-use rayon::prelude::*;
+use super::{RadianceImage, fastexp};
 
-use super::RadianceImage;
+/// The blur levels: each is three box passes of radius `r` on the image
+/// decimated by `D` (the mean of D×D blocks), read back bilinearly. A level
+/// is decimated only where its blur is some four decimated pixels or more,
+/// where the decimation and the interpolation add a small, known variance
+/// (see [`level_sigma`]) and no visible structure; the wide levels thus cost
+/// a 16th or a 64th of a full-resolution one.
+const LEVELS: [(usize, usize); 9] = [
+    (1, 1),
+    (1, 2),
+    (1, 3),
+    (1, 5),
+    (2, 4),
+    (4, 3),
+    (4, 5),
+    (8, 4),
+    (8, 7),
+];
 
-/// Box radii of the blur levels; three passes of radius r blur by
-/// σ = √(r (r + 1)) pixels (each pass's variance is r (r + 1)/3).
-const RADII: [usize; 9] = [1, 2, 3, 5, 8, 13, 21, 34, 55];
+/// The range up to which a pixel's blur comes from a table, mm.
+const MIX_TABLE_MM: usize = 65_536;
 
-/// The Gaussian width of three box passes of radius `r`, pixels.
-fn level_sigma(r: usize) -> f32 {
-    ((r * (r + 1)) as f32).sqrt()
+/// The Gaussian width of a level, full-resolution pixels: three box passes
+/// of radius `r` blur by `√(r (r + 1))` decimated pixels (each pass's
+/// variance is r (r + 1)/3); the block mean adds `(D² − 1)/12` and the
+/// bilinear read `D²/6` (the variance of its weights, averaged over the
+/// phase), per axis.
+fn level_sigma((d, r): (usize, usize)) -> f32 {
+    let d2 = (d * d) as f32;
+    let mut variance = d2 * (r * (r + 1)) as f32;
+    if d > 1 {
+        variance += (d2 - 1.0) / 12.0 + d2 / 6.0;
+    }
+    variance.sqrt()
 }
 
 /// Blurs `image` in place by forward scattering `b_f` (per channel, m⁻¹)
@@ -39,73 +64,182 @@ pub(crate) fn forward_scatter(image: &mut RadianceImage, b_f: [f32; 3], theta_px
         return;
     }
     let sigmas: Vec<f32> = std::iter::once(0.0)
-        .chain(RADII.iter().map(|&r| level_sigma(r)))
+        .chain(LEVELS.iter().map(|&l| level_sigma(l)))
         .collect();
     let top = sigmas.len() - 1;
-    let planes: Vec<Vec<f32>> = (0..3)
-        .into_par_iter()
-        .map(|ch| {
-            let source: Vec<f32> = image.radiance.iter().map(|r| r[ch]).collect();
-            // Per pixel: the blurred share, and the two levels around its σ
-            // with the upper one's weight.
-            let mix: Vec<(f32, usize, f32)> = image
-                .distance_mm
-                .iter()
-                .map(|&d| {
-                    if !d.is_finite() {
-                        return (1.0, top - 1, 1.0);
-                    }
-                    let n = b_f[ch] * d.max(0.0) / 1000.0;
-                    let sigma = theta_px * ((1.0 + n) / 3.0).sqrt();
-                    let k = sigmas.partition_point(|&s| s <= sigma).clamp(1, top);
-                    let frac = ((sigma - sigmas[k - 1]) / (sigmas[k] - sigmas[k - 1])).min(1.0);
-                    (1.0 - (-n).exp(), k - 1, frac)
-                })
-                .collect();
-            // The levels some blurred pixel reads: only those are made (a
-            // scene at one range reads two or three of the ten).
-            let mut used = vec![false; sigmas.len()];
-            for m in mix.iter().filter(|m| m.0 > 0.0) {
-                used[m.1] = true;
-                used[m.1 + 1] = true;
+    let mut out = vec![[0.0f32; 3]; w * h];
+    let mut mix = vec![(0.0f32, 0u8, 0.0f32); w * h];
+    for ch in 0..3 {
+        if b_f[ch] <= 0.0 {
+            for (o, r) in out.iter_mut().zip(&image.radiance) {
+                o[ch] = r[ch];
             }
-            let mut blurred = vec![0.0f32; w * h];
-            for (level, _) in used.iter().enumerate().filter(|(_, u)| **u) {
-                let layer = if level == 0 {
-                    source.clone()
-                } else {
-                    box3(&source, w, h, RADII[level - 1])
+            continue;
+        }
+        let source: Vec<f32> = image.radiance.iter().map(|r| r[ch]).collect();
+        // Per pixel: the blurred share, and the two levels around its σ
+        // with the upper one's weight; by a table of the range in steps of
+        // a millimetre (a step moves σ by less than a hundredth of a pixel)
+        // up to the farthest surface, so that no pixel pays for its own
+        // exponential, root and search.
+        let mix_at = |d: f32| {
+            let n = b_f[ch] * d.max(0.0) / 1000.0;
+            let sigma = theta_px * ((1.0 + n) / 3.0).sqrt();
+            let k = sigmas.partition_point(|&s| s <= sigma).clamp(1, top);
+            let frac = ((sigma - sigmas[k - 1]) / (sigmas[k] - sigmas[k - 1])).min(1.0);
+            (1.0 - fastexp::exp(-n), (k - 1) as u8, frac)
+        };
+        let farthest = image
+            .distance_mm
+            .iter()
+            .filter(|d| d.is_finite())
+            .fold(0.0f32, |m, &d| m.max(d));
+        let entries = (farthest.min(MIX_TABLE_MM as f32) as usize) + 2;
+        let table: Vec<_> = (0..entries).map(|mm| mix_at(mm as f32)).collect();
+        let mut used = [false; 10];
+        for (m, &d) in mix.iter_mut().zip(&image.distance_mm) {
+            *m = if !d.is_finite() {
+                (1.0, (top - 1) as u8, 1.0)
+            } else if d < MIX_TABLE_MM as f32 {
+                table[(d.max(0.0) + 0.5) as usize]
+            } else {
+                mix_at(d)
+            };
+            if m.0 > 0.0 {
+                used[m.1 as usize] = true;
+                used[m.1 as usize + 1] = true;
+            }
+        }
+        // The levels some blurred pixel reads: only those are made (a scene
+        // at one range reads two or three of the ten), on the decimations
+        // down to the coarsest of them.
+        let octave = |level: usize| LEVELS[level - 1].0.trailing_zeros() as usize;
+        let deepest = (1..sigmas.len())
+            .filter(|&l| used[l])
+            .map(octave)
+            .max()
+            .unwrap_or(0);
+        let mut decimated: [Option<Vec<f32>>; 4] = Default::default();
+        let (mut pw, mut ph) = (w, h);
+        for o in 1..=deepest {
+            let finer = decimated[o - 1].as_deref().unwrap_or(&source);
+            decimated[o] = Some(halve(finer, pw, ph));
+            (pw, ph) = (pw.div_ceil(2), ph.div_ceil(2));
+        }
+        let mut layers: Vec<Option<Vec<f32>>> = vec![None; sigmas.len()];
+        for level in (1..sigmas.len()).filter(|&l| used[l]) {
+            let (d, r) = LEVELS[level - 1];
+            let plane = decimated[octave(level)].as_deref().unwrap_or(&source);
+            layers[level] = Some(box3(plane, w.div_ceil(d), h.div_ceil(d), r));
+        }
+        // The bilinear reads, row by row: each decimated level's two rows
+        // around the full-resolution row are blended once per row, so that
+        // a pixel's read is two loads and a blend along the row.
+        let reads: [Option<(Vec<Read>, Vec<Read>)>; 4] = std::array::from_fn(|o| {
+            (o > 0 && o <= deepest).then(|| (axis_reads(w, 1 << o), axis_reads(h, 1 << o)))
+        });
+        let mut lines: Vec<Vec<f32>> = vec![Vec::new(); sigmas.len()];
+        for y in 0..h {
+            for level in (1..sigmas.len()).filter(|&l| used[l]) {
+                let Some((_, rows)) = &reads[octave(level)] else {
+                    continue;
                 };
-                for ((out, m), v) in blurred.iter_mut().zip(&mix).zip(&layer) {
-                    if m.1 == level {
-                        *out += (1.0 - m.2) * v;
-                    } else if m.1 + 1 == level {
-                        *out += m.2 * v;
-                    }
-                }
+                let plane = layers[level].as_deref().expect("made above");
+                let lw = w.div_ceil(LEVELS[level - 1].0);
+                let (y0, y1, fy) = rows[y];
+                let (r0, r1) = (
+                    &plane[y0 as usize * lw..][..lw],
+                    &plane[y1 as usize * lw..][..lw],
+                );
+                let line = &mut lines[level];
+                line.clear();
+                line.extend(r0.iter().zip(r1).map(|(a, b)| a + fy * (b - a)));
             }
-            source
-                .iter()
-                .zip(&blurred)
-                .zip(&mix)
-                .map(|((s, b), m)| (1.0 - m.0) * s + m.0 * b)
-                .collect()
-        })
-        .collect();
-    for (i, r) in image.radiance.iter_mut().enumerate() {
-        *r = [planes[0][i], planes[1][i], planes[2][i]];
+            let row = y * w..(y + 1) * w;
+            for (x, ((o, m), &s)) in out[row.clone()]
+                .iter_mut()
+                .zip(&mix[row.clone()])
+                .zip(&source[row])
+                .enumerate()
+            {
+                if m.0 <= 0.0 {
+                    o[ch] = s;
+                    continue;
+                }
+                let read = |level: usize| -> f32 {
+                    if level == 0 {
+                        return s;
+                    }
+                    match &reads[octave(level)] {
+                        None => layers[level].as_deref().expect("made above")[y * w + x],
+                        Some((columns, _)) => {
+                            let (x0, x1, fx) = columns[x];
+                            let line = &lines[level];
+                            let (a, b) = (line[x0 as usize], line[x1 as usize]);
+                            a + fx * (b - a)
+                        }
+                    }
+                };
+                let (lower, frac) = (m.1 as usize, m.2);
+                let blurred = if frac >= 1.0 {
+                    read(lower + 1)
+                } else if frac <= 0.0 {
+                    read(lower)
+                } else {
+                    (1.0 - frac) * read(lower) + frac * read(lower + 1)
+                };
+                o[ch] = (1.0 - m.0) * s + m.0 * blurred;
+            }
+        }
     }
+    image.radiance = out;
+}
+
+/// A bilinear read along one axis: the two decimated samples and the
+/// second's weight.
+type Read = (u32, u32, f32);
+
+/// For each of `n` full-resolution positions, the two samples of the axis
+/// decimated by `d` around it and the second's weight: block `j` covers
+/// positions `d j .. d j + d`, so its centre is at `d j + (d − 1)/2`.
+fn axis_reads(n: usize, d: usize) -> Vec<Read> {
+    let last = n.div_ceil(d) - 1;
+    (0..n)
+        .map(|x| {
+            let at = ((x as f32 - (d as f32 - 1.0) / 2.0) / d as f32).clamp(0.0, last as f32);
+            let j = (at as usize).min(last);
+            ((j as u32), (j + 1).min(last) as u32, at - j as f32)
+        })
+        .collect()
+}
+
+/// The plane (`w`×`h`) decimated by two: the mean of each 2×2 block (of
+/// the pixels there are, at an odd edge).
+fn halve(plane: &[f32], w: usize, h: usize) -> Vec<f32> {
+    let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
+    let mut out = vec![0.0f32; hw * hh];
+    for y in 0..hh {
+        let (a, b) = (2 * y, (2 * y + 1).min(h - 1));
+        for x in 0..hw {
+            let (l, r) = (2 * x, (2 * x + 1).min(w - 1));
+            out[y * hw + x] =
+                0.25 * (plane[a * w + l] + plane[a * w + r] + plane[b * w + l] + plane[b * w + r]);
+        }
+    }
+    out
 }
 
 /// Three passes of a box of radius `r` along rows and along columns, edges
 /// repeated. Rows are filtered four at a time (their running sums are
 /// independent, so the processor overlaps them); columns are summed a whole
 /// row at a time (running sums per column), which reads memory in order.
+/// The running sums are `f32`: over a few hundred pixels their drift is a
+/// relative 10⁻⁵, far below a digital number.
 fn box3(plane: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
     let mut a = plane.to_vec();
     let mut b = vec![0.0f32; w * h];
-    let mut sums = vec![0.0f64; w];
-    let norm = 1.0 / (2 * r + 1) as f64;
+    let mut sums = vec![0.0f32; w];
+    let norm = 1.0 / (2 * r + 1) as f32;
     let row = |y: isize| y.clamp(0, h as isize - 1) as usize * w;
     let ri = r as isize;
     for _ in 0..3 {
@@ -129,15 +263,15 @@ fn box3(plane: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
         for y in -ri..=ri {
             let start = row(y);
             for (s, v) in sums.iter_mut().zip(&b[start..start + w]) {
-                *s += *v as f64;
+                *s += *v;
             }
         }
         for y in 0..h as isize {
             let (add, sub) = (&b[row(y + ri + 1)..][..w], &b[row(y - ri)..][..w]);
             let out = &mut a[y as usize * w..(y as usize + 1) * w];
             for (((o, s), p), m) in out.iter_mut().zip(sums.iter_mut()).zip(add).zip(sub) {
-                *o = (*s * norm) as f32;
-                *s += *p as f64 - *m as f64;
+                *o = *s * norm;
+                *s += *p - *m;
             }
         }
     }
@@ -152,13 +286,13 @@ fn box_lines<const K: usize>(inputs: [&[f32]; K], outs: [&mut [f32]; K], r: usiz
     let n = inputs[0].len();
     let at = |k: usize, i: isize| inputs[k][i.clamp(0, n as isize - 1) as usize];
     let r = r as isize;
-    let mut sums: [f64; K] = std::array::from_fn(|k| (-r..=r).map(|i| at(k, i) as f64).sum());
-    let norm = 1.0 / (2 * r + 1) as f64;
+    let mut sums: [f32; K] = std::array::from_fn(|k| (-r..=r).map(|i| at(k, i)).sum());
+    let norm = 1.0 / (2 * r + 1) as f32;
     for x in 0..n {
         let xi = x as isize;
         for k in 0..K {
-            outs[k][x] = (sums[k] * norm) as f32;
-            sums[k] += at(k, xi + r + 1) as f64 - at(k, xi - r) as f64;
+            outs[k][x] = sums[k] * norm;
+            sums[k] += at(k, xi + r + 1) - at(k, xi - r);
         }
     }
 }
@@ -225,6 +359,34 @@ mod tests {
     }
 
     #[test]
+    fn every_width_blurs_by_its_sigma_decimated_or_not() {
+        let (n, c) = (301u32, 150u32);
+        let theta = 3.0;
+        for target in [2.0f32, 5.0, 9.0, 14.0, 22.0, 36.0] {
+            // The range at which one medium of b_f = 1 /m blurs by `target`.
+            let range = (3.0 * (target / theta).powi(2) - 1.0) * 1000.0;
+            let mut point = image(n, n, |x, y| {
+                let v = if (x, y) == (c, c) { 1.0 } else { 0.0 };
+                ([v; 3], range)
+            });
+            forward_scatter(&mut point, [1.0; 3], theta);
+            let share = 1.0 - (-range / 1000.0).exp();
+            let (mut total, mut variance) = (0.0f64, 0.0f64);
+            for (i, r) in point.radiance.iter().enumerate() {
+                let dx = (i as u32 % n) as f64 - c as f64;
+                total += r[0] as f64;
+                variance += r[0] as f64 * dx * dx;
+            }
+            let sigma = (variance / share as f64).sqrt() as f32;
+            assert!((total - 1.0).abs() < 0.01, "σ {target}: light {total}");
+            assert!(
+                (sigma - target).abs() < 0.06 * target,
+                "σ {target}: blurred by {sigma}"
+            );
+        }
+    }
+
+    #[test]
     fn three_boxes_blur_like_their_gaussian() {
         let n = 301;
         let mut spike = vec![0.0f32; n];
@@ -240,6 +402,6 @@ mod tests {
             .enumerate()
             .map(|(i, v)| v * (i as f32 - 150.0).powi(2))
             .sum();
-        assert!((variance.sqrt() - level_sigma(8)).abs() < 1e-3);
+        assert!((variance.sqrt() - level_sigma((1, 8))).abs() < 1e-3);
     }
 }

@@ -34,6 +34,7 @@ use seadock_core::camera::Camera;
 use crate::lighting::Lighting;
 
 mod blur;
+pub(crate) mod fastexp;
 pub mod jerlov;
 pub mod physical;
 
@@ -84,6 +85,7 @@ impl PathOptics {
     /// let path = PathOptics { transmittance: [0.5, 1.0, 0.0], in_scattered: [0.1, 0.0, 0.2] };
     /// assert_eq!(path.seen([1.0, 0.5, 1.0]), [0.6, 0.5, 0.2]);
     /// ```
+    #[inline]
     pub fn seen(&self, surface: Radiance) -> Radiance {
         std::array::from_fn(|c| surface[c] * self.transmittance[c] + self.in_scattered[c])
     }
@@ -196,6 +198,7 @@ impl Default for ClearWater {
 }
 
 impl Medium for ClearWater {
+    #[inline]
     fn path(&self, ray: &Ray, length_mm: f32, lighting: &Lighting) -> PathOptics {
         let body = self.open_water(ray, lighting);
         let transmittance = self.transmittance(ray, length_mm);
@@ -205,17 +208,20 @@ impl Medium for ClearWater {
         }
     }
 
+    #[inline]
     fn open_water(&self, ray: &Ray, _lighting: &Lighting) -> Radiance {
         // Looking up (−z_H) toward the lit surface is brighter than looking down.
         let gain = 1.0 - 0.6 * ray.direction.z.clamp(-1.0, 1.0);
         self.veiling_light.map(|c| c * gain)
     }
 
+    #[inline]
     fn transmittance(&self, _ray: &Ray, length_mm: f32) -> [f32; 3] {
         let metres = length_mm / 1000.0;
-        self.attenuation_per_m.map(|c| (-c * metres).exp())
+        self.attenuation_per_m.map(|c| fastexp::exp(-c * metres))
     }
 
+    #[inline]
     fn downwelling(&self, _depth_mm: f32) -> [f32; 3] {
         [1.0; 3]
     }
@@ -296,6 +302,25 @@ impl WaterConfig {
                 Resolved::Physical(PhysicalWater::turbid(*ftu, *base))
             }
             WaterConfig::Physical(w) => Resolved::Physical(*w),
+        }
+    }
+
+    /// The same water with a Jerlov or turbid name replaced by its
+    /// coefficients: the medium a renderer keeps, so that no question per
+    /// ray derives them again (the derivation was a tenth of a turbid
+    /// frame). Every answer is unchanged.
+    ///
+    /// ```
+    /// use seadock_sim::{Medium, WaterConfig};
+    /// let named: WaterConfig = "10ftu".parse().unwrap();
+    /// let resolved = named.resolve();
+    /// assert!(matches!(resolved, WaterConfig::Physical(_)));
+    /// assert_eq!(resolved.downwelling(2000.0), named.downwelling(2000.0));
+    /// ```
+    pub fn resolve(&self) -> WaterConfig {
+        match self.resolved() {
+            Resolved::Clear(w) => WaterConfig::Clear(*w),
+            Resolved::Physical(w) => WaterConfig::Physical(w),
         }
     }
 

@@ -36,8 +36,8 @@ use serde::{Deserialize, Serialize};
 
 use seadock_core::camera::Camera;
 
-use super::blur;
 use super::{Medium, PathOptics, Radiance, RadianceImage, Ray};
+use super::{blur, fastexp};
 use crate::lighting::Lighting;
 
 /// A water given by its inherent optical properties per colour channel
@@ -101,24 +101,28 @@ const LAMP_NEAR_MM: f32 = 20.0;
 
 impl PhysicalWater {
     /// The beam attenuation `c = a + b`, m⁻¹.
+    #[inline]
     pub fn attenuation_per_m(&self) -> [f32; 3] {
         std::array::from_fn(|c| self.absorption_per_m[c] + self.scattering_per_m[c])
     }
 
     /// The share of a surface's light that crosses `length_mm` unscattered,
     /// `e^{−c z}`: what stays sharp.
+    #[inline]
     pub fn unscattered(&self, length_mm: f32) -> [f32; 3] {
         let c = self.attenuation_per_m();
-        std::array::from_fn(|ch| (-c[ch] * length_mm / 1000.0).exp())
+        std::array::from_fn(|ch| fastexp::exp(-c[ch] * length_mm / 1000.0))
     }
 
     /// Forward scattering `b_f = b − b_b`, m⁻¹.
+    #[inline]
     pub fn forward_scattering_per_m(&self) -> [f32; 3] {
         std::array::from_fn(|c| (self.scattering_per_m[c] - self.backscattering_per_m[c]).max(0.0))
     }
 
     /// The veiling light `B∞` along `ray` under `lighting`: the radiance of an
     /// endless path lit by daylight (lamps not included).
+    #[inline]
     pub fn veiling_light(&self, ray: &Ray, lighting: &Lighting) -> Radiance {
         let Some(day) = &lighting.daylight else {
             return [0.0; 3];
@@ -145,6 +149,7 @@ impl PhysicalWater {
     /// the renderer's unit, times π), the backward hemisphere taken as
     /// uniform — a lamp beside the camera lights the water it looks at from
     /// behind, at scattering angles near 180°.
+    #[inline]
     fn lamp_backscatter(&self, ray: &Ray, length_mm: f32, lighting: &Lighting) -> Radiance {
         let mut out = [0.0f32; 3];
         if lighting.lamps.is_empty() {
@@ -195,6 +200,7 @@ fn down(lighting: &Lighting) -> Vector3<f32> {
 }
 
 impl Medium for PhysicalWater {
+    #[inline]
     fn path(&self, ray: &Ray, length_mm: f32, lighting: &Lighting) -> PathOptics {
         let veil = self.veiling_light(ray, lighting);
         let lamps = self.lamp_backscatter(ray, length_mm, lighting);
@@ -205,6 +211,7 @@ impl Medium for PhysicalWater {
         }
     }
 
+    #[inline]
     fn open_water(&self, ray: &Ray, lighting: &Lighting) -> Radiance {
         let veil = self.veiling_light(ray, lighting);
         let lamps = self.lamp_backscatter(ray, f32::INFINITY, lighting);
@@ -213,16 +220,18 @@ impl Medium for PhysicalWater {
 
     /// `e^{−β_D z}` with `β_D = a + b_b`: the light that arrives, sharp or
     /// forward-scattered (a lamp's forward-scattered light still lights).
+    #[inline]
     fn transmittance(&self, _ray: &Ray, length_mm: f32) -> [f32; 3] {
         std::array::from_fn(|c| {
             let beta_d = self.absorption_per_m[c] + self.backscattering_per_m[c];
-            (-beta_d * length_mm / 1000.0).exp()
+            fastexp::exp(-beta_d * length_mm / 1000.0)
         })
     }
 
+    #[inline]
     fn downwelling(&self, depth_mm: f32) -> [f32; 3] {
         let metres = depth_mm.max(0.0) / 1000.0;
-        self.kd_per_m.map(|k| (-k * metres).exp())
+        self.kd_per_m.map(|k| fastexp::exp(-k * metres))
     }
 
     fn across_pixels(&self, camera: &Camera, image: &mut RadianceImage) {
@@ -266,7 +275,11 @@ mod tests {
                         (sharp - expected).abs() <= 1e-5 * expected.max(1e-3),
                         "{t} ch {ch} at {z_mm} mm: {sharp} vs {expected}"
                     );
-                    assert_eq!(water.unscattered(z_mm)[ch], expected);
+                    let unscattered = water.unscattered(z_mm)[ch];
+                    assert!(
+                        (unscattered - expected).abs() <= 1e-6 * expected,
+                        "{unscattered}"
+                    );
                 }
             }
         }

@@ -22,16 +22,17 @@ use super::{RadianceImage, fastexp};
 
 /// The blur levels: each is three box passes of radius `r` on the image
 /// decimated by `D` (the mean of D×D blocks), read back bilinearly. A level
-/// is decimated only where its blur is some four decimated pixels or more,
+/// is decimated only where its blur is 2.5 decimated pixels or more,
 /// where the decimation and the interpolation add a small, known variance
 /// (see [`level_sigma`]) and no visible structure; the wide levels thus cost
 /// a 16th or a 64th of a full-resolution one.
-const LEVELS: [(usize, usize); 9] = [
+const LEVELS: [(usize, usize); 10] = [
     (1, 1),
     (1, 2),
     (1, 3),
-    (1, 5),
-    (2, 4),
+    (2, 2),
+    (2, 3),
+    (4, 2),
     (4, 3),
     (4, 5),
     (8, 4),
@@ -96,7 +97,7 @@ pub(crate) fn forward_scatter(image: &mut RadianceImage, b_f: [f32; 3], theta_px
             .fold(0.0f32, |m, &d| m.max(d));
         let entries = (farthest.min(MIX_TABLE_MM as f32) as usize) + 2;
         let table: Vec<_> = (0..entries).map(|mm| mix_at(mm as f32)).collect();
-        let mut used = [false; 10];
+        let mut used = [false; LEVELS.len() + 1];
         for (m, &d) in mix.iter_mut().zip(&image.distance_mm) {
             *m = if !d.is_finite() {
                 (1.0, (top - 1) as u8, 1.0)
@@ -111,7 +112,7 @@ pub(crate) fn forward_scatter(image: &mut RadianceImage, b_f: [f32; 3], theta_px
             }
         }
         // The levels some blurred pixel reads: only those are made (a scene
-        // at one range reads two or three of the ten), on the decimations
+        // at one range reads two or three of the eleven), on the decimations
         // down to the coarsest of them.
         let octave = |level: usize| LEVELS[level - 1].0.trailing_zeros() as usize;
         let deepest = (1..sigmas.len())

@@ -19,13 +19,13 @@
 //! of rays can meet a ball or an object test it ([`tiles`]); the sensor's
 //! gamma is a table that defers to `powf` wherever the two could round to
 //! different digital numbers. All of it computes the same numbers in the
-//! same order as one ray at a time would. The sensor's Gaussian draws come
-//! from a table of the normal's quantiles ([`noise`]), and the water's
-//! exponentials and blur are the fast forms of [`crate::water`].
+//! same order as one ray at a time would; the water's exponentials and
+//! blur are the fast forms of [`crate::water`].
 
 use image::RgbImage;
 use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
@@ -39,9 +39,7 @@ use seadock_core::camera::{Camera, Pixel, Side, StereoRig};
 use seadock_core::geometry::{Marker, MarkerPose, Optical, Point};
 use seadock_core::marker::MarkerModel;
 
-mod noise;
 mod tiles;
-use noise::{NormalTable, Normals};
 use tiles::{Tiles, may_meet};
 
 /// What to render besides the pose.
@@ -130,7 +128,6 @@ pub struct Renderer<M: Medium = WaterConfig> {
     tiles: [Tiles; 2],
     albedo: Vec<Radiance>,
     transfer: Transfer,
-    normals: NormalTable,
 }
 
 /// What one frame draws: the station and light, and the extras of a
@@ -239,7 +236,6 @@ impl<M: Medium> Renderer<M> {
             tiles,
             albedo,
             transfer: Transfer::new(),
-            normals: NormalTable::new(),
         }
     }
 
@@ -457,7 +453,6 @@ impl<M: Medium> Renderer<M> {
         sensor(
             &radiance,
             &self.transfer,
-            &self.normals,
             options,
             full_well,
             seed ^ (side as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15),
@@ -976,7 +971,6 @@ fn round_half_away(x: f32) -> (u8, f32) {
 fn sensor(
     image: &RadianceImage,
     transfer: &Transfer,
-    normals: &NormalTable,
     options: &RenderOptions,
     full_well: Option<f32>,
     seed: u64,
@@ -989,23 +983,20 @@ fn sensor(
         .for_each(|(row, (px, rad))| {
             // One stream per row: the same seed gives the same image whatever
             // the thread schedule.
-            let mut rng = Normals::new(
-                normals,
-                Pcg64Mcg::seed_from_u64(
-                    seed.wrapping_add(row as u64)
-                        .wrapping_mul(0xd134_2543_de82_ef95),
-                ),
+            let mut rng = Pcg64Mcg::seed_from_u64(
+                seed.wrapping_add(row as u64)
+                    .wrapping_mul(0xd134_2543_de82_ef95),
             );
             for (dst, r) in px.chunks_exact_mut(3).zip(rad) {
                 for ch in 0..3 {
                     let mut linear = (r[ch] * options.exposure).clamp(0.0, 1.0);
                     if let Some(electrons) = full_well {
                         // Poisson in the electron count, by its normal limit.
-                        let z = rng.next();
+                        let z: f32 = StandardNormal.sample(&mut rng);
                         linear = (linear + z * (linear / electrons).sqrt()).clamp(0.0, 1.0);
                     }
-                    let noise = if options.noise_sigma_dn > 0.0 {
-                        rng.next()
+                    let noise: f32 = if options.noise_sigma_dn > 0.0 {
+                        StandardNormal.sample(&mut rng)
                     } else {
                         0.0
                     };
@@ -1019,7 +1010,6 @@ fn sensor(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand_distr::{Distribution, StandardNormal};
     use seadock_core::geometry::rotation_from_rpy_deg;
     use seadock_core::vision::rgb_to_hsv;
 

@@ -19,7 +19,8 @@
 //! of rays can meet a ball or an object test it ([`tiles`]); the sensor's
 //! gamma is a table that defers to `powf` wherever the two could round to
 //! different digital numbers. All of it computes the same numbers in the
-//! same order as one ray at a time would, so the images are unchanged.
+//! same order as one ray at a time would; the water's exponentials and
+//! blur are the fast forms of [`crate::water`].
 
 use image::RgbImage;
 use nalgebra::{Matrix3, Vector3};
@@ -189,7 +190,7 @@ impl Renderer {
             marker,
             scene.station,
             scene.lighting.clone(),
-            scene.water.clone(),
+            scene.water.resolve(),
         )
     }
 }

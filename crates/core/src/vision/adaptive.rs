@@ -27,7 +27,13 @@
 //! surface's (a yellow panel) makes what is merely darker than it look like
 //! its complement: the black hole in a yellow panel turns blue. A pixel that
 //! is dark and grey in its own colour ([`DARK_VALUE`], [`DARK_SATURATION`])
-//! therefore counts as no colour at all. (A veto by the pixel's own hue was
+//! therefore counts as no colour at all.
+//!
+//! Through turbid water a ball's contrast is a few times the sensor noise:
+//! where a pixel's box is flat ([`super::flat`]), the box's mean is
+//! classified instead of the pixel, at thresholds scaled to its lower
+//! noise, and the halo that forward scatter spreads round a blurred ball is
+//! trimmed back to its half-contrast edge. (A veto by the pixel's own hue was
 //! measured too and dropped: through harbour water the blue ball's own hue
 //! lies 80° from blue, and a window wide enough for that vetoes nothing the
 //! relative colour gets wrong.)
@@ -517,6 +523,45 @@ mod tests {
         assert_eq!(map.get(220, 120) >> blue & 1, 0, "the hole");
         assert_eq!(map.get(30, 120) >> blue & 1, 0, "the water");
         assert_eq!(map.get(120, 60) >> blue & 1, 1, "the ball");
+    }
+
+    #[test]
+    fn a_faint_blurred_ball_in_noise_is_found_and_ends_at_its_edge() {
+        // A red disc of radius 20 px only 20 levels redder than grey-green
+        // water at its centre, its edge blurred linearly over ±12 px, with a
+        // noise of 2 levels (a deterministic hash): a pixel alone cannot
+        // tell, and the halo outside r = 20 stays above the noise.
+        let noise = |x: u32, y: u32, k: u32| {
+            let h = (x.wrapping_mul(73_856_093)
+                ^ y.wrapping_mul(19_349_663)
+                ^ k.wrapping_mul(83_492_791))
+            .wrapping_mul(2_654_435_761);
+            // Sum of four uniforms on ±1.7: σ ≈ 2 levels.
+            (0..4)
+                .map(|i| ((h >> (8 * i)) & 0xff) as f32 / 255.0 * 3.4 - 1.7)
+                .sum::<f32>()
+        };
+        let image = RgbImage::from_fn(320, 240, |x, y| {
+            let r = ((x as f32 - 160.0).powi(2) + (y as f32 - 120.0).powi(2)).sqrt();
+            let share = ((32.0 - r) / 24.0).clamp(0.0, 1.0);
+            let water = [80.0, 92.0, 86.0];
+            Rgb(std::array::from_fn(|k| {
+                let v = water[k] + if k == 0 { 20.0 * share } else { 0.0 } + noise(x, y, k as u32);
+                v.round().clamp(0.0, 255.0) as u8
+            }))
+        });
+        let marker = MarkerModel::default();
+        let mut map = HueClassMap::new(320, 240);
+        BackgroundClassifier::new(&marker).classify(&image, &mut map);
+        let disc = std::f64::consts::PI * 20.0 * 20.0;
+        let red = map.count(0) as f64;
+        assert!(
+            (0.8 * disc..1.15 * disc).contains(&red),
+            "red {red} px, disc {disc:.0}"
+        );
+        assert_eq!(map.get(160, 120) & 1, 1, "the centre");
+        assert_eq!(map.get(160, 120 + 23) & 1, 0, "the halo");
+        assert_eq!(map.count(1) + map.count(2), 0, "no other ball");
     }
 
     #[test]

@@ -33,7 +33,7 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use seadock_core::estimator::{DETECTION_THRESHOLD, PoseEstimator};
 use seadock_core::geometry::MarkerPose;
-use seadock_core::health::{CameraFault, CameraWatch, HealthConfig, HealthMonitor};
+use seadock_core::health::{CameraWatch, HealthConfig, HealthMonitor};
 use seadock_core::sequence::{FrameSource, SourceCounters, SourcedFrame};
 use seadock_io::latency::{FrameLatency, LatencySummary, LatencyTally};
 use seadock_io::mavlink_link::{Commanded, Link, ThrusterVolts};
@@ -45,7 +45,7 @@ use crate::predictor::{Predictor, PredictorNoise};
 use crate::sim::{BACK_OFF, observe_pair};
 use crate::station::DockGeometry;
 use crate::strategy::{Action, Failure, Stage, Strategy, StrategyConfig};
-use crate::telemetry::{TelemetryRow, TelemetrySink, gene_statistics};
+use crate::telemetry::{TelemetryRow, TelemetrySink};
 use crate::thruster::Voltages;
 
 /// The live loop's settings.
@@ -425,51 +425,22 @@ where
         for g in &mut obs.genes {
             g.t_s = t;
         }
-        let (mean, std) = gene_statistics(&obs.genes);
         let applied = command.unwrap_or(Voltages::NEUTRAL).0;
         let [roll, pitch] = sink.attitude_deg().unwrap_or([f64::NAN; 2]);
-        let et = obs.pose.translation_mm();
         let row = TelemetryRow {
-            period,
-            t_s: t,
-            stage: strategy.stage().name(),
-            health: state_health.name(),
-            backing_off: strategy.backing_off(t),
-            true_x_mm: f64::NAN,
-            true_y_mm: f64::NAN,
-            true_z_mm: f64::NAN,
-            true_yaw_deg: f64::NAN,
-            est_x_mm: et.x,
-            est_y_mm: et.y,
-            est_z_mm: et.z,
-            est_yaw_deg: yaw_deg(&obs.pose),
-            fitness: obs.fitness,
-            detected: usable,
-            left_camera_fault: obs.camera_faults.left.map_or("", CameraFault::name),
-            right_camera_fault: obs.camera_faults.right.map_or("", CameraFault::name),
-            set_x_mm: set_x,
-            v_surge: applied[0],
-            v_sway: applied[1],
-            v_heave: applied[2],
-            v_yaw: applied[3],
-            thrust_surge_n: f64::NAN,
-            thrust_sway_n: f64::NAN,
-            thrust_heave_n: f64::NAN,
-            thrust_yaw_nm: f64::NAN,
-            generations: obs.generations,
-            evaluations: obs.evaluations,
-            rod_gap_mm: placement.gap_mm,
-            rod_offset_mm: placement.offset_mm,
             roll_deg: roll,
             pitch_deg: pitch,
-            genes_mean_x_mm: mean[0],
-            genes_mean_y_mm: mean[1],
-            genes_mean_z_mm: mean[2],
-            genes_mean_yaw_deg: mean[3],
-            genes_std_x_mm: std[0],
-            genes_std_y_mm: std[1],
-            genes_std_z_mm: std[2],
-            genes_std_yaw_deg: std[3],
+            ..TelemetryRow::measured(
+                period,
+                t,
+                &strategy,
+                state_health,
+                &obs,
+                usable,
+                set_x,
+                applied,
+                &placement,
+            )
         };
         telemetry.record(&row, &obs.genes)?;
         frames += 1;

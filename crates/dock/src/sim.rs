@@ -23,7 +23,7 @@ use seadock_core::error::ConfigError;
 use seadock_core::estimator::{DETECTION_THRESHOLD, EstimatorConfig, PoseEstimator};
 use seadock_core::ga::{GaParams, RmGa};
 use seadock_core::geometry::{MarkerPose, Transform};
-use seadock_core::health::{CameraFault, CameraFaults, CameraWatch, HealthConfig, HealthMonitor};
+use seadock_core::health::{CameraFaults, CameraWatch, HealthConfig, HealthMonitor};
 use seadock_core::marker::MarkerModel;
 use seadock_core::optim::{Budget, SearchSpace};
 use seadock_sim::{FrameScene, RenderOptions, Renderer, SceneConfig, WaterConfig};
@@ -33,7 +33,7 @@ use crate::environment::{Current, Sea, Waves};
 use crate::error::Result;
 use crate::station::{Contact, DockGeometry};
 use crate::strategy::{Action, Failure, Stage, Strategy, StrategyConfig};
-use crate::telemetry::{GeneRow, TelemetryRow, TelemetrySink, gene_statistics};
+use crate::telemetry::{GeneRow, TelemetryRow, TelemetrySink};
 use crate::thruster::{NEUTRAL_V, ThrusterConfig, Thrusters, Voltages};
 use crate::vehicle::{Vehicle, VehicleParams, VehicleState};
 
@@ -662,51 +662,30 @@ pub fn run(
         for g in &mut obs.genes {
             g.t_s = t;
         }
-        let (mean, std) = gene_statistics(&obs.genes);
         let wrench = thrusters.wrench();
         let tt = truth.translation_mm();
-        let et = obs.pose.translation_mm();
         let row = TelemetryRow {
-            period,
-            t_s: round6(t),
-            stage: strategy.stage().name(),
-            health: state_health.name(),
-            backing_off: strategy.backing_off(t),
             true_x_mm: tt.x,
             true_y_mm: tt.y,
             true_z_mm: tt.z,
             true_yaw_deg: yaw_deg(&truth),
-            est_x_mm: et.x,
-            est_y_mm: et.y,
-            est_z_mm: et.z,
-            est_yaw_deg: yaw_deg(&obs.pose),
-            fitness: obs.fitness,
-            detected: usable,
-            left_camera_fault: obs.camera_faults.left.map_or("", CameraFault::name),
-            right_camera_fault: obs.camera_faults.right.map_or("", CameraFault::name),
-            set_x_mm: set_x,
-            v_surge: command.0[0],
-            v_sway: command.0[1],
-            v_heave: command.0[2],
-            v_yaw: command.0[3],
             thrust_surge_n: wrench.surge_n,
             thrust_sway_n: wrench.sway_n,
             thrust_heave_n: wrench.heave_n,
             thrust_yaw_nm: wrench.yaw_nm,
-            generations: obs.generations,
-            evaluations: obs.evaluations,
-            rod_gap_mm: placement.gap_mm,
-            rod_offset_mm: placement.offset_mm,
             roll_deg: state.attitude_rad[0].to_degrees(),
             pitch_deg: state.attitude_rad[1].to_degrees(),
-            genes_mean_x_mm: mean[0],
-            genes_mean_y_mm: mean[1],
-            genes_mean_z_mm: mean[2],
-            genes_mean_yaw_deg: mean[3],
-            genes_std_x_mm: std[0],
-            genes_std_y_mm: std[1],
-            genes_std_z_mm: std[2],
-            genes_std_yaw_deg: std[3],
+            ..TelemetryRow::measured(
+                period,
+                round6(t),
+                &strategy,
+                state_health,
+                &obs,
+                usable,
+                set_x,
+                command.0,
+                &placement,
+            )
         };
         sink.record(&row, &obs.genes)?;
         command = next;

@@ -10,7 +10,13 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use seadock_core::health::{CameraFault, Health};
+
+use crate::controller::yaw_deg;
 use crate::error::{DockError, Result};
+use crate::sim::Observation;
+use crate::station::TipPlacement;
+use crate::strategy::Strategy;
 
 /// One control period.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -96,6 +102,71 @@ pub struct TelemetryRow {
     pub genes_std_z_mm: f64,
     /// Standard deviation of yaw, degrees.
     pub genes_std_yaw_deg: f64,
+}
+
+impl TelemetryRow {
+    /// A period's row from what the loop measured and commanded: the
+    /// estimate `obs` (its genes already stamped with the period's time),
+    /// whether it was used (`detected`), the set point (if servoing) and the voltages
+    /// sent. What only a simulation knows (the true pose, the thrusts) and
+    /// the attitude are NaN; a simulation sets them on the row.
+    #[allow(clippy::too_many_arguments)]
+    pub fn measured(
+        period: u64,
+        t_s: f64,
+        strategy: &Strategy,
+        health: Health,
+        obs: &Observation,
+        detected: bool,
+        set_x_mm: Option<f64>,
+        volts: [f64; 4],
+        placement: &TipPlacement,
+    ) -> Self {
+        let (mean, std) = gene_statistics(&obs.genes);
+        let et = obs.pose.translation_mm();
+        TelemetryRow {
+            period,
+            t_s,
+            stage: strategy.stage().name(),
+            health: health.name(),
+            backing_off: strategy.backing_off(t_s),
+            true_x_mm: f64::NAN,
+            true_y_mm: f64::NAN,
+            true_z_mm: f64::NAN,
+            true_yaw_deg: f64::NAN,
+            est_x_mm: et.x,
+            est_y_mm: et.y,
+            est_z_mm: et.z,
+            est_yaw_deg: yaw_deg(&obs.pose),
+            fitness: obs.fitness,
+            detected,
+            left_camera_fault: obs.camera_faults.left.map_or("", CameraFault::name),
+            right_camera_fault: obs.camera_faults.right.map_or("", CameraFault::name),
+            set_x_mm,
+            v_surge: volts[0],
+            v_sway: volts[1],
+            v_heave: volts[2],
+            v_yaw: volts[3],
+            thrust_surge_n: f64::NAN,
+            thrust_sway_n: f64::NAN,
+            thrust_heave_n: f64::NAN,
+            thrust_yaw_nm: f64::NAN,
+            generations: obs.generations,
+            evaluations: obs.evaluations,
+            rod_gap_mm: placement.gap_mm,
+            rod_offset_mm: placement.offset_mm,
+            roll_deg: f64::NAN,
+            pitch_deg: f64::NAN,
+            genes_mean_x_mm: mean[0],
+            genes_mean_y_mm: mean[1],
+            genes_mean_z_mm: mean[2],
+            genes_mean_yaw_deg: mean[3],
+            genes_std_x_mm: std[0],
+            genes_std_y_mm: std[1],
+            genes_std_z_mm: std[2],
+            genes_std_yaw_deg: std[3],
+        }
+    }
 }
 
 /// One gene of one period.

@@ -9,6 +9,8 @@
 //! whatever is attached to it. Growth and hoses are thin or ragged, so their
 //! inscribed circles are small and rank below the balls'.
 
+use std::ops::Range;
+
 use super::HueClassMap;
 
 /// Chamfer weights of the 3-4 distance transform: 3 per axial step, 4 per
@@ -69,13 +71,15 @@ impl DiscFinder {
         min_radius_px: f64,
         most: usize,
     ) -> Vec<Disc> {
-        let (w, h) = (map.width() as usize, map.height() as usize);
-        self.transform(map, bit);
+        let w = map.width() as usize;
+        let Some((xs, ys)) = self.transform(map, bit) else {
+            return Vec::new();
+        };
         let d = &self.distance;
         let min = (min_radius_px * AXIAL as f64).ceil() as u16;
         let mut peaks: Vec<(u16, usize)> = Vec::new();
-        for y in 1..h.saturating_sub(1) {
-            for x in 1..w - 1 {
+        for y in ys {
+            for x in xs.clone() {
                 let i = y * w + x;
                 let c = d[i];
                 if c < min {
@@ -114,9 +118,15 @@ impl DiscFinder {
     }
 
     /// The 3-4 chamfer distance of every pixel of the class to the nearest
-    /// pixel outside it (the image's border counts as outside).
-    fn transform(&mut self, map: &HueClassMap, bit: u32) {
+    /// pixel outside it (the image's border counts as outside), and the
+    /// columns and rows inside the border where the class has pixels (none
+    /// without any): outside them every distance is 0, so the passes, and
+    /// the search for peaks, need not look there.
+    fn transform(&mut self, map: &HueClassMap, bit: u32) -> Option<(Range<usize>, Range<usize>)> {
         let (w, h) = (map.width() as usize, map.height() as usize);
+        if w < 3 || h < 3 {
+            return None;
+        }
         let data = map.data();
         self.distance.clear();
         self.distance.extend(
@@ -124,15 +134,42 @@ impl DiscFinder {
                 .map(|&c| if c >> bit & 1 == 1 { u16::MAX } else { 0 }),
         );
         let d = &mut self.distance;
-        let step = |a: u16, k: u16| a.saturating_add(k);
+        let rows: Vec<usize> = (1..h - 1)
+            .filter(|&y| d[y * w + 1..(y + 1) * w - 1].iter().any(|&c| c != 0))
+            .collect();
+        let (&first, &last) = (rows.first()?, rows.last()?);
+        let (mut x0, mut x1) = (w - 1, 1);
+        for &y in &rows {
+            let row = &d[y * w + 1..(y + 1) * w - 1];
+            let (a, b) = (
+                row.iter().position(|&c| c != 0),
+                row.iter().rposition(|&c| c != 0),
+            );
+            if let (Some(a), Some(b)) = (a, b) {
+                (x0, x1) = (x0.min(a + 1), x1.max(b + 2));
+            }
+        }
+        let (xs, ys) = (x0..x1, first..last + 1);
+        // The border: one step from outside.
         for y in 0..h {
-            for x in 0..w {
+            for x in [0, w - 1] {
+                if d[y * w + x] != 0 {
+                    d[y * w + x] = AXIAL;
+                }
+            }
+        }
+        for x in 0..w {
+            for y in [0, h - 1] {
+                if d[y * w + x] != 0 {
+                    d[y * w + x] = AXIAL;
+                }
+            }
+        }
+        let step = |a: u16, k: u16| a.saturating_add(k);
+        for y in ys.clone() {
+            for x in xs.clone() {
                 let i = y * w + x;
                 if d[i] == 0 {
-                    continue;
-                }
-                if x == 0 || y == 0 || x == w - 1 || y == h - 1 {
-                    d[i] = AXIAL;
                     continue;
                 }
                 let m = step(d[i - 1], AXIAL)
@@ -142,8 +179,8 @@ impl DiscFinder {
                 d[i] = d[i].min(m);
             }
         }
-        for y in (1..h.saturating_sub(1)).rev() {
-            for x in (1..w - 1).rev() {
+        for y in ys.clone().rev() {
+            for x in xs.clone().rev() {
                 let i = y * w + x;
                 if d[i] == 0 {
                     continue;
@@ -155,6 +192,7 @@ impl DiscFinder {
                 d[i] = d[i].min(m);
             }
         }
+        Some((xs, ys))
     }
 }
 

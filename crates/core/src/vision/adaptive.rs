@@ -104,6 +104,9 @@ const HALO_SHARE: f32 = 0.5;
 #[derive(Debug, Clone)]
 pub struct BackgroundClassifier {
     windows: Vec<Window>,
+    /// Per hue bin of a [`Relative`] (2° steps), the balls whose hue
+    /// window holds it: the windows tested once, not at every pixel.
+    hue_bits: [u8; 180],
 }
 
 /// A ball's hue window in corrected-colour terms.
@@ -118,17 +121,22 @@ impl BackgroundClassifier {
     /// The classifier for a marker: bit `b` is ball `b`'s hue window, read
     /// on the colour relative to the background.
     pub fn new(marker: &MarkerModel) -> Self {
-        BackgroundClassifier {
-            windows: marker
-                .balls()
-                .iter()
-                .map(|b| Window {
-                    hue_deg: b.hue.hue_deg as f32,
-                    tolerance_deg: b.hue.tolerance_deg as f32,
-                    min_saturation: b.hue.min_saturation as f32,
-                })
-                .collect(),
-        }
+        let windows: Vec<Window> = marker
+            .balls()
+            .iter()
+            .map(|b| Window {
+                hue_deg: b.hue.hue_deg as f32,
+                tolerance_deg: b.hue.tolerance_deg as f32,
+                min_saturation: b.hue.min_saturation as f32,
+            })
+            .collect();
+        let hue_bits = std::array::from_fn(|bin| {
+            let hue = Relative::bin_hue(bin as u8);
+            windows.iter().enumerate().fold(0, |bits, (bit, w)| {
+                bits | ((within(hue, w.hue_deg, w.tolerance_deg) as u8) << bit)
+            })
+        });
+        BackgroundClassifier { windows, hue_bits }
     }
 
     /// Classifies a whole image into `out` (which must have its size).
@@ -207,13 +215,20 @@ impl BackgroundClassifier {
                 }
             }
         }
-        let thresholds = |histogram: &[u32; 256], least: f32| -> Vec<u8> {
+        let thresholds = |histogram: &[u32; 256], least: f32| -> [u8; 256] {
             let median = median_level(histogram) as f32 / 254.0;
             let floor = (NOISE_FACTOR * median).max(least);
-            self.windows
+            let minima: Vec<u8> = self
+                .windows
                 .iter()
                 .map(|w| (floor.min(w.min_saturation) * 254.0).round() as u8)
-                .collect()
+                .collect();
+            // Per saturation, the balls it is enough for; none at 255, no colour.
+            std::array::from_fn(|s| {
+                minima.iter().enumerate().fold(0, |bits, (bit, &min)| {
+                    bits | (((s as u8) >= min && s < 255) as u8) << bit
+                })
+            })
         };
         let minima = [
             thresholds(&histograms[0], MIN_RELATIVE_SATURATION),
@@ -243,29 +258,18 @@ impl BackgroundClassifier {
 
     /// Whether a corrected colour lies in some ball's hue window at
     /// saturation `least` or more.
+    #[inline]
     fn could_match(&self, c: Relative, least: f32) -> bool {
-        if c.saturation == 255 || f32::from(c.saturation) < least * 254.0 - 0.5 {
-            return false;
-        }
-        let hue = c.hue2 as f32 * 2.0 + 1.0;
-        self.windows
-            .iter()
-            .any(|w| within(hue, w.hue_deg, w.tolerance_deg))
+        c.saturation != 255
+            && f32::from(c.saturation) >= least * 254.0 - 0.5
+            && self.hue_bits[c.hue2 as usize] != 0
     }
 
-    /// The class bits of a corrected colour at the given minimum
-    /// saturations per ball.
-    fn bits(&self, c: Relative, minima: &[u8]) -> u8 {
-        if c.saturation == 255 {
-            return 0;
-        }
-        let hue = c.hue2 as f32 * 2.0 + 1.0;
-        let mut bits = 0;
-        for (bit, (w, &min)) in self.windows.iter().zip(minima).enumerate() {
-            let matched = within(hue, w.hue_deg, w.tolerance_deg) && c.saturation >= min;
-            bits |= (matched as u8) << bit;
-        }
-        bits
+    /// The class bits of a corrected colour, `enough` being per saturation
+    /// the balls whose minimum it reaches.
+    #[inline]
+    fn bits(&self, c: Relative, enough: &[u8; 256]) -> u8 {
+        self.hue_bits[c.hue2 as usize] & enough[c.saturation as usize]
     }
 }
 
@@ -326,16 +330,26 @@ impl Relative {
 
     /// Colour `c` relative to background `bg` ([`relative_colour`]).
     fn of(c: [f32; 3], bg: [f32; 3], min_difference: [f32; 3]) -> Self {
-        if dark_grey(c) {
+        // Most pixels are background: the cheapest test first.
+        if (0..3).all(|k| (c[k] - bg[k]).abs() < min_difference[k]) || dark_grey(c) {
             return Relative::NONE;
         }
-        match relative_colour(c, bg, min_difference) {
+        match relative_colour(c, bg) {
             Some((hue, saturation)) => Relative {
-                hue2: (hue / 2.0) as u8 % 180,
+                // `hue` is in [0, 360]: 360 is 0 again.
+                hue2: match (hue * 0.5) as u8 {
+                    180 => 0,
+                    bin => bin,
+                },
                 saturation: (saturation * 254.0).round() as u8,
             },
             None => Relative::NONE,
         }
+    }
+
+    /// The hue a bin stands for, degrees: its centre.
+    fn bin_hue(hue2: u8) -> f32 {
+        hue2 as f32 * 2.0 + 1.0
     }
 
     /// The bin of the frame's saturation histogram: no colour counts as 0.
@@ -362,14 +376,10 @@ fn median_level(histogram: &[u32; 256]) -> usize {
 }
 
 /// The hue (degrees) and saturation of colour `c` divided by the
-/// background colour `bg`, channel by channel; `None` when no channel of
-/// `c` differs from the background by `min_difference` (sensor noise) or
-/// the ratio is grey.
+/// background colour `bg`, channel by channel; `None` when the ratio is
+/// grey.
 #[inline]
-fn relative_colour(c: [f32; 3], bg: [f32; 3], min_difference: [f32; 3]) -> Option<(f32, f32)> {
-    if (0..3).all(|k| (c[k] - bg[k]).abs() < min_difference[k]) {
-        return None;
-    }
+fn relative_colour(c: [f32; 3], bg: [f32; 3]) -> Option<(f32, f32)> {
     let [r, g, b]: [f32; 3] =
         std::array::from_fn(|k| (c[k] + DARK_OFFSET_LEVELS) / (bg[k] + DARK_OFFSET_LEVELS));
     let max = r.max(g).max(b);
@@ -567,21 +577,18 @@ mod tests {
     #[test]
     fn water_and_grey_have_no_relative_colour_and_each_ball_colour_its_own_hue() {
         let water = [40.0, 120.0, 150.0];
-        assert_eq!(relative_colour([40.0, 120.0, 150.0], water, PIXEL), None);
-        assert_eq!(
-            relative_colour([44.0, 118.0, 152.0], water, PIXEL),
-            None,
-            "noise"
-        );
-        let hue = |rgb: [u8; 3]| relative_colour(rgb.map(f32::from), water, PIXEL).unwrap().0;
+        let none = |c: [f32; 3]| Relative::of(c, water, PIXEL).saturation == 255;
+        assert!(none([40.0, 120.0, 150.0]));
+        assert!(none([44.0, 118.0, 152.0]), "noise");
+        let hue = |rgb: [u8; 3]| relative_colour(rgb.map(f32::from), water).unwrap().0;
         assert!(hue([90, 110, 120]) < 20.0, "redder");
         assert!((hue([30, 170, 130]) - 120.0).abs() < 20.0, "greener");
         assert!((hue([30, 95, 190]) - 240.0).abs() < 20.0, "bluer");
         let grey = [120.0, 120.0, 120.0];
-        let (h, s) = relative_colour([200.0, 30.0, 30.0], grey, PIXEL).unwrap();
+        let (h, s) = relative_colour([200.0, 30.0, 30.0], grey).unwrap();
         assert!(!(20.0..=340.0).contains(&h) && s > 0.8);
         assert_eq!(
-            relative_colour([100.0, 100.0, 100.0], grey, PIXEL),
+            relative_colour([100.0, 100.0, 100.0], grey),
             None,
             "a shadow"
         );

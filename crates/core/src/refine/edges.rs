@@ -693,9 +693,9 @@ fn inside_image(image: &RgbImage, (x, y): (f64, f64)) -> bool {
 /// The colour at `(x, y)` (pixel centres at integers) in linear light,
 /// interpolated bilinearly; the caller keeps `(x, y)` inside the image.
 fn bilinear(image: &RgbImage, linear: &[f32; 256], x: f64, y: f64) -> [f32; 3] {
-    let (x0, y0) = (x.floor(), y.floor());
-    let (fx, fy) = ((x - x0) as f32, (y - y0) as f32);
-    let (x0, y0) = (x0 as usize, y0 as usize);
+    // Truncation is the floor here (x, y ≥ 0), without a libm call.
+    let (x0, y0) = (x as usize, y as usize);
+    let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
     let w = image.width() as usize;
     let raw = image.as_raw();
     let px = |x: usize, y: usize, k: usize| linear[raw[(y * w + x) * 3 + k] as usize];

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use image::RgbImage;
 
 use crate::acquisition::{AcquisitionConfig, CoarseToFine, PreparedFrame, Seeder};
-use crate::camera::StereoRig;
+use crate::camera::{Side, StereoRig};
 use crate::error::{ConfigError, Result};
 use crate::fitness::{FitnessModel, FrameFitness, SamplePattern};
 use crate::ga::RmGa;
@@ -24,7 +24,7 @@ use crate::refine::{
     BallVisibility, FrameEvidence, PoseUncertainty, RefineMethod, Refinement, RefinementPolicy,
     Refiner,
 };
-use crate::vision::{ColourModel, StereoFrame, Vision};
+use crate::vision::{ColourModel, PixelWindow, StereoFrame, Vision};
 
 /// The paper's detection threshold: below it the pose is not used (section 6.1.4).
 pub const DETECTION_THRESHOLD: f64 = 0.2;
@@ -78,7 +78,21 @@ pub struct EstimatorConfig {
     pub refinement: RefinementPolicy,
     /// The refiner [`PoseEstimator::new`] installs after the search.
     pub refine: RefineMethod,
+    /// Whether a frame that follows a detection is classified only inside a
+    /// window round the marker's image at the detected pose
+    /// ([`PixelWindow`]; [`WINDOW_MARGIN_RADII`] ball radii and
+    /// [`WINDOW_MARGIN_PX`] beside it): a few times less work per frame of
+    /// video, for a search that stays near the last pose until a frame
+    /// without a detection, which the next frame then searches whole.
+    pub tracking_window: bool,
 }
+
+/// The margin of a [`EstimatorConfig::tracking_window`] beyond the balls'
+/// images, in ball image radii: the fitness's outer samples (1.5 radii
+/// out) of poses half a radius from the last, the motion of a frame.
+pub const WINDOW_MARGIN_RADII: f64 = 2.0;
+/// The margin's part in pixels, for a marker far away.
+pub const WINDOW_MARGIN_PX: f64 = 12.0;
 
 impl Default for EstimatorConfig {
     fn default() -> Self {
@@ -89,6 +103,7 @@ impl Default for EstimatorConfig {
             acquisition: AcquisitionConfig::default(),
             refinement: RefinementPolicy::default(),
             refine: RefineMethod::default(),
+            tracking_window: false,
         }
     }
 }
@@ -132,6 +147,9 @@ pub struct PoseEstimator<S: Solver = RmGa> {
     vision: Vision,
     frame: PreparedFrame,
     core: Core<S>,
+    tracking_window: bool,
+    /// Where to classify the next frame (left, right), after a detection.
+    windows: Option<[PixelWindow; 2]>,
 }
 
 /// Everything but the images: what runs on a prepared frame.
@@ -180,6 +198,8 @@ impl<S: Solver> PoseEstimator<S> {
                 observer: None,
                 finish_reserve: Duration::ZERO,
             },
+            tracking_window: config.tracking_window,
+            windows: None,
         })
     }
 
@@ -239,11 +259,26 @@ impl<S: Solver> PoseEstimator<S> {
         termination: Termination,
     ) -> Result<Estimate> {
         let start = Instant::now();
+        let windows = self.windows.take();
+        let within = match &windows {
+            Some([l, r]) => [Some(l), Some(r)],
+            None => [None, None],
+        };
         self.vision
-            .prepare_scaled(left, right, self.frame.refill())?;
-        Ok(self
+            .prepare_scaled_within(left, right, self.frame.refill(), within)?;
+        let estimate = self
             .core
-            .run(&self.frame, Some([left, right]), budget, termination, start))
+            .run(&self.frame, Some([left, right]), budget, termination, start);
+        if self.tracking_window && estimate.detected {
+            self.windows = self.core.windows_at(&estimate.pose);
+        }
+        Ok(estimate)
+    }
+
+    /// The windows the next frame is classified in (left, right), if a
+    /// [`EstimatorConfig::tracking_window`] follows a detection.
+    pub fn tracking_windows(&self) -> Option<&[PixelWindow; 2]> {
+        self.windows.as_ref()
     }
 
     /// One frame already prepared (by [`PoseEstimator::prepare`], or by an
@@ -266,6 +301,30 @@ impl<S: Solver> PoseEstimator<S> {
 }
 
 impl<S: Solver> Core<S> {
+    /// Both cameras' tracking windows round the marker at `pose`; `None`
+    /// when a camera does not see it whole.
+    fn windows_at(&self, pose: &MarkerPose) -> Option<[PixelWindow; 2]> {
+        let radius = self
+            .marker
+            .balls()
+            .iter()
+            .map(|b| b.radius_mm())
+            .fold(0.0, f64::max);
+        let window = |side: Side| {
+            let centres = self
+                .marker
+                .centres_in(&(self.rig.camera_from_vehicle(side) * *pose));
+            PixelWindow::around(
+                self.rig.camera(side),
+                &centres,
+                radius,
+                WINDOW_MARGIN_RADII,
+                WINDOW_MARGIN_PX,
+            )
+        };
+        Some([window(Side::Left)?, window(Side::Right)?])
+    }
+
     /// A wall-clock budget less the time the finish after the search is
     /// expected to take (never below a tenth of the budget, so the search
     /// always has some); other budgets as they are.

@@ -302,3 +302,113 @@ fn coarse_scales_that_flood_are_skipped_so_coarse_to_fine_is_never_worse_than_eq
         .unwrap();
     assert!(e.detected && position_error_mm(&e, &truth) < 10.0, "{e:?}");
 }
+
+/// The marker approaching at 15 mm a frame through Jerlov 3C water, then
+/// jumping away: a tracking window follows it (the same accuracy as the
+/// whole image, a fraction of the pixels classified), and a frame without
+/// a detection hands the next frame back to the whole image.
+#[test]
+fn a_tracking_window_follows_the_marker_and_gives_way_to_the_whole_image_when_it_is_lost() {
+    let scene = SceneConfig {
+        water: seadock_sim::WaterConfig::Jerlov {
+            water_type: seadock_sim::JerlovType::C3,
+        },
+        ..SceneConfig::default()
+    };
+    let renderer = Renderer::new(StereoRig::paper(), MarkerModel::default(), &scene);
+    let truth = |k: u64| pose(700.0 - 15.0 * k as f64, 60.0 - 2.0 * k as f64, -20.0, 8.0);
+    let run = |window: bool| {
+        let solver = RmGa::new(GaParams::default(), SearchSpace::default(), 5).unwrap();
+        let config = EstimatorConfig {
+            tracking_window: window,
+            ..EstimatorConfig::default()
+        };
+        let mut est =
+            PoseEstimator::new(StereoRig::paper(), MarkerModel::default(), config, solver).unwrap();
+        let mut errors = Vec::new();
+        for k in 0..8 {
+            let pair = renderer.render(&truth(k), &RenderOptions::default(), 40 + k);
+            let e = est
+                .track(&pair.left, &pair.right, Budget::Iterations(60))
+                .unwrap();
+            assert!(e.detected, "frame {k}, window {window}: {e:?}");
+            errors.push(worst_ball_error_mm(&e, &truth(k)));
+            if window {
+                let [l, r] = est.tracking_windows().expect("a window after a detection");
+                for (w, side) in [(l, Side::Left), (r, Side::Right)] {
+                    assert!(w.share_of(640, 480) < 0.3, "{side:?}: {w:?}");
+                    // The next frame's balls fall inside.
+                    let cam = StereoRig::paper().camera(side).clone();
+                    let next = MarkerModel::default()
+                        .centres_in(&(StereoRig::paper().camera_from_vehicle(side) * truth(k + 1)));
+                    for c in next {
+                        let p = cam.project(&c).unwrap();
+                        assert!(
+                            w.columns.contains(&(p.u as u32)) && w.rows.contains(&(p.v as u32)),
+                            "frame {k} {side:?}: {p:?} outside {w:?}"
+                        );
+                    }
+                }
+            }
+        }
+        (est, errors)
+    };
+    let (_, whole) = run(false);
+    let (mut est, windowed) = run(true);
+    let median = |v: &[f64]| {
+        let mut v = v.to_vec();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    eprintln!("worst-ball error, whole {whole:.2?}, windowed {windowed:.2?}");
+    assert!(
+        median(&windowed) <= median(&whole) + 0.5,
+        "windowed {windowed:?} against whole {whole:?}"
+    );
+    // The marker jumps, a ball out of the window; a frame that misses it
+    // hands the next one back to the whole image, which finds it.
+    let far = pose(500.0, -60.0, -30.0, -10.0);
+    let rig = StereoRig::paper();
+    assert!(seadock_sim::fully_visible(
+        &rig,
+        &MarkerModel::default(),
+        &far,
+        0.5
+    ));
+    let [l, _] = est.tracking_windows().expect("tracking").clone();
+    let left = rig.camera(Side::Left);
+    assert!(
+        MarkerModel::default()
+            .centres_in(&(rig.camera_from_vehicle(Side::Left) * far))
+            .iter()
+            .map(|c| left.project(c).unwrap())
+            .any(|p| !(l.columns.contains(&(p.u as u32)) && l.rows.contains(&(p.v as u32)))),
+        "the jump takes a ball out of the window"
+    );
+    let mut missed = false;
+    let found = (90..94).any(|seed| {
+        let pair = renderer.render(&far, &RenderOptions::default(), seed);
+        let e = est
+            .track(&pair.left, &pair.right, Budget::Iterations(300))
+            .unwrap();
+        if !e.detected {
+            missed = true;
+            assert!(est.tracking_windows().is_none(), "no window after a miss");
+        }
+        e.detected && worst_ball_error_mm(&e, &far) < 5.0
+    });
+    assert!(
+        found,
+        "found again within four frames (missed one: {missed})"
+    );
+}
+
+fn worst_ball_error_mm(e: &Estimate, truth: &MarkerPose) -> f64 {
+    let marker = MarkerModel::default();
+    marker
+        .centres_in(&e.pose)
+        .iter()
+        .zip(marker.centres_in(truth))
+        .map(|(a, b)| (a.mm() - b.mm()).norm())
+        .fold(0.0, f64::max)
+}

@@ -42,7 +42,7 @@ use image::RgbImage;
 
 use super::classify::{hue_deg, within};
 use super::flat::{FlatMeans, box_side, noise_levels};
-use super::{HueClassMap, Labeller};
+use super::{HueClassMap, Labeller, PixelWindow};
 use crate::marker::MarkerModel;
 
 /// Cells of the background grid along the image's longer side.
@@ -141,13 +141,27 @@ impl BackgroundClassifier {
 
     /// Classifies a whole image into `out` (which must have its size).
     pub fn classify(&self, image: &RgbImage, out: &mut HueClassMap) {
+        self.classify_within(
+            image,
+            out,
+            &PixelWindow::full(image.width(), image.height()),
+        );
+    }
+
+    /// Classifies the pixels of `image` inside `window` into `out` (which
+    /// must have the image's size); every pixel outside is no ball's. The
+    /// background and the noise are the whole image's; the frame's
+    /// saturation statistics are the window's.
+    pub fn classify_within(&self, image: &RgbImage, out: &mut HueClassMap, window: &PixelWindow) {
         debug_assert_eq!((image.width(), image.height()), (out.width, out.height));
         let background = Background::of(image);
         let (w, h) = (image.width() as usize, image.height() as usize);
+        let xs = window.columns.start as usize..(window.columns.end as usize).min(w);
+        let ys = window.rows.start as usize..(window.rows.end as usize).min(h);
         let pixels = image.as_raw();
         let noise = noise_levels(image);
         let side = box_side(image.width(), image.height());
-        let mut flat = FlatMeans::new(image, side, noise);
+        let mut flat = FlatMeans::new(image, side, noise, xs.clone());
         let mut box_row: Vec<Option<Relative>> = vec![None; w];
         // A box's mean is `side` times less noisy than a pixel: so much less
         // contrast and saturation stand out from the noise there.
@@ -173,22 +187,25 @@ impl BackgroundClassifier {
         let mut histograms = [[0u32; 256]; 2];
         let mut row_background = vec![[0.0f32; 3]; w];
         let columns = background.columns(w);
-        for y in 0..h {
-            background.row(y, &columns, &mut row_background);
-            let means = flat.row(y);
-            for ((b, mean), bg) in box_row.iter_mut().zip(means).zip(&row_background) {
+        for y in ys.clone() {
+            background.row(y, &columns[xs.clone()], &mut row_background[xs.clone()]);
+            let means = &flat.row(y)[xs.clone()];
+            let bgs = &row_background[xs.clone()];
+            for ((b, mean), bg) in box_row[xs.clone()].iter_mut().zip(means).zip(bgs) {
                 *b = mean.map(|m| Relative::of(m, *bg, flat_difference));
             }
-            let src = &pixels[y * w * 3..(y + 1) * w * 3];
-            let dst = &mut corrected[y * w..(y + 1) * w];
-            let flats = &mut flat_box[y * w..(y + 1) * w];
+            let row = y * w..(y + 1) * w;
+            let src = &pixels[(row.start + xs.start) * 3..(row.start + xs.end) * 3];
+            let dst = &mut corrected[row.clone()][xs.clone()];
+            let flats = &mut flat_box[row][xs.clone()];
             for (x, ((((d, px), bg), boxed), is_flat)) in dst
                 .iter_mut()
                 .zip(src.chunks_exact(3))
-                .zip(&row_background)
-                .zip(&box_row)
+                .zip(bgs)
+                .zip(&box_row[xs.clone()])
                 .zip(flats)
                 .enumerate()
+                .map(|(i, rest)| (xs.start + i, rest))
             {
                 *is_flat = boxed.is_some();
                 let own = || Relative::of([px[0], px[1], px[2]].map(f32::from), *bg, PIXEL);
@@ -239,18 +256,23 @@ impl BackgroundClassifier {
         // pixel's own colour; a class the pixel alone would not have had is
         // marked as added, for the halo trimming.
         let mut added = vec![false; w * h];
-        for (((d, c), add), &is_flat) in out
-            .data
-            .iter_mut()
-            .zip(&corrected)
-            .zip(&mut added)
-            .zip(&flat_box)
-        {
-            let own = self.bits(c[0], &minima[0]);
-            *d = own;
-            if is_flat {
-                *d = self.bits(c[1], &minima[1]);
-                *add = *d & !own != 0;
+        if xs.len() * ys.len() < w * h {
+            out.data.fill(0);
+        }
+        for y in ys {
+            let row = y * w + xs.start..y * w + xs.end;
+            for (((d, c), add), &is_flat) in out.data[row.clone()]
+                .iter_mut()
+                .zip(&corrected[row.clone()])
+                .zip(&mut added[row.clone()])
+                .zip(&flat_box[row])
+            {
+                let own = self.bits(c[0], &minima[0]);
+                *d = own;
+                if is_flat {
+                    *d = self.bits(c[1], &minima[1]);
+                    *add = *d & !own != 0;
+                }
             }
         }
         trim_halos(out, &corrected, &added, self.windows.len());

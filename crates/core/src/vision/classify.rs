@@ -3,7 +3,7 @@
 
 use image::RgbImage;
 
-use super::HueClassMap;
+use super::{HueClassMap, PixelWindow};
 #[cfg(doc)]
 use crate::marker::HueWindow;
 use crate::marker::MarkerModel;
@@ -80,6 +80,23 @@ impl HueClassifier {
         debug_assert_eq!((image.width(), image.height()), (out.width, out.height));
         for (dst, px) in out.data.iter_mut().zip(image.as_raw().chunks_exact(3)) {
             *dst = self.classify_rgb(px[0], px[1], px[2]);
+        }
+    }
+
+    /// Classifies the pixels of `image` inside `window` into `out` (which
+    /// must have the image's size); every pixel outside is no ball's.
+    pub fn classify_within(&self, image: &RgbImage, out: &mut HueClassMap, window: &PixelWindow) {
+        debug_assert_eq!((image.width(), image.height()), (out.width, out.height));
+        let w = image.width() as usize;
+        let xs = window.columns.start as usize..(window.columns.end as usize).min(w);
+        out.data.fill(0);
+        for y in window.rows.start as usize..(window.rows.end as usize).min(image.height() as usize)
+        {
+            let row = y * w + xs.start..y * w + xs.end;
+            let src = &image.as_raw()[row.start * 3..row.end * 3];
+            for (dst, px) in out.data[row].iter_mut().zip(src.chunks_exact(3)) {
+                *dst = self.classify_rgb(px[0], px[1], px[2]);
+            }
         }
     }
 }

@@ -12,6 +12,8 @@
 //! pixel keeps its own colour. Which regime holds is decided per pixel by
 //! the box's variance against the frame's measured noise, not per water.
 
+use std::ops::Range;
+
 use image::RgbImage;
 
 /// How much more than the sensor's own variance a box may vary and still
@@ -79,6 +81,10 @@ pub(super) struct FlatMeans<'a> {
     width: usize,
     height: usize,
     side: usize,
+    /// The columns whose means are asked for, and those the boxes of these
+    /// reach (where the column sums are kept).
+    wanted: Range<usize>,
+    summed: Range<usize>,
     /// Per column, the sums of each channel and of its square over the
     /// rows of the current box.
     columns: Vec<[u32; 6]>,
@@ -92,13 +98,30 @@ pub(super) struct FlatMeans<'a> {
 impl<'a> FlatMeans<'a> {
     /// The flat means of `image` with boxes of `side` pixels (odd), its
     /// noise being `noise` levels per channel.
-    pub(super) fn new(image: &'a RgbImage, side: usize, noise: [f32; 3]) -> Self {
+    /// The means of `image`'s boxes of `side` (odd) pixels in `columns`,
+    /// flat to within `noise` (per channel, levels).
+    pub(super) fn new(
+        image: &'a RgbImage,
+        side: usize,
+        noise: [f32; 3],
+        columns: Range<usize>,
+    ) -> Self {
         let width = image.width() as usize;
+        let half = side / 2;
+        // Only boxes that fit in the image have a mean.
+        let wanted = columns.start.max(half)..columns.end.min(width.saturating_sub(half));
+        let summed = if wanted.is_empty() {
+            0..0
+        } else {
+            wanted.start - half..wanted.end + half
+        };
         FlatMeans {
             pixels: image.as_raw(),
             width,
             height: image.height() as usize,
             side,
+            wanted,
+            summed,
             columns: vec![[0; 6]; width],
             first: None,
             limit: FLAT_VARIANCE_FACTOR * noise.iter().map(|s| s * s).sum::<f32>(),
@@ -111,7 +134,7 @@ impl<'a> FlatMeans<'a> {
     pub(super) fn row(&mut self, y: usize) -> &[Option<[f32; 3]>] {
         let half = self.side / 2;
         self.row.fill(None);
-        if y < half || y + half >= self.height || self.width < self.side {
+        if y < half || y + half >= self.height || self.wanted.is_empty() {
             return &self.row;
         }
         let top = y - half;
@@ -136,13 +159,14 @@ impl<'a> FlatMeans<'a> {
         // n² · (the variance limit): the test below stays in integers.
         let limit = (self.limit * (n * n) as f32) as u64;
         let mut sums = [0u32; 6];
-        for column in &self.columns[..self.side] {
+        let first_x = self.wanted.start;
+        for column in &self.columns[first_x - half..first_x + half + 1] {
             for k in 0..6 {
                 sums[k] += column[k];
             }
         }
-        for x in half..self.width - half {
-            if x > half {
+        for x in self.wanted.clone() {
+            if x > first_x {
                 let (old, new) = (&self.columns[x - half - 1], &self.columns[x + half]);
                 for k in 0..6 {
                     sums[k] = sums[k] + new[k] - old[k];
@@ -161,8 +185,9 @@ impl<'a> FlatMeans<'a> {
 
     /// Adds row `r` to the column sums (`add`) or takes it out.
     fn add_row(&mut self, r: usize, add: bool) {
-        let line = &self.pixels[r * self.width * 3..(r + 1) * self.width * 3];
-        for (column, px) in self.columns.iter_mut().zip(line.chunks_exact(3)) {
+        let (x0, x1) = (self.summed.start, self.summed.end);
+        let line = &self.pixels[(r * self.width + x0) * 3..(r * self.width + x1) * 3];
+        for (column, px) in self.columns[x0..x1].iter_mut().zip(line.chunks_exact(3)) {
             for k in 0..3 {
                 let v = u32::from(px[k]);
                 if add {
@@ -223,7 +248,7 @@ mod tests {
             }
         });
         let noise = noise_levels(&image);
-        let mut flat = FlatMeans::new(&image, 7, noise);
+        let mut flat = FlatMeans::new(&image, 7, noise, 0..200);
         let row = flat.row(50).to_vec();
         let centre = row[50].expect("the blob's centre is flat");
         assert!((centre[0] - 86.0).abs() < 1.5 && (centre[1] - 80.0).abs() < 1.5);
@@ -234,14 +259,24 @@ mod tests {
         assert!(row[150].is_some(), "the square's inside");
         assert!(row[1].is_none(), "the box does not fit");
         // Rows out of step still give the same answer.
-        let again = FlatMeans::new(&image, 7, noise).row(50).to_vec();
+        let again = FlatMeans::new(&image, 7, noise, 0..200).row(50).to_vec();
         assert_eq!(row, again);
-        let mut stepping = FlatMeans::new(&image, 7, noise);
+        let mut stepping = FlatMeans::new(&image, 7, noise, 0..200);
         let stepped = (0..=50).map(|y| stepping.row(y).to_vec()).last().unwrap();
         assert_eq!(row, stepped);
-        let mut skipping = FlatMeans::new(&image, 7, noise);
+        let mut skipping = FlatMeans::new(&image, 7, noise, 0..200);
         skipping.row(46);
         assert_eq!(row, skipping.row(50), "four rows on");
+        // A window of columns: the same means inside it, none outside.
+        let mut windowed = FlatMeans::new(&image, 7, noise, 120..180);
+        let inside = (0..=50).map(|y| windowed.row(y).to_vec()).last().unwrap();
+        assert_eq!(inside[120..180], row[120..180]);
+        assert!(
+            inside[..120]
+                .iter()
+                .chain(&inside[180..])
+                .all(Option::is_none)
+        );
     }
 
     #[test]

@@ -24,7 +24,9 @@
 //!    acquisition ([`HueClassMap::dilated`]), cached per frame by a
 //!    [`ScaledFrame`].
 //!
-//! [`Vision`] runs stages 2 and 3 on a stereo pair.
+//! [`Vision`] runs stages 2 and 3 on a stereo pair, on the whole of each
+//! image or, while the marker is tracked, inside a [`PixelWindow`] round it
+//! (`window`).
 //!
 //! ```
 //! use image::{Rgb, RgbImage};
@@ -57,6 +59,7 @@ mod map;
 mod morphology;
 mod scale;
 mod undistort;
+mod window;
 
 pub use adaptive::BackgroundClassifier;
 pub use classify::{HueClassifier, rgb_to_hsv};
@@ -65,6 +68,7 @@ pub use discs::{Disc, DiscFinder};
 pub use load::{decode_image, load_image};
 pub use map::{HueClassMap, StereoFrame};
 pub use scale::ScaledFrame;
+pub use window::PixelWindow;
 
 use image::RgbImage;
 
@@ -93,10 +97,12 @@ enum Classifier {
 }
 
 impl Classifier {
-    fn classify(&self, image: &RgbImage, out: &mut HueClassMap) {
-        match self {
-            Classifier::Hue(c) => c.classify(image, out),
-            Classifier::Background(c) => c.classify(image, out),
+    fn classify(&self, image: &RgbImage, out: &mut HueClassMap, window: Option<&PixelWindow>) {
+        match (self, window) {
+            (Classifier::Hue(c), None) => c.classify(image, out),
+            (Classifier::Hue(c), Some(w)) => c.classify_within(image, out, w),
+            (Classifier::Background(c), None) => c.classify(image, out),
+            (Classifier::Background(c), Some(w)) => c.classify_within(image, out, w),
         }
     }
 }
@@ -143,8 +149,22 @@ impl Vision {
         right: &RgbImage,
         frame: &mut ScaledFrame,
     ) -> Result<(), ImageError> {
+        self.prepare_scaled_within(left, right, frame, [None, None])
+    }
+
+    /// [`Vision::prepare_scaled`] with each image classified only inside its
+    /// window (left, right; `None`: the whole image). A distorted camera's
+    /// image is classified whole: its window would have to be mapped through
+    /// the distortion.
+    pub fn prepare_scaled_within(
+        &self,
+        left: &RgbImage,
+        right: &RgbImage,
+        frame: &mut ScaledFrame,
+        windows: [Option<&PixelWindow>; 2],
+    ) -> Result<(), ImageError> {
         frame.reset();
-        self.prepare(left, right, &mut frame.fine)
+        self.prepare_within(left, right, &mut frame.fine, windows)
     }
 
     /// Fills `frame` from a raw stereo pair; the images must have the rig's
@@ -154,6 +174,16 @@ impl Vision {
         left: &RgbImage,
         right: &RgbImage,
         frame: &mut StereoFrame,
+    ) -> Result<(), ImageError> {
+        self.prepare_within(left, right, frame, [None, None])
+    }
+
+    fn prepare_within(
+        &self,
+        left: &RgbImage,
+        right: &RgbImage,
+        frame: &mut StereoFrame,
+        [wl, wr]: [Option<&PixelWindow>; 2],
     ) -> Result<(), ImageError> {
         for (i, (img, side)) in [(left, Side::Left), (right, Side::Right)]
             .into_iter()
@@ -170,18 +200,24 @@ impl Vision {
         }
         let (l, r) = (&mut frame.left, &mut frame.right);
         rayon::join(
-            || self.prepare_one(0, left, l),
-            || self.prepare_one(1, right, r),
+            || self.prepare_one(0, left, l, wl),
+            || self.prepare_one(1, right, r, wr),
         );
         Ok(())
     }
 
-    fn prepare_one(&self, i: usize, image: &RgbImage, out: &mut HueClassMap) {
+    fn prepare_one(
+        &self,
+        i: usize,
+        image: &RgbImage,
+        out: &mut HueClassMap,
+        window: Option<&PixelWindow>,
+    ) {
         match &self.undistort[i] {
-            None => self.classifier.classify(image, out),
+            None => self.classifier.classify(image, out, window),
             Some(table) => {
                 let mut raw = HueClassMap::new(image.width(), image.height());
-                self.classifier.classify(image, &mut raw);
+                self.classifier.classify(image, &mut raw, None);
                 table.apply(&raw, out);
             }
         }

@@ -131,6 +131,9 @@ pub struct EstimatorSettings {
     pub ga: GaParams,
     /// Sensor noise of the rendered images, 8-bit DN.
     pub noise_sigma_dn: f32,
+    /// Whether a frame after a detection is classified only round the
+    /// marker's last image ([`EstimatorConfig::tracking_window`]).
+    pub tracking_window: bool,
 }
 
 impl Default for EstimatorSettings {
@@ -140,6 +143,7 @@ impl Default for EstimatorSettings {
             generations: 12,
             ga: GaParams::default(),
             noise_sigma_dn: 2.0,
+            tracking_window: true,
         }
     }
 }
@@ -327,7 +331,11 @@ impl RenderedSensor {
         };
         let renderer = Renderer::new(rig.clone(), marker.clone(), &scene);
         let solver = RmGa::new(config.estimator.ga, SearchSpace::default(), config.seed)?;
-        let estimator = PoseEstimator::new(rig, marker, EstimatorConfig::default(), solver)?;
+        let settings = EstimatorConfig {
+            tracking_window: config.estimator.tracking_window,
+            ..EstimatorConfig::default()
+        };
+        let estimator = PoseEstimator::new(rig, marker, settings, solver)?;
         Ok(RenderedSensor {
             renderer,
             scene,

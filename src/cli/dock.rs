@@ -95,6 +95,11 @@ pub struct DockArgs {
     #[arg(long, default_value_t = 2, value_name = "N")]
     pub image_scale: u32,
 
+    /// Classify every frame whole, not only a window round the marker's
+    /// last image after a detection
+    #[arg(long)]
+    pub no_tracking_window: bool,
+
     /// Simulated seconds before the docking fails as a timeout
     #[arg(long, default_value_t = 60.0, value_name = "S")]
     pub timeout_s: f64,
@@ -187,6 +192,7 @@ impl DockArgs {
         c.scenario.sea.current.speed_mm_s = self.current_mm_s;
         c.estimator.generations = self.generations;
         c.estimator.image_scale = self.image_scale;
+        c.estimator.tracking_window = !self.no_tracking_window;
         if self.sensor == SensorArg::Oracle {
             c.sensor = SensorKind::Oracle {
                 sigma_mm: 3.0,
@@ -375,8 +381,11 @@ fn live(args: &DockArgs, config: &DockConfig) -> Result<()> {
     };
     let solver = RmGa::new(config.estimator.ga, SearchSpace::default(), config.seed)?;
     let drawer = Overlay::new(rig.clone(), marker.clone());
-    let mut estimator =
-        PoseEstimator::new(rig.clone(), marker, EstimatorConfig::default(), solver)?;
+    let settings = EstimatorConfig {
+        tracking_window: config.estimator.tracking_window,
+        ..EstimatorConfig::default()
+    };
+    let mut estimator = PoseEstimator::new(rig.clone(), marker, settings, solver)?;
     let mut link_config = LinkConfig::new(url);
     link_config.dry_run = v.dry_run;
     link_config.arm = args.arm;

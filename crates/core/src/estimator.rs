@@ -83,9 +83,16 @@ pub struct EstimatorConfig {
     /// ([`PixelWindow`]; [`WINDOW_MARGIN_RADII`] ball radii and
     /// [`WINDOW_MARGIN_PX`] beside it): a few times less work per frame of
     /// video, for a search that stays near the last pose until a frame
-    /// without a detection, which the next frame then searches whole.
+    /// without a detection, which the next frame then searches whole. Every
+    /// [`WINDOW_REFRESH_FRAMES`]th frame is classified whole all the same,
+    /// so that a wrong detection cannot hold the window away from the marker.
     pub tracking_window: bool,
 }
+
+/// How many frames in a row a [`EstimatorConfig::tracking_window`] may
+/// classify before one is classified whole (the seeder then sees every
+/// blob): four times a second at 30 fps.
+pub const WINDOW_REFRESH_FRAMES: u32 = 8;
 
 /// The margin of a [`EstimatorConfig::tracking_window`] beyond the balls'
 /// images, in ball image radii: the fitness's outer samples (1.5 radii
@@ -150,6 +157,8 @@ pub struct PoseEstimator<S: Solver = RmGa> {
     tracking_window: bool,
     /// Where to classify the next frame (left, right), after a detection.
     windows: Option<[PixelWindow; 2]>,
+    /// Frames classified in a window since the last whole one.
+    windowed: u32,
 }
 
 /// Everything but the images: what runs on a prepared frame.
@@ -200,6 +209,7 @@ impl<S: Solver> PoseEstimator<S> {
             },
             tracking_window: config.tracking_window,
             windows: None,
+            windowed: 0,
         })
     }
 
@@ -261,8 +271,14 @@ impl<S: Solver> PoseEstimator<S> {
         let start = Instant::now();
         let windows = self.windows.take();
         let within = match &windows {
-            Some([l, r]) => [Some(l), Some(r)],
-            None => [None, None],
+            Some([l, r]) if self.windowed < WINDOW_REFRESH_FRAMES => {
+                self.windowed += 1;
+                [Some(l), Some(r)]
+            }
+            _ => {
+                self.windowed = 0;
+                [None, None]
+            }
         };
         self.vision
             .prepare_scaled_within(left, right, self.frame.refill(), within)?;
@@ -275,8 +291,9 @@ impl<S: Solver> PoseEstimator<S> {
         Ok(estimate)
     }
 
-    /// The windows the next frame is classified in (left, right), if a
-    /// [`EstimatorConfig::tracking_window`] follows a detection.
+    /// The tracking windows round the last frame's detection (left, right),
+    /// with a [`EstimatorConfig::tracking_window`]: where the next frame is
+    /// classified, unless it is one of the whole ones.
     pub fn tracking_windows(&self) -> Option<&[PixelWindow; 2]> {
         self.windows.as_ref()
     }

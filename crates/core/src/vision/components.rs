@@ -46,7 +46,19 @@ impl Labeller {
         }
         self.stamp += 1;
         let stamp = self.stamp;
-        for start in 0..data.len() {
+        // Eight pixels at a time where none is of the class: most of a map.
+        let mask = u64::from_ne_bytes([1u8 << bit; 8]);
+        let mut next = 0;
+        while next < data.len() {
+            let start = next;
+            next += 1;
+            if start % 8 == 0
+                && let Some(chunk) = data.get(start..start + 8)
+                && u64::from_ne_bytes(chunk.try_into().expect("8 bytes")) & mask == 0
+            {
+                next = start + 8;
+                continue;
+            }
             if data[start] >> bit & 1 == 0 || self.visited[start] == stamp {
                 continue;
             }

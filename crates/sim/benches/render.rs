@@ -3,12 +3,16 @@
 //! the paper's rig and the built-in marker 600 mm ahead and turned: the plain
 //! tank scene in clear water, the same scene in 10 FTU turbid water (the
 //! physical medium with its forward-scatter blur), and a random scene
-//! (objects, panel finish, particles, sensor effects) in clear water.
+//! (objects, panel finish, particles, sensor effects) in clear water; and
+//! the docking loop's frame (`seadock-dock`'s `RenderedSensor`: the plain
+//! scene at 320×240, the paper's focal length halved) in clear and 10 FTU
+//! water.
 //!
 //! `cargo bench -p seadock-sim --bench render -- --warm-up-time 1 --measurement-time 3`
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use seadock_core::camera::StereoRig;
+use seadock_core::camera::{Camera, Distortion, Intrinsics, Mount, StereoRig};
+use seadock_core::geometry::Transform;
 use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
 use seadock_core::marker::MarkerModel;
 use seadock_sim::{FrameScene, RenderOptions, Renderer, SceneConfig, SceneRandomizer, WaterConfig};
@@ -19,6 +23,24 @@ fn pose() -> MarkerPose {
         nalgebra::Vector3::new(600.0, 20.0, -30.0),
         rotation_from_rpy_deg(3.0, -5.0, 15.0),
     )
+}
+
+/// The docking loop's rig (`seadock-dock`'s `DockConfig::rig` at its default
+/// image scale 2): 320×240 pinholes, f = 300 px, 178 mm apart.
+fn dock_rig() -> StereoRig {
+    let intrinsics = Intrinsics {
+        fx: 300.0,
+        fy: 300.0,
+        cx: 159.5,
+        cy: 119.5,
+        skew: 0.0,
+    };
+    let cam = Camera::new(320, 240, intrinsics, Distortion::None).expect("a valid camera");
+    let extrinsics = Transform::from_parts(
+        nalgebra::Vector3::new(-178.0, 0.0, 0.0),
+        nalgebra::UnitQuaternion::identity(),
+    );
+    StereoRig::new(cam.clone(), cam, extrinsics, Mount::Default)
 }
 
 fn bench(c: &mut Criterion) {
@@ -41,10 +63,17 @@ fn bench(c: &mut Criterion) {
     let options = RenderOptions::default();
     let mut group = c.benchmark_group("render_pair_one_core");
     group.throughput(Throughput::Elements(1));
-    for (name, scene, frame) in [
-        ("plain_clear", &clear, FrameScene::plain(&clear)),
-        ("plain_10ftu", &turbid, FrameScene::plain(&turbid)),
-        ("random_clear", &clear, random),
+    for (name, rig, scene, frame) in [
+        ("plain_clear", &rig, &clear, FrameScene::plain(&clear)),
+        ("plain_10ftu", &rig, &turbid, FrameScene::plain(&turbid)),
+        ("random_clear", &rig, &clear, random),
+        ("dock_clear", &dock_rig(), &clear, FrameScene::plain(&clear)),
+        (
+            "dock_10ftu",
+            &dock_rig(),
+            &turbid,
+            FrameScene::plain(&turbid),
+        ),
     ] {
         let renderer = Renderer::new(rig.clone(), marker.clone(), scene);
         group.bench_function(name, |b| {

@@ -39,7 +39,9 @@ use seadock_core::camera::{Camera, Pixel, Side, StereoRig};
 use seadock_core::geometry::{Marker, MarkerPose, Optical, Point};
 use seadock_core::marker::MarkerModel;
 
+mod blocks;
 mod tiles;
+use blocks::{Blocks, lerp};
 use tiles::{Tiles, may_meet};
 
 /// What to render besides the pose.
@@ -126,6 +128,8 @@ pub struct Renderer<M: Medium = WaterConfig> {
     rays: [Vec<[f32; 3]>; 2],
     /// Per camera, its screen tiles as cones of those rays.
     tiles: [Tiles; 2],
+    /// Per camera, its blocks whose background may be interpolated.
+    blocks: [Blocks; 2],
     albedo: Vec<Radiance>,
     transfer: Transfer,
 }
@@ -226,6 +230,8 @@ impl<M: Medium> Renderer<M> {
             .collect();
         let tiles = Side::BOTH
             .map(|side| Tiles::new(&rays[side as usize], rig.camera(side).width() as usize));
+        let blocks = Side::BOTH
+            .map(|side| Blocks::new(&rays[side as usize], rig.camera(side).width() as usize));
         Renderer {
             rig,
             marker,
@@ -234,6 +240,7 @@ impl<M: Medium> Renderer<M> {
             medium,
             rays,
             tiles,
+            blocks,
             albedo,
             transfer: Transfer::new(),
         }
@@ -373,69 +380,8 @@ impl<M: Medium> Renderer<M> {
         view: &View<'_>,
         seed: u64,
     ) -> RgbImage {
-        let cam = self.rig.camera(side);
-        let (w, h) = (cam.width(), cam.height());
         let scene = self.camera_scene(side, pose, options, view);
-        let rays = &self.rays[side as usize];
-        let tiles = &self.tiles[side as usize];
-        // Which balls and objects each tile's rays may meet.
-        let reach: Vec<_> = scene
-            .balls
-            .iter()
-            .map(|(c, r, _)| {
-                let c = Vector3::from(*c);
-                (c, r + 0.5 * c.norm() / scene.focal_px)
-            })
-            .collect();
-        let ball_masks = tiles.masks(&reach);
-        let reach: Vec<_> = scene
-            .objects
-            .iter()
-            .map(|(s, _)| s.reach(scene.focal_px))
-            .collect();
-        let object_masks = tiles.masks(&reach);
-        let mut radiance = RadianceImage {
-            width: w,
-            height: h,
-            radiance: vec![[0.0; 3]; rays.len()],
-            distance_mm: vec![f32::INFINITY; rays.len()],
-        };
-        radiance
-            .radiance
-            .par_chunks_mut(w as usize)
-            .zip(radiance.distance_mm.par_chunks_mut(w as usize))
-            .zip(rays.par_chunks(w as usize))
-            .enumerate()
-            .for_each_init(
-                || (Vec::with_capacity(scene.objects.len()), Vec::new()),
-                |(hits, panel), (v, ((rad, dist), rays))| {
-                    // The panel first, for the whole row: a short loop whose
-                    // pixels the processor overlaps, where inside the long
-                    // one below it waited on each pixel's division.
-                    panel.clear();
-                    panel.extend(rays.iter().map(|ray| {
-                        let d = Vector3::from(*ray);
-                        d.x.is_finite().then(|| self.panel_hit(&scene, d)).flatten()
-                    }));
-                    // Then what lies behind everything, the panel or open water.
-                    for (((r, d), ray), panel) in
-                        rad.iter_mut().zip(dist.iter_mut()).zip(rays).zip(&*panel)
-                    {
-                        (*r, *d) = self.background(&scene, Vector3::from(*ray), *panel);
-                    }
-                    // Then the balls and objects, where a tile may meet some.
-                    for (u, ((r, d), ray)) in
-                        rad.iter_mut().zip(dist.iter_mut()).zip(rays).enumerate()
-                    {
-                        let tile = tiles.index(u, v);
-                        let masks = (ball_masks[tile], object_masks[tile]);
-                        if scene.may_meet_any(masks) {
-                            (*r, *d) =
-                                self.shade(&scene, Vector3::from(*ray), (*r, *d), masks, hits);
-                        }
-                    }
-                },
-            );
+        let mut radiance = self.shade_image(side, &scene, true);
         self.medium
             .across_pixels(self.rig.camera(side), &mut radiance);
         self.draw_particles(side, &scene, view.particles, &mut radiance);
@@ -457,6 +403,224 @@ impl<M: Medium> Renderer<M> {
             full_well,
             seed ^ (side as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15),
         )
+    }
+
+    /// The radiance image of one camera's `scene` and each pixel's range,
+    /// before the medium's effects across pixels: the background (panel or
+    /// open water) of every pixel, interpolated inside the blocks that
+    /// [`Renderer::smooth_blocks`] proves smooth where `interpolate` is set
+    /// (exact everywhere otherwise), then the balls and objects composited
+    /// over it, exactly, in the tiles that may meet them.
+    fn shade_image(&self, side: Side, scene: &CameraScene<'_>, interpolate: bool) -> RadianceImage {
+        let cam = self.rig.camera(side);
+        let (w, h) = (cam.width(), cam.height());
+        let rays = &self.rays[side as usize];
+        let tiles = &self.tiles[side as usize];
+        let blocks = &self.blocks[side as usize];
+        // Which balls and objects each tile's rays may meet.
+        let reach: Vec<_> = scene
+            .balls
+            .iter()
+            .map(|(c, r, _)| {
+                let c = Vector3::from(*c);
+                (c, r + 0.5 * c.norm() / scene.focal_px)
+            })
+            .collect();
+        let ball_masks = tiles.masks(&reach);
+        let reach: Vec<_> = scene
+            .objects
+            .iter()
+            .map(|(s, _)| s.reach(scene.focal_px))
+            .collect();
+        let object_masks = tiles.masks(&reach);
+        let (corners, smooth) = if interpolate {
+            self.smooth_blocks(scene, rays, blocks, w as usize)
+        } else {
+            (Vec::new(), Vec::new())
+        };
+        let nu = blocks.us.len();
+        let mut radiance = RadianceImage {
+            width: w,
+            height: h,
+            radiance: vec![[0.0; 3]; rays.len()],
+            distance_mm: vec![f32::INFINITY; rays.len()],
+        };
+        radiance
+            .radiance
+            .par_chunks_mut(w as usize)
+            .zip(radiance.distance_mm.par_chunks_mut(w as usize))
+            .zip(rays.par_chunks(w as usize))
+            .enumerate()
+            .for_each_init(
+                || (Vec::with_capacity(scene.objects.len()), Vec::new()),
+                |(hits, panel), (v, ((rad, dist), rays))| {
+                    // What lies behind everything, the panel or open water:
+                    // interpolated in a smooth block, else exactly, a
+                    // stretch of the row at a time.
+                    let mut exact = |rad: &mut [Radiance], dist: &mut [f32], from, to| {
+                        self.backgrounds(
+                            scene,
+                            &rays[from..to],
+                            &mut rad[from..to],
+                            &mut dist[from..to],
+                            panel,
+                        )
+                    };
+                    if smooth.is_empty() {
+                        exact(rad, dist, 0, rays.len());
+                    } else {
+                        let j = blocks.row_of(v);
+                        let (v0, v1) = (blocks.vs[j], blocks.vs[j + 1]);
+                        let fv = (v - v0) as f32 / (v1 - v0) as f32;
+                        let across = blocks.across();
+                        for i in 0..across {
+                            let (u0, u1) = (blocks.us[i], blocks.us[i + 1]);
+                            // The last block owns the last column too.
+                            let end = if i + 1 == across { u1 + 1 } else { u1 };
+                            if !smooth[j * across + i] {
+                                exact(rad, dist, u0, end);
+                                continue;
+                            }
+                            let at = |ci: usize, cj: usize| &corners[cj * nu + ci];
+                            let left = lerp(at(i, j).radiance, at(i, j + 1).radiance, fv);
+                            let right = lerp(at(i + 1, j).radiance, at(i + 1, j + 1).radiance, fv);
+                            let behind = at(i, j).behind;
+                            for u in u0..end {
+                                let fu = (u - u0) as f32 / (u1 - u0) as f32;
+                                rad[u] = lerp(left, right, fu);
+                                dist[u] = scene.behind_distance(behind, Vector3::from(rays[u]));
+                            }
+                        }
+                    }
+                    // Then the balls and objects, where a tile may meet some.
+                    for (u, ((r, d), ray)) in
+                        rad.iter_mut().zip(dist.iter_mut()).zip(rays).enumerate()
+                    {
+                        let tile = tiles.index(u, v);
+                        let masks = (ball_masks[tile], object_masks[tile]);
+                        if scene.may_meet_any(masks) {
+                            (*r, *d) =
+                                self.shade(scene, Vector3::from(*ray), (*r, *d), masks, hits);
+                        }
+                    }
+                },
+            );
+        radiance
+    }
+
+    /// The background of a stretch of pixels, exactly, into `rad` and
+    /// `dist`; `panel` is scratch space.
+    fn backgrounds(
+        &self,
+        scene: &CameraScene<'_>,
+        rays: &[[f32; 3]],
+        rad: &mut [Radiance],
+        dist: &mut [f32],
+        panel: &mut Vec<Option<(Radiance, f32, f32)>>,
+    ) {
+        // The panel first: a short loop whose pixels the processor
+        // overlaps, where inside the long one below it waited on each
+        // pixel's division.
+        panel.clear();
+        panel.extend(rays.iter().map(|ray| {
+            let d = Vector3::from(*ray);
+            d.x.is_finite().then(|| self.panel_hit(scene, d)).flatten()
+        }));
+        for (((r, d), ray), panel) in rad.iter_mut().zip(dist.iter_mut()).zip(rays).zip(&*panel) {
+            (*r, *d) = self.background(scene, Vector3::from(*ray), *panel);
+        }
+    }
+
+    /// Each block corner's background, exactly, and per block (row by
+    /// row) whether its background may be interpolated from them: never
+    /// under a lamp (its cone's edge may cross a block), and otherwise
+    /// where [`CameraScene::one_surface`] proves that every ray of the
+    /// block meets the same surface and the interpolation at the block's
+    /// centre is within [`SMOOTH_REL`] of the exact background there.
+    fn smooth_blocks(
+        &self,
+        scene: &CameraScene<'_>,
+        rays: &[[f32; 3]],
+        blocks: &Blocks,
+        width: usize,
+    ) -> (Vec<Corner>, Vec<bool>) {
+        let (across, down) = (blocks.across(), blocks.down());
+        if !scene.lighting.lamps.is_empty() || across == 0 || down == 0 {
+            return (Vec::new(), Vec::new());
+        }
+        let nu = blocks.us.len();
+        let corners: Vec<Corner> = blocks
+            .vs
+            .par_iter()
+            .flat_map_iter(|&v| {
+                blocks
+                    .us
+                    .iter()
+                    .map(move |&u| self.corner(scene, Vector3::from(rays[v * width + u])))
+            })
+            .collect();
+        let smooth = (0..across * down)
+            .into_par_iter()
+            .map(|b| {
+                let (i, j) = (b % across, b / across);
+                let at = |ci: usize, cj: usize| &corners[cj * nu + ci];
+                let four = [at(i, j), at(i + 1, j), at(i, j + 1), at(i + 1, j + 1)];
+                if !scene.one_surface(four, blocks.slack(i, j)) {
+                    return false;
+                }
+                let (u0, u1, v0, v1) = (
+                    blocks.us[i],
+                    blocks.us[i + 1],
+                    blocks.vs[j],
+                    blocks.vs[j + 1],
+                );
+                let (uc, vc) = ((u0 + u1) / 2, (v0 + v1) / 2);
+                let (fu, fv) = (
+                    (uc - u0) as f32 / (u1 - u0) as f32,
+                    (vc - v0) as f32 / (v1 - v0) as f32,
+                );
+                let guess = lerp(
+                    lerp(four[0].radiance, four[2].radiance, fv),
+                    lerp(four[1].radiance, four[3].radiance, fv),
+                    fu,
+                );
+                let centre = self.corner(scene, Vector3::from(rays[vc * width + uc]));
+                centre.behind == four[0].behind
+                    && (0..3).all(|c| {
+                        (guess[c] - centre.radiance[c]).abs()
+                            <= SMOOTH_REL * centre.radiance[c] + SMOOTH_ABS
+                    })
+            })
+            .collect();
+        (corners, smooth)
+    }
+
+    /// The background along unit `d` (optical frame), exactly, with what
+    /// it is and where the ray meets the panel's plane.
+    fn corner(&self, scene: &CameraScene<'_>, d: Vector3<f32>) -> Corner {
+        if !d.x.is_finite() {
+            return Corner {
+                radiance: [0.0; 3],
+                behind: Behind::Unknown,
+                ray: d,
+                on_plane: None,
+            };
+        }
+        let hit = scene.plane_hit(&d);
+        let region = hit.map(|(_, q)| scene.region(&q));
+        let behind = match region {
+            None | Some(Region::Outside) => Behind::Open,
+            Some(Region::Hole) => Behind::Hole,
+            Some(Region::Panel) if scene.finish.is_none() => Behind::Panel,
+            Some(Region::Panel) => Behind::Unknown,
+        };
+        let panel = self.panel_hit(scene, d);
+        Corner {
+            radiance: self.background(scene, d, panel).0,
+            behind,
+            ray: d,
+            on_plane: hit.map(|(_, q)| [q.y, q.z]),
+        }
     }
 
     /// Composites each particle's speck over the pixels it covers where it
@@ -739,36 +903,194 @@ impl<M: Medium> Renderer<M> {
     /// Where the ray meets the panel: its albedo there (dark inside the hole),
     /// the gain of the direct light there and the distance.
     fn panel_hit(&self, scene: &CameraScene<'_>, d: Vector3<f32>) -> Option<(Radiance, f32, f32)> {
-        let denom = scene.panel_normal.dot(&d);
+        let (t, q) = scene.plane_hit(&d)?;
+        let s = &scene.station;
+        match scene.region(&q) {
+            Region::Outside => None,
+            Region::Hole => Some(([HOLE_ALBEDO; 3], 1.0, t + HOLE_DEPTH_MM)),
+            Region::Panel => Some(match &scene.finish {
+                Some(f) => {
+                    let (albedo, gain) = f.at(s.panel_albedo, q.y, q.z);
+                    (albedo, gain, t)
+                }
+                None => (s.panel_albedo, 1.0, t),
+            }),
+        }
+    }
+}
+
+/// How far the interpolated background of a block may be from the exact
+/// one at its centre, relative: 10⁻³ of a linear value is at most
+/// `255 · (1/2.2) · 10⁻³ ≈ 0.12` digital numbers after the sensor's gamma
+/// (its slope times the value is largest at white), whatever the exposure.
+const SMOOTH_REL: f32 = 1e-3;
+/// And absolutely, for black: far below one digital number's step near 0.
+const SMOOTH_ABS: f32 = 1e-6;
+
+/// Where on the panel's plane a point (Σ_M y and z) lies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Region {
+    /// Beyond the panel's rectangle: open water.
+    Outside,
+    /// In the docking hole.
+    Hole,
+    /// On the panel.
+    Panel,
+}
+
+/// What a ray meets behind the balls and objects, as far as the block
+/// tests are concerned.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Behind {
+    /// Nothing: open water.
+    Open,
+    /// The dark cavity behind the hole.
+    Hole,
+    /// The plain panel.
+    Panel,
+    /// No ray, or the panel under a finish (texture, fouling, caustics):
+    /// never interpolated.
+    Unknown,
+}
+
+/// One block corner: its ray's background, exactly, and what the tests
+/// need of it.
+#[derive(Debug, Clone, Copy)]
+struct Corner {
+    radiance: Radiance,
+    behind: Behind,
+    /// The unit ray, optical frame.
+    ray: Vector3<f32>,
+    /// Where it meets the panel's plane in front of the camera (Σ_M y, z).
+    on_plane: Option<[f32; 2]>,
+}
+
+impl CameraScene<'_> {
+    /// Where unit `d` meets the panel's plane in front of the camera: the
+    /// distance and the point in Σ_M.
+    #[inline]
+    fn plane_hit(&self, d: &Vector3<f32>) -> Option<(f32, Vector3<f32>)> {
+        let denom = self.panel_normal.dot(d);
         if denom >= -1e-6 {
             return None;
         }
-        let t = scene.panel_k / denom;
+        let t = self.panel_k / denom;
         if t <= 0.0 {
             return None;
         }
-        let q = scene.to_marker * (d * t - scene.marker_origin);
-        let s = &scene.station;
+        Some((t, self.to_marker * (d * t - self.marker_origin)))
+    }
+
+    /// Which part of the panel's plane the point `q` (Σ_M) is in.
+    #[inline]
+    fn region(&self, q: &Vector3<f32>) -> Region {
+        let s = &self.station;
         let [cy, cz] = s.panel_center_mm;
         if (q.y as f64 - cy).abs() > s.panel_half_width_mm
             || (q.z as f64 - cz).abs() > s.panel_half_height_mm
         {
-            return None;
+            return Region::Outside;
         }
         let (dy, dz) = (
             q.y as f64 - s.hole_center_mm[0],
             q.z as f64 - s.hole_center_mm[1],
         );
         if dy * dy + dz * dz < s.hole_radius_mm * s.hole_radius_mm {
-            return Some(([HOLE_ALBEDO; 3], 1.0, t + HOLE_DEPTH_MM));
+            Region::Hole
+        } else {
+            Region::Panel
         }
-        Some(match &scene.finish {
-            Some(f) => {
-                let (albedo, gain) = f.at(s.panel_albedo, q.y, q.z);
-                (albedo, gain, t)
+    }
+
+    /// The range of the background along unit `d` in a block whose rays
+    /// all meet `behind`: as [`Renderer::panel_hit`] gives it.
+    #[inline]
+    fn behind_distance(&self, behind: Behind, d: Vector3<f32>) -> f32 {
+        match behind {
+            Behind::Panel => self.panel_k / self.panel_normal.dot(&d),
+            Behind::Hole => self.panel_k / self.panel_normal.dot(&d) + HOLE_DEPTH_MM,
+            Behind::Open | Behind::Unknown => f32::INFINITY,
+        }
+    }
+
+    /// Whether every ray of a block meets the same surface as its four
+    /// `corners` do, conservatively, given the block's `slack`
+    /// ([`Blocks`]). On the plane `z = 1` of the optical frame each ray is
+    /// within `slack` of the corners' hull; the panel's plane `n·p = k`
+    /// maps such a ray `r` to `p = r k/(n·r)`, so a stray of `ε` moves the
+    /// point by at most `|k| ε/m (1 + R/m)` (`m` the least `|n·r|`, `R` the
+    /// largest `|r|` of the corners, both extreme at the corners): the hull
+    /// of the corners' points widened by that must lie wholly on the panel
+    /// clear of the hole, wholly in the hole, or wholly off the panel.
+    fn one_surface(&self, corners: [&Corner; 4], slack: f32) -> bool {
+        let behind = corners[0].behind;
+        if !slack.is_finite()
+            || behind == Behind::Unknown
+            || corners.iter().any(|c| c.behind != behind)
+        {
+            return false;
+        }
+        // A camera on or behind the panel's plane sees no panel anywhere.
+        if behind == Behind::Open && self.panel_k >= 0.0 {
+            return true;
+        }
+        // n·r and |r| on the plane z = 1.
+        let nr = corners.map(|c| self.panel_normal.dot(&c.ray) / c.ray.z);
+        let len = corners.map(|c| 1.0 / c.ray.z);
+        if behind == Behind::Open && nr.iter().all(|&x| x > slack) {
+            // Every ray looks away from the plane.
+            return true;
+        }
+        let denoms = corners.map(|c| self.panel_normal.dot(&c.ray));
+        let m = nr.iter().map(|x| x.abs()).fold(f32::INFINITY, f32::min);
+        if denoms.iter().any(|&x| x >= -1e-3) || slack > 2.5e-4 || m <= 4.0 * slack {
+            return false;
+        }
+        let Some(points) = corners
+            .iter()
+            .map(|c| c.on_plane)
+            .collect::<Option<Vec<[f32; 2]>>>()
+        else {
+            return false;
+        };
+        let big = len.iter().copied().fold(0.0, f32::max);
+        let reach = points
+            .iter()
+            .flat_map(|p| p.iter().map(|x| x.abs()))
+            .fold(0.0, f32::max);
+        // The stray of the rays, and the f32 rounding of the points.
+        let margin =
+            (self.panel_k.abs() * slack / m * (1.0 + big / m) + 1e-4 * reach + 0.01) as f64;
+        let lo =
+            |k: usize| points.iter().map(|p| p[k]).fold(f32::INFINITY, f32::min) as f64 - margin;
+        let hi = |k: usize| {
+            points
+                .iter()
+                .map(|p| p[k])
+                .fold(f32::NEG_INFINITY, f32::max) as f64
+                + margin
+        };
+        let (y0, y1, z0, z1) = (lo(0), hi(0), lo(1), hi(1));
+        let s = &self.station;
+        let [cy, cz] = s.panel_center_mm;
+        let (hw, hh) = (s.panel_half_width_mm, s.panel_half_height_mm);
+        let on_panel = y0 > cy - hw && y1 < cy + hw && z0 > cz - hh && z1 < cz + hh;
+        let [hy, hz] = s.hole_center_mm;
+        let r2 = s.hole_radius_mm * s.hole_radius_mm;
+        match behind {
+            Behind::Open => y1 < cy - hw || y0 > cy + hw || z1 < cz - hh || z0 > cz + hh,
+            Behind::Panel => {
+                // The box's nearest point to the hole's centre.
+                let (dy, dz) = (hy.clamp(y0, y1) - hy, hz.clamp(z0, z1) - hz);
+                on_panel && dy * dy + dz * dz > r2
             }
-            None => (s.panel_albedo, 1.0, t),
-        })
+            Behind::Hole => {
+                let far = |a: f64, b: f64, c: f64| (a - c).abs().max((b - c).abs());
+                let (dy, dz) = (far(y0, y1, hy), far(z0, z1, hz));
+                on_panel && dy * dy + dz * dz < r2
+            }
+            Behind::Unknown => false,
+        }
     }
 }
 
@@ -1369,6 +1691,130 @@ mod tests {
                 x.round().clamp(0.0, 255.0) as u8,
                 "{x}"
             );
+        }
+    }
+
+    /// The docking loop's rig: 320×240 pinholes, f = 300 px, 178 mm apart.
+    fn dock_rig() -> StereoRig {
+        use seadock_core::camera::{Distortion, Intrinsics, Mount};
+        let k = Intrinsics {
+            fx: 300.0,
+            fy: 300.0,
+            cx: 159.5,
+            cy: 119.5,
+            skew: 0.0,
+        };
+        let cam = Camera::new(320, 240, k, Distortion::None).unwrap();
+        let extrinsics = seadock_core::geometry::Transform::from_parts(
+            Vector3::new(-178.0, 0.0, 0.0),
+            nalgebra::UnitQuaternion::identity(),
+        );
+        StereoRig::new(cam.clone(), cam, extrinsics, Mount::Default)
+    }
+
+    #[test]
+    fn the_interpolated_background_is_within_a_tenth_of_a_level_of_the_exact_one() {
+        let options = RenderOptions::default();
+        let dn = |x: f32| 255.0 * x.clamp(0.0, 1.0).powf(1.0 / 2.2);
+        let (mut worst, mut blocks, mut smooth) = (0.0f32, 0usize, 0usize);
+        for rig in [dock_rig(), StereoRig::paper()] {
+            for water in ["clear", "3C", "10ftu"] {
+                let scene = SceneConfig {
+                    water: water.parse().unwrap(),
+                    ..SceneConfig::default()
+                };
+                let r = Renderer::new(rig.clone(), MarkerModel::default(), &scene);
+                for (x, y, z, roll, pitch, yaw, tilt) in [
+                    (350.0, 10.0, -20.0, 2.0, -3.0, 5.0, 0.0),
+                    (600.0, 140.0, 60.0, -4.0, 6.0, -20.0, 0.05),
+                    (1500.0, -200.0, 100.0, 8.0, -8.0, 35.0, -0.08),
+                    (900.0, 0.0, 0.0, 0.0, 0.0, 70.0, 0.02),
+                ] {
+                    let pose = MarkerPose::from_parts(
+                        Vector3::new(x, y, z),
+                        rotation_from_rpy_deg(roll, pitch, yaw),
+                    );
+                    let mut frame = FrameScene::plain(&scene);
+                    frame.lighting.down = [tilt, -tilt, 1.0];
+                    frame.lighting.depth_mm = 2100.0;
+                    let view = View {
+                        station: &frame.station,
+                        lighting: &frame.lighting,
+                        objects: &[],
+                        finish: None,
+                        particles: &[],
+                        sensor: None,
+                    };
+                    for side in Side::BOTH {
+                        let cs = r.camera_scene(side, &pose, &options, &view);
+                        let fast = r.shade_image(side, &cs, true);
+                        let exact = r.shade_image(side, &cs, false);
+                        assert_eq!(fast.distance_mm, exact.distance_mm, "{water} {x} {side:?}");
+                        for (a, b) in fast.radiance.iter().zip(&exact.radiance) {
+                            for c in 0..3 {
+                                worst = worst.max((dn(a[c]) - dn(b[c])).abs());
+                            }
+                        }
+                        let rays = &r.rays[side as usize];
+                        let bl = &r.blocks[side as usize];
+                        let width = r.rig.camera(side).width() as usize;
+                        let (_, flags) = r.smooth_blocks(&cs, rays, bl, width);
+                        blocks += flags.len();
+                        smooth += flags.iter().filter(|&&f| f).count();
+                    }
+                }
+            }
+        }
+        assert!(worst <= 0.1, "worst {worst} DN");
+        // Most blocks are smooth: the interpolation is what runs.
+        assert!(
+            smooth * 4 > blocks * 3,
+            "{smooth} of {blocks} blocks smooth"
+        );
+    }
+
+    #[test]
+    fn under_a_lamp_or_a_finish_the_panel_is_shaded_exactly() {
+        let options = RenderOptions::default();
+        let r = Renderer::new(dock_rig(), MarkerModel::default(), &SceneConfig::default());
+        let mut frame = FrameScene::plain(&SceneConfig::default());
+        frame.lighting.lamps.push(crate::Lamp::default());
+        let finish = PanelFinish {
+            seed: 1,
+            texture_contrast: 0.3,
+            texture_scale_mm: 20.0,
+            fouling: None,
+            caustics: None,
+        };
+        for (lighting, finish) in [
+            (&frame.lighting, None),
+            (&Lighting::default(), Some(&finish)),
+        ] {
+            let view = View {
+                station: &frame.station,
+                lighting,
+                objects: &[],
+                finish,
+                particles: &[],
+                sensor: None,
+            };
+            let cs = r.camera_scene(Side::Left, &still(), &options, &view);
+            let fast = r.shade_image(Side::Left, &cs, true);
+            let exact = r.shade_image(Side::Left, &cs, false);
+            // Everything under the lamp; the panel (not the plain hole) under
+            // the finish.
+            let rays = &r.rays[Side::Left as usize];
+            let on_panel = |d: &[f32; 3]| {
+                let hit = cs.plane_hit(&Vector3::from(*d));
+                hit.map(|(_, q)| cs.region(&q)) == Some(Region::Panel)
+            };
+            let seen: Vec<usize> = (0..rays.len())
+                .filter(|&i| finish.is_none() || on_panel(&rays[i]))
+                .collect();
+            assert!(seen.len() > 10_000, "{} pixels", seen.len());
+            for i in seen {
+                assert_eq!(fast.radiance[i], exact.radiance[i], "pixel {i}");
+            }
         }
     }
 

@@ -12,7 +12,7 @@
 use nalgebra::Vector3;
 
 /// A tile's side, pixels.
-pub(super) const TILE_PX: usize = 16;
+pub(super) const TILE_PX: usize = 8;
 
 /// Extra angle granted to every overlap test, radians (≈0.6 px at the
 /// paper's focal length): far more than the `f32` error of a pixel's ray
@@ -89,9 +89,12 @@ impl Tiles {
             .map(|tile| {
                 let Some(tile) = tile else { return 0 };
                 cones.iter().enumerate().fold(0u64, |mask, (i, cone)| {
+                    // The angle apart at most the sum of the spreads, compared
+                    // by its cosine (cosine falls on [0, π]): no `acos` per
+                    // tile and sphere.
                     let meets = cone.is_none_or(|(dir, spread)| {
-                        let apart = tile.axis.dot(&dir).clamp(-1.0, 1.0).acos();
-                        apart <= tile.half_angle + spread + MARGIN_RAD
+                        let limit = tile.half_angle + spread + MARGIN_RAD;
+                        limit >= std::f64::consts::PI || tile.axis.dot(&dir) >= limit.cos()
                     });
                     mask | (meets as u64) << i
                 })

@@ -42,7 +42,7 @@ use seadock_core::marker::MarkerModel;
 mod blocks;
 mod tiles;
 use blocks::{Blocks, lerp};
-use tiles::{Tiles, may_meet};
+use tiles::{TILE_PX, Tiles, may_meet};
 
 /// What to render besides the pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -484,21 +484,34 @@ impl<M: Medium> Renderer<M> {
                             let at = |ci: usize, cj: usize| &corners[cj * nu + ci];
                             let left = lerp(at(i, j).radiance, at(i, j + 1).radiance, fv);
                             let right = lerp(at(i + 1, j).radiance, at(i + 1, j + 1).radiance, fv);
-                            let behind = at(i, j).behind;
-                            for u in u0..end {
-                                let fu = (u - u0) as f32 / (u1 - u0) as f32;
-                                rad[u] = lerp(left, right, fu);
-                                dist[u] = scene.behind_distance(behind, Vector3::from(rays[u]));
+                            // Along the row by a running fraction: no division
+                            // or integer conversion per pixel.
+                            let (step, mut fu) = (1.0 / (u1 - u0) as f32, 0.0f32);
+                            for r in &mut rad[u0..end] {
+                                *r = lerp(left, right, fu);
+                                fu += step;
                             }
+                            scene.behind_distances(
+                                at(i, j).behind,
+                                &rays[u0..end],
+                                &mut dist[u0..end],
+                            );
                         }
                     }
-                    // Then the balls and objects, where a tile may meet some.
-                    for (u, ((r, d), ray)) in
-                        rad.iter_mut().zip(dist.iter_mut()).zip(rays).enumerate()
-                    {
-                        let tile = tiles.index(u, v);
+                    // Then the balls and objects, a tile's stretch of the row
+                    // at a time where the tile may meet some.
+                    for from in (0..rays.len()).step_by(TILE_PX) {
+                        let tile = tiles.index(from, v);
                         let masks = (ball_masks[tile], object_masks[tile]);
-                        if scene.may_meet_any(masks) {
+                        if !scene.may_meet_any(masks) {
+                            continue;
+                        }
+                        let to = (from + TILE_PX).min(rays.len());
+                        for ((r, d), ray) in rad[from..to]
+                            .iter_mut()
+                            .zip(&mut dist[from..to])
+                            .zip(&rays[from..to])
+                        {
                             (*r, *d) =
                                 self.shade(scene, Vector3::from(*ray), (*r, *d), masks, hits);
                         }
@@ -614,7 +627,7 @@ impl<M: Medium> Renderer<M> {
             Some(Region::Panel) if scene.finish.is_none() => Behind::Panel,
             Some(Region::Panel) => Behind::Unknown,
         };
-        let panel = self.panel_hit(scene, d);
+        let panel = Self::panel_at(scene, hit);
         Corner {
             radiance: self.background(scene, d, panel).0,
             behind,
@@ -903,7 +916,17 @@ impl<M: Medium> Renderer<M> {
     /// Where the ray meets the panel: its albedo there (dark inside the hole),
     /// the gain of the direct light there and the distance.
     fn panel_hit(&self, scene: &CameraScene<'_>, d: Vector3<f32>) -> Option<(Radiance, f32, f32)> {
-        let (t, q) = scene.plane_hit(&d)?;
+        Self::panel_at(scene, scene.plane_hit(&d))
+    }
+
+    /// [`Renderer::panel_hit`] from where the ray meets the panel's plane
+    /// ([`CameraScene::plane_hit`]).
+    #[inline]
+    fn panel_at(
+        scene: &CameraScene<'_>,
+        hit: Option<(f32, Vector3<f32>)>,
+    ) -> Option<(Radiance, f32, f32)> {
+        let (t, q) = hit?;
         let s = &scene.station;
         match scene.region(&q) {
             Region::Outside => None,
@@ -1002,14 +1025,18 @@ impl CameraScene<'_> {
         }
     }
 
-    /// The range of the background along unit `d` in a block whose rays
-    /// all meet `behind`: as [`Renderer::panel_hit`] gives it.
+    /// The range of the background along each unit ray of a block whose
+    /// rays all meet `behind`, as [`Renderer::panel_hit`] gives it.
     #[inline]
-    fn behind_distance(&self, behind: Behind, d: Vector3<f32>) -> f32 {
+    fn behind_distances(&self, behind: Behind, rays: &[[f32; 3]], dist: &mut [f32]) {
+        let plane = |d: &[f32; 3]| self.panel_k / self.panel_normal.dot(&Vector3::from(*d));
         match behind {
-            Behind::Panel => self.panel_k / self.panel_normal.dot(&d),
-            Behind::Hole => self.panel_k / self.panel_normal.dot(&d) + HOLE_DEPTH_MM,
-            Behind::Open | Behind::Unknown => f32::INFINITY,
+            Behind::Panel => dist.iter_mut().zip(rays).for_each(|(t, d)| *t = plane(d)),
+            Behind::Hole => dist
+                .iter_mut()
+                .zip(rays)
+                .for_each(|(t, d)| *t = plane(d) + HOLE_DEPTH_MM),
+            Behind::Open | Behind::Unknown => dist.fill(f32::INFINITY),
         }
     }
 
@@ -1046,13 +1073,10 @@ impl CameraScene<'_> {
         if denoms.iter().any(|&x| x >= -1e-3) || slack > 2.5e-4 || m <= 4.0 * slack {
             return false;
         }
-        let Some(points) = corners
-            .iter()
-            .map(|c| c.on_plane)
-            .collect::<Option<Vec<[f32; 2]>>>()
-        else {
+        let [Some(a), Some(b), Some(c), Some(d)] = corners.map(|c| c.on_plane) else {
             return false;
         };
+        let points = [a, b, c, d];
         let big = len.iter().copied().fold(0.0, f32::max);
         let reach = points
             .iter()

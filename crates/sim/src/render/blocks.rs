@@ -15,8 +15,9 @@
 //! block's [`Blocks::slack`] bounds by how much, and the tests widen their
 //! footprints by it.
 
-/// A block's side, pixels: 64 pixels shaded from 4 corners and a centre.
-pub(super) const BLOCK_PX: usize = 8;
+/// A block's side, pixels: 256 pixels shaded from 4 corners and a centre
+/// (a block that fails is tried again in quarters, 8 px on a side).
+pub(super) const BLOCK_PX: usize = 16;
 
 /// One camera's blocks: the corner pixels' columns and rows, and per block
 /// (row by row) the slack of its rays.
@@ -126,19 +127,21 @@ mod tests {
 
     #[test]
     fn corners_cover_the_image_and_blocks_own_every_pixel() {
-        assert_eq!(corners(17), vec![0, 8, 16]);
-        assert_eq!(corners(20), vec![0, 8, 16, 19]);
+        const B: usize = BLOCK_PX;
+        assert_eq!(corners(2 * B + 1), vec![0, B, 2 * B]);
+        assert_eq!(corners(2 * B + 4), vec![0, B, 2 * B, 2 * B + 3]);
         assert_eq!(corners(1), Vec::<usize>::new());
         assert_eq!(corners(2), vec![0, 1]);
     }
 
     #[test]
     fn a_pinhole_has_no_slack_and_a_missing_ray_forbids_its_block() {
-        let (w, h) = (20usize, 12usize);
+        let (w, h) = (2 * BLOCK_PX + 4, BLOCK_PX + 4);
         let pinhole: Vec<[f32; 3]> = (0..h)
             .flat_map(|v| {
                 (0..w).map(move |u| {
-                    let r = [(u as f32 - 9.5) / 300.0, (v as f32 - 5.5) / 300.0, 1.0];
+                    let (cu, cv) = ((w - 1) as f32 / 2.0, (h - 1) as f32 / 2.0);
+                    let r = [(u as f32 - cu) / 300.0, (v as f32 - cv) / 300.0, 1.0];
                     let n = (r[0] * r[0] + r[1] * r[1] + 1.0).sqrt();
                     r.map(|c| c / n)
                 })
@@ -167,7 +170,8 @@ mod tests {
         let blocks = Blocks::new(&missing, w);
         assert_eq!(blocks.slack(0, 0), f32::INFINITY);
         assert!(blocks.slack(1, 0).is_finite());
-        assert_eq!(blocks.row_of(11), 1);
-        assert_eq!(blocks.row_of(8), 1);
+        assert_eq!(blocks.row_of(h - 1), 1);
+        assert_eq!(blocks.row_of(BLOCK_PX), 1);
+        assert_eq!(blocks.row_of(BLOCK_PX - 1), 0);
     }
 }

@@ -586,11 +586,12 @@ impl<M: Medium> Renderer<M> {
     /// Each block corner's background, exactly, and per block (row by
     /// row) how its background is shaded: never interpolated under a lamp
     /// (its cone's edge may cross a block); interpolated from its corners
-    /// where [`Renderer::interpolates`] says so; else, split into four
-    /// quarters with the corners of their own, each interpolated where it
-    /// passes the same test (the quarter's slack twice the block's: its
-    /// rays stray from the block's interpolation and so do its corners),
-    /// the others exact.
+    /// where [`CameraScene::one_surface`] and [`interpolates`] say so;
+    /// exactly where all four corners see a finished panel (or have no
+    /// ray); else split into four quarters with corners of their own, each
+    /// interpolated where it passes the same tests (the quarter's slack
+    /// twice the block's: its rays stray from the block's interpolation and
+    /// so do its corners), the others exact.
     fn smooth_blocks(
         &self,
         scene: &CameraScene<'_>,
@@ -622,6 +623,10 @@ impl<M: Medium> Renderer<M> {
                     blocks.vs[j + 1],
                 );
                 let slack = blocks.slack(i, j);
+                // A finished panel everywhere (or no rays): nothing to try.
+                if four.iter().all(|c| c.behind == Behind::Unknown) {
+                    return Plan::Exact;
+                }
                 let (um, vm) = ((u0 + u1) / 2, (v0 + v1) / 2);
                 let centre = at_pixel(um, vm);
                 if scene.one_surface(four, slack) && interpolates(four, (u0, u1, v0, v1), &centre) {

@@ -133,7 +133,8 @@ impl<'a> FlatMeans<'a> {
     /// fit in the image). Rows must be asked for in increasing order.
     pub(super) fn row(&mut self, y: usize) -> &[Option<[f32; 3]>] {
         let half = self.side / 2;
-        self.row.fill(None);
+        // Only the wanted columns are ever written.
+        self.row[self.wanted.clone()].fill(None);
         if y < half || y + half >= self.height || self.wanted.is_empty() {
             return &self.row;
         }

@@ -24,9 +24,6 @@
 
 use image::RgbImage;
 use nalgebra::{Matrix3, Vector3};
-use rand::SeedableRng;
-use rand_distr::{Distribution, StandardNormal};
-use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
 use crate::extras::{
@@ -39,7 +36,9 @@ use seadock_core::camera::{Camera, Pixel, Side, StereoRig};
 use seadock_core::geometry::{Marker, MarkerPose, Optical, Point};
 use seadock_core::marker::MarkerModel;
 
+mod sensor;
 mod tiles;
+use sensor::{Transfer, sensor};
 use tiles::{Tiles, may_meet};
 
 /// What to render besides the pose.
@@ -869,144 +868,6 @@ fn albedo_of_hue(h: f64) -> Radiance {
     [r + m, g + m, b + m].map(|ch| (ch as f32).powf(2.2))
 }
 
-/// The sensor's gamma 1/2.2 in digital numbers, `255 x^(1/2.2)`, by table:
-/// a `powf` per channel was a fifth of the render time.
-///
-/// The table holds the curve at [`Transfer::STEPS`] points per octave of the
-/// linear value (its `f32` exponent and top mantissa bits index it), from
-/// 2⁻²⁴ to 1, and interpolates linearly between them. The interpolation is
-/// off by at most ≈5·10⁻⁴ DN (`h² g''/8` for a step `h` of 1/128 of the
-/// value); [`Transfer::quantise`] uses it only where it cannot change the
-/// rounded digital number, and `powf` itself otherwise, so the image is
-/// exactly the one `powf` gives.
-struct Transfer {
-    /// `255 x^(1/2.2)` at the table's points, and one past the last.
-    table: Vec<f32>,
-}
-
-impl Transfer {
-    /// Table points per octave of the linear value: the top 7 mantissa bits.
-    const MANTISSA_BITS: u32 = 7;
-    const STEPS: usize = 1 << Self::MANTISSA_BITS;
-    /// Octaves below 1.0 the table covers; darker values use `powf`.
-    const OCTAVES: u32 = 24;
-    /// The `f32` bits of 2⁻²⁴, the table's first point.
-    const BASE_BITS: u32 = (127 - Self::OCTAVES) << 23;
-    /// How close to a rounding boundary (x.5 DN) the table's value may fall
-    /// before `powf` decides: eight times the interpolation's bound, which a
-    /// test checks.
-    const MARGIN_DN: f32 = 4e-3;
-    const GAMMA: f32 = 1.0 / 2.2;
-
-    fn new() -> Self {
-        let points = Self::OCTAVES as usize * Self::STEPS + 2;
-        let table = (0..points)
-            .map(|i| {
-                let x =
-                    f32::from_bits(Self::BASE_BITS + ((i as u32) << (23 - Self::MANTISSA_BITS)));
-                (255.0 * (x as f64).powf(Self::GAMMA as f64)) as f32
-            })
-            .collect();
-        Transfer { table }
-    }
-
-    /// The exact curve, as the sensor has always computed it.
-    #[inline]
-    fn exact(linear: f32) -> f32 {
-        linear.powf(Self::GAMMA) * 255.0
-    }
-
-    /// The curve by the table at a linear value in [2⁻²⁴, 1], or `None`
-    /// outside it (black, NaN, very dark).
-    #[inline]
-    fn approx(&self, linear: f32) -> Option<f32> {
-        // Also refuses NaN and −0.0, whose bits would index past the table.
-        if !(f32::from_bits(Self::BASE_BITS)..=1.0).contains(&linear) {
-            return None;
-        }
-        let bits = linear.to_bits();
-        let offset = bits - Self::BASE_BITS;
-        let shift = 23 - Self::MANTISSA_BITS;
-        let i = (offset >> shift) as usize;
-        let frac = (offset & ((1 << shift) - 1)) as f32 * (1.0 / (1 << shift) as f32);
-        let (a, b) = (self.table[i], self.table[i + 1]);
-        Some(a + (b - a) * frac)
-    }
-
-    /// The digital number of `linear` (in [0, 1]) plus `noise_dn`:
-    /// `(255 x^(1/2.2) + noise).round().clamp(0, 255)`, exactly.
-    #[inline]
-    fn quantise(&self, linear: f32, noise_dn: f32) -> u8 {
-        if let Some(dn) = self.approx(linear) {
-            let (rounded, frac) = round_half_away(dn + noise_dn);
-            if (frac - 0.5).abs() > Self::MARGIN_DN {
-                return rounded;
-            }
-        }
-        round_half_away(Self::exact(linear) + noise_dn).0
-    }
-}
-
-/// `x.round().clamp(0.0, 255.0) as u8` without the `roundf` call (the
-/// baseline x86-64 has no rounding instruction), and `x`'s distance above
-/// its integer part (in [0, 1) for x ≥ 0; below 0.5 for values that round
-/// to 0 or 255 whichever way).
-#[inline]
-fn round_half_away(x: f32) -> (u8, f32) {
-    if x.is_nan() || x <= -0.5 {
-        return (0, 0.0);
-    }
-    if x >= 255.5 {
-        return (255, 0.0);
-    }
-    let whole = x as i32;
-    // Exact: `whole` has `x`'s exponent or is 0 (Sterbenz).
-    let frac = x - whole as f32;
-    ((whole + (frac >= 0.5) as i32) as u8, frac)
-}
-
-/// The sensor: exposure, shot noise for a full well of `full_well`
-/// electrons (none without), gamma 1/2.2, Gaussian read noise, 8-bit
-/// quantisation.
-fn sensor(
-    image: &RadianceImage,
-    transfer: &Transfer,
-    options: &RenderOptions,
-    full_well: Option<f32>,
-    seed: u64,
-) -> RgbImage {
-    let (w, h) = (image.width, image.height);
-    let mut out = RgbImage::new(w, h);
-    out.par_chunks_mut(w as usize * 3)
-        .zip(image.radiance.par_chunks(w as usize))
-        .enumerate()
-        .for_each(|(row, (px, rad))| {
-            // One stream per row: the same seed gives the same image whatever
-            // the thread schedule.
-            let mut rng = Pcg64Mcg::seed_from_u64(
-                seed.wrapping_add(row as u64)
-                    .wrapping_mul(0xd134_2543_de82_ef95),
-            );
-            for (dst, r) in px.chunks_exact_mut(3).zip(rad) {
-                for ch in 0..3 {
-                    let mut linear = (r[ch] * options.exposure).clamp(0.0, 1.0);
-                    if let Some(electrons) = full_well {
-                        // Poisson in the electron count, by its normal limit.
-                        let z: f32 = StandardNormal.sample(&mut rng);
-                        linear = (linear + z * (linear / electrons).sqrt()).clamp(0.0, 1.0);
-                    }
-                    let noise: f32 = if options.noise_sigma_dn > 0.0 {
-                        StandardNormal.sample(&mut rng)
-                    } else {
-                        0.0
-                    };
-                    dst[ch] = transfer.quantise(linear, noise * options.noise_sigma_dn);
-                }
-            }
-        });
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1306,70 +1167,6 @@ mod tests {
             r.render_scene(&still(), &options, &noisy, 4).unwrap_err(),
             RenderError::JpegQuality(0)
         );
-    }
-
-    #[test]
-    fn the_transfer_table_stays_within_its_margin_of_powf() {
-        let transfer = Transfer::new();
-        let mut worst = 0.0f32;
-        // Every 61st `f32` from 2⁻²⁴ to 1, and 1 itself.
-        let end = 1.0f32.to_bits();
-        for bits in (Transfer::BASE_BITS..=end).step_by(61).chain([end]) {
-            let x = f32::from_bits(bits);
-            let approx = transfer.approx(x).expect("in the table's range");
-            worst = worst.max((approx - Transfer::exact(x)).abs());
-        }
-        assert!(worst <= Transfer::MARGIN_DN / 4.0, "worst {worst} DN");
-        for outside in [0.0, -0.0, -0.3, 1e-9, f32::NAN, 1.5] {
-            assert_eq!(transfer.approx(outside), None, "{outside}");
-        }
-    }
-
-    #[test]
-    fn quantisation_is_exactly_rounding_powf() {
-        let transfer = Transfer::new();
-        let reference = |x: f32, n: f32| (Transfer::exact(x) + n).round().clamp(0.0, 255.0) as u8;
-        let mut rng = Pcg64Mcg::seed_from_u64(3);
-        let mut near = 0;
-        for i in 0..2_000_000u32 {
-            let x: f32 = match i % 4 {
-                0 => rand::RngExt::random(&mut rng),
-                // Dark values, where the curve is steepest.
-                1 => rand::RngExt::random::<f32>(&mut rng).powi(6),
-                // Values whose curve lands on a rounding boundary.
-                _ => {
-                    let dn = rand::RngExt::random_range(&mut rng, 0..255) as f32 + 0.5;
-                    (dn / 255.0).powf(2.2) * (1.0 + (i % 7) as f32 * 1e-7)
-                }
-            };
-            let noise = if i % 3 == 0 {
-                0.0
-            } else {
-                StandardNormal.sample(&mut rng)
-            };
-            let dn = transfer.quantise(x, noise);
-            near += ((Transfer::exact(x) + noise).fract() - 0.5).abs().lt(&1e-3) as u32;
-            assert_eq!(dn, reference(x, noise), "x {x}, noise {noise}");
-        }
-        assert!(near > 10_000, "{near} cases near a boundary");
-        for (x, n) in [
-            (0.0, 0.0),
-            (-0.0, 0.7),
-            (0.0, -3.0),
-            (1.0, 3.0),
-            (f32::NAN, 0.0),
-            (1e-12, 0.4),
-        ] {
-            assert_eq!(transfer.quantise(x, n), reference(x, n), "{x}, {n}");
-        }
-        for k in -2000..=2800 {
-            let x = k as f32 * 0.125 - 0.0625 * (k % 3) as f32;
-            assert_eq!(
-                round_half_away(x).0,
-                x.round().clamp(0.0, 255.0) as u8,
-                "{x}"
-            );
-        }
     }
 
     #[test]

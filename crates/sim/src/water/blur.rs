@@ -56,6 +56,114 @@ fn level_sigma((d, r): (usize, usize)) -> f32 {
     variance.sqrt()
 }
 
+/// One pixel's blur in one channel: the blurred share `1 − e^{−b_f z}`, the
+/// lower of the two levels around its σ (0 = sharp) and the upper one's weight.
+#[derive(Debug, Clone, Copy)]
+struct Mix {
+    share: f32,
+    lower: u8,
+    frac: f32,
+}
+
+/// What open water (no surface) gets: all of it scattered, the widest level.
+const OPEN: Mix = Mix {
+    share: 1.0,
+    lower: (LEVELS.len() - 1) as u8,
+    frac: 1.0,
+};
+
+/// A pixel's index into its channel's [`MixTable`]: open water.
+const OPEN_INDEX: u32 = u32::MAX;
+/// A pixel's index: farther than the table, its mix computed on its own.
+const FAR_INDEX: u32 = u32::MAX - 1;
+
+/// One channel's mixes by range in steps of a millimetre (a step moves σ by
+/// less than a hundredth of a pixel), for one medium and camera, grown to
+/// the farthest surface a frame has shown: a docking run's frames share it,
+/// so no pixel and no frame pays for its exponential, root and search.
+#[derive(Default)]
+struct MixTable {
+    /// The medium and camera the table is for: `b_f` and θ's bits.
+    key: (u32, u32),
+    mixes: Vec<Mix>,
+}
+
+impl MixTable {
+    /// The table for `key`, holding at least `entries` millimetres.
+    fn ensure(&mut self, key: (u32, u32), entries: usize, sigmas: &[f32; LEVELS.len() + 1]) {
+        if self.key != key {
+            self.key = key;
+            self.mixes.clear();
+        }
+        let (b_f, theta_px) = (f32::from_bits(key.0), f32::from_bits(key.1));
+        for mm in self.mixes.len()..entries {
+            self.mixes.push(mix_at(b_f, theta_px, sigmas, mm as f32));
+        }
+    }
+}
+
+/// The mix of a pixel at range `d` mm.
+fn mix_at(b_f: f32, theta_px: f32, sigmas: &[f32; LEVELS.len() + 1], d: f32) -> Mix {
+    let top = sigmas.len() - 1;
+    let n = b_f * d.max(0.0) / 1000.0;
+    let sigma = theta_px * ((1.0 + n) / 3.0).sqrt();
+    let k = sigmas.partition_point(|&s| s <= sigma).clamp(1, top);
+    let frac = ((sigma - sigmas[k - 1]) / (sigmas[k] - sigmas[k - 1])).min(1.0);
+    Mix {
+        share: 1.0 - fastexp::exp(-n),
+        lower: (k - 1) as u8,
+        frac,
+    }
+}
+
+/// The buffers of a blur, kept from frame to frame (per thread): a frame
+/// allocates nothing once the first has sized them.
+#[derive(Default)]
+struct Scratch {
+    /// Per pixel: its millimetre in the tables, [`OPEN_INDEX`] or [`FAR_INDEX`].
+    index: Vec<u32>,
+    /// The channel being blurred, sharp.
+    source: Vec<f32>,
+    /// The decimations by 2, 4 and 8 (index 0 unused: the source).
+    decimated: [Vec<f32>; 4],
+    /// Each level's blurred plane (index 0 unused: the source).
+    layers: [Vec<f32>; LEVELS.len() + 1],
+    /// Each level's row at the current full-resolution row, blended between
+    /// its two decimated rows.
+    lines: [Vec<f32>; LEVELS.len() + 1],
+    /// The box passes' intermediate plane and column sums.
+    box_tmp: Vec<f32>,
+    box_sums: Vec<f32>,
+    /// The bilinear reads per octave along columns and rows, for `reads_for`.
+    reads: [(Vec<Read>, Vec<Read>); 4],
+    reads_for: (usize, usize),
+    tables: [MixTable; 3],
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::default();
+}
+
+/// The octave (log₂ of the decimation) of a level, 0 for the sharp image.
+const fn octave(level: usize) -> usize {
+    if level == 0 {
+        0
+    } else {
+        LEVELS[level - 1].0.trailing_zeros() as usize
+    }
+}
+
+/// [`octave`] of every level, by index.
+const OCTAVES: [usize; LEVELS.len() + 1] = {
+    let mut out = [0; LEVELS.len() + 1];
+    let mut level = 0;
+    while level < out.len() {
+        out[level] = octave(level);
+        level += 1;
+    }
+    out
+};
+
 /// Blurs `image` in place by forward scattering `b_f` (per channel, m⁻¹)
 /// with one event's width `theta_px` (the forward angle times the focal
 /// length, pixels).
@@ -64,136 +172,194 @@ pub(crate) fn forward_scatter(image: &mut RadianceImage, b_f: [f32; 3], theta_px
     if w == 0 || h == 0 || b_f.iter().all(|&b| b <= 0.0) || theta_px <= 0.0 {
         return;
     }
-    let sigmas: Vec<f32> = std::iter::once(0.0)
-        .chain(LEVELS.iter().map(|&l| level_sigma(l)))
-        .collect();
-    let top = sigmas.len() - 1;
-    let mut out = vec![[0.0f32; 3]; w * h];
-    let mut mix = vec![(0.0f32, 0u8, 0.0f32); w * h];
-    for ch in 0..3 {
+    SCRATCH.with(|scratch| forward_scatter_with(&mut scratch.borrow_mut(), image, b_f, theta_px));
+}
+
+/// [`forward_scatter`] in the buffers of `scratch`.
+fn forward_scatter_with(
+    scratch: &mut Scratch,
+    image: &mut RadianceImage,
+    b_f: [f32; 3],
+    theta_px: f32,
+) {
+    let (w, h) = (image.width as usize, image.height as usize);
+    let mut sigmas = [0.0f32; LEVELS.len() + 1];
+    for (s, &l) in sigmas[1..].iter_mut().zip(&LEVELS) {
+        *s = level_sigma(l);
+    }
+    // Each pixel's place in the tables, and the ranges the frame holds.
+    let (mut nearest, mut farthest) = (usize::MAX, None::<usize>);
+    let (mut open, mut far) = (false, None::<f32>);
+    scratch.index.clear();
+    scratch.index.extend(image.distance_mm.iter().map(|&d| {
+        if !d.is_finite() {
+            open = true;
+            OPEN_INDEX
+        } else if d < MIX_TABLE_MM as f32 {
+            let mm = (d.max(0.0) + 0.5) as usize;
+            nearest = nearest.min(mm);
+            farthest = Some(farthest.map_or(mm, |f| f.max(mm)));
+            mm as u32
+        } else {
+            far = Some(far.map_or(d, |f: f32| f.max(d)));
+            FAR_INDEX
+        }
+    }));
+    if scratch.reads_for != (w, h) {
+        scratch.reads = std::array::from_fn(|o| (axis_reads(w, 1 << o), axis_reads(h, 1 << o)));
+        scratch.reads_for = (w, h);
+    }
+    let mut tables = std::mem::take(&mut scratch.tables);
+    for (ch, table) in tables.iter_mut().enumerate() {
         if b_f[ch] <= 0.0 {
-            for (o, r) in out.iter_mut().zip(&image.radiance) {
-                o[ch] = r[ch];
-            }
             continue;
         }
-        let source: Vec<f32> = image.radiance.iter().map(|r| r[ch]).collect();
-        // Per pixel: the blurred share, and the two levels around its σ
-        // with the upper one's weight; by a table of the range in steps of
-        // a millimetre (a step moves σ by less than a hundredth of a pixel)
-        // up to the farthest surface, so that no pixel pays for its own
-        // exponential, root and search.
-        let mix_at = |d: f32| {
-            let n = b_f[ch] * d.max(0.0) / 1000.0;
-            let sigma = theta_px * ((1.0 + n) / 3.0).sqrt();
-            let k = sigmas.partition_point(|&s| s <= sigma).clamp(1, top);
-            let frac = ((sigma - sigmas[k - 1]) / (sigmas[k] - sigmas[k - 1])).min(1.0);
-            (1.0 - fastexp::exp(-n), (k - 1) as u8, frac)
-        };
-        let farthest = image
-            .distance_mm
-            .iter()
-            .filter(|d| d.is_finite())
-            .fold(0.0f32, |m, &d| m.max(d));
-        let entries = (farthest.min(MIX_TABLE_MM as f32) as usize) + 2;
-        let table: Vec<_> = (0..entries).map(|mm| mix_at(mm as f32)).collect();
+        let mix = |d: f32| mix_at(b_f[ch], theta_px, &sigmas, d);
+        table.ensure(
+            (b_f[ch].to_bits(), theta_px.to_bits()),
+            farthest.map_or(0, |f| f + 1),
+            &sigmas,
+        );
+        // The levels some pixel reads: σ grows with range, so those from
+        // the nearest surface's to the farthest's, and the widest two for
+        // open water (a scene at one range reads two or three of the ten).
+        let far_mix = far.map(mix);
+        let lowest = farthest.map(|_| table.mixes[nearest]).or(far_mix);
+        let highest = far_mix.or(farthest.map(|f| table.mixes[f]));
         let mut used = [false; LEVELS.len() + 1];
-        for (m, &d) in mix.iter_mut().zip(&image.distance_mm) {
-            *m = if !d.is_finite() {
-                (1.0, (top - 1) as u8, 1.0)
-            } else if d < MIX_TABLE_MM as f32 {
-                table[(d.max(0.0) + 0.5) as usize]
-            } else {
-                mix_at(d)
-            };
-            if m.0 > 0.0 {
-                used[m.1 as usize] = true;
-                used[m.1 as usize + 1] = true;
+        if let (Some(lo), Some(hi)) = (lowest, highest) {
+            for lower in lo.lower as usize..=hi.lower as usize {
+                used[lower] = true;
+                used[lower + 1] = true;
             }
         }
-        // The levels some blurred pixel reads: only those are made (a scene
-        // at one range reads two or three of the eleven), on the decimations
-        // down to the coarsest of them.
-        let octave = |level: usize| LEVELS[level - 1].0.trailing_zeros() as usize;
-        let deepest = (1..sigmas.len())
-            .filter(|&l| used[l])
-            .map(octave)
-            .max()
-            .unwrap_or(0);
-        let mut decimated: [Option<Vec<f32>>; 4] = Default::default();
-        let (mut pw, mut ph) = (w, h);
-        for o in 1..=deepest {
-            let finer = decimated[o - 1].as_deref().unwrap_or(&source);
-            decimated[o] = Some(halve(finer, pw, ph));
-            (pw, ph) = (pw.div_ceil(2), ph.div_ceil(2));
+        if open {
+            used[OPEN.lower as usize] = true;
+            used[OPEN.lower as usize + 1] = true;
         }
-        let mut layers: Vec<Option<Vec<f32>>> = vec![None; sigmas.len()];
-        for level in (1..sigmas.len()).filter(|&l| used[l]) {
-            let (d, r) = LEVELS[level - 1];
-            let plane = decimated[octave(level)].as_deref().unwrap_or(&source);
-            layers[level] = Some(box3(plane, w.div_ceil(d), h.div_ceil(d), r));
-        }
-        // The bilinear reads, row by row: each decimated level's two rows
-        // around the full-resolution row are blended once per row, so that
-        // a pixel's read is two loads and a blend along the row.
-        let reads: [Option<(Vec<Read>, Vec<Read>)>; 4] = std::array::from_fn(|o| {
-            (o > 0 && o <= deepest).then(|| (axis_reads(w, 1 << o), axis_reads(h, 1 << o)))
-        });
-        let mut lines: Vec<Vec<f32>> = vec![Vec::new(); sigmas.len()];
-        for y in 0..h {
-            for level in (1..sigmas.len()).filter(|&l| used[l]) {
-                let Some((_, rows)) = &reads[octave(level)] else {
-                    continue;
-                };
-                let plane = layers[level].as_deref().expect("made above");
-                let lw = w.div_ceil(LEVELS[level - 1].0);
-                let (y0, y1, fy) = rows[y];
-                let (r0, r1) = (
-                    &plane[y0 as usize * lw..][..lw],
-                    &plane[y1 as usize * lw..][..lw],
-                );
-                let line = &mut lines[level];
-                line.clear();
-                line.extend(r0.iter().zip(r1).map(|(a, b)| a + fy * (b - a)));
+        used[0] = false;
+        blur_channel(scratch, image, ch, &used, &table.mixes, mix);
+    }
+    scratch.tables = tables;
+}
+
+/// Blurs channel `ch` of `image` in place: makes the `used` levels and
+/// blends each pixel's two by its mix (`mixes` by its index, `far_mix` for
+/// a pixel beyond the table).
+fn blur_channel(
+    scratch: &mut Scratch,
+    image: &mut RadianceImage,
+    ch: usize,
+    used: &[bool; LEVELS.len() + 1],
+    mixes: &[Mix],
+    far_mix: impl Fn(f32) -> Mix,
+) {
+    let (w, h) = (image.width as usize, image.height as usize);
+    let Scratch {
+        index,
+        source,
+        decimated,
+        layers,
+        lines,
+        box_tmp,
+        box_sums,
+        reads,
+        ..
+    } = scratch;
+    source.clear();
+    source.extend(image.radiance.iter().map(|r| r[ch]));
+    // The decimations down to the coarsest level used, each from the finer.
+    let deepest = (1..used.len())
+        .filter(|&l| used[l])
+        .map(octave)
+        .max()
+        .unwrap_or(0);
+    let (mut pw, mut ph) = (w, h);
+    for o in 1..=deepest {
+        let (finer, coarser) = decimated.split_at_mut(o);
+        let finer = if o == 1 { &*source } else { &finer[o - 1] };
+        halve(finer, pw, ph, &mut coarser[0]);
+        (pw, ph) = (pw.div_ceil(2), ph.div_ceil(2));
+    }
+    for level in (1..used.len()).filter(|&l| used[l]) {
+        let (d, r) = LEVELS[level - 1];
+        let plane = match octave(level) {
+            0 => &source[..],
+            o => &decimated[o][..],
+        };
+        box3(
+            plane,
+            w.div_ceil(d),
+            h.div_ceil(d),
+            r,
+            &mut layers[level],
+            box_tmp,
+            box_sums,
+        );
+    }
+    for line in lines.iter_mut() {
+        // Levels not made this frame are never weighed, but are read at
+        // weight 0: finite.
+        line.clear();
+        line.resize(w, 0.0);
+    }
+    // Row by row: each level's two rows around the full-resolution row are
+    // blended once (a full-resolution level's "two rows" are its row, at
+    // weight 0), so that a pixel's read of a level is two loads and a blend
+    // along the row, the same for every level: no branch per pixel.
+    for y in 0..h {
+        for level in (1..used.len()).filter(|&l| used[l]) {
+            let plane = &layers[level];
+            let lw = w.div_ceil(LEVELS[level - 1].0);
+            let (y0, y1, fy) = reads[octave(level)].1[y];
+            let (r0, r1) = (
+                &plane[y0 as usize * lw..][..lw],
+                &plane[y1 as usize * lw..][..lw],
+            );
+            for (o, (a, b)) in lines[level].iter_mut().zip(r0.iter().zip(r1)) {
+                *o = a + fy * (b - a);
             }
-            let row = y * w..(y + 1) * w;
-            for (x, ((o, m), &s)) in out[row.clone()]
-                .iter_mut()
-                .zip(&mix[row.clone()])
-                .zip(&source[row])
-                .enumerate()
-            {
-                if m.0 <= 0.0 {
-                    o[ch] = s;
-                    continue;
+        }
+        lines[0].copy_from_slice(&source[y * w..(y + 1) * w]);
+        let lines: [&[f32]; LEVELS.len() + 1] = std::array::from_fn(|l| &lines[l][..]);
+        let columns: [&[Read]; LEVELS.len() + 1] =
+            std::array::from_fn(|l| &reads[OCTAVES[l]].0[..]);
+        let row = y * w..(y + 1) * w;
+        let (out, index, distance) = (
+            &mut image.radiance[row.clone()],
+            &index[row.clone()],
+            &image.distance_mm[row],
+        );
+        let mix_of = |x: usize| match index[x] {
+            OPEN_INDEX => OPEN,
+            FAR_INDEX => far_mix(distance[x]),
+            mm => mixes[mm as usize],
+        };
+        // In runs of pixels between the same two levels (the range changes
+        // slowly along a row), so that the levels' lines and reads are
+        // chosen once per run, not per pixel.
+        let mut x = 0;
+        while x < w {
+            let lower = mix_of(x).lower as usize;
+            let (sharp, lo_line, lo_cols) = (lines[0], lines[lower], columns[lower]);
+            let (hi_line, hi_cols) = (lines[lower + 1], columns[lower + 1]);
+            while x < w {
+                let m = mix_of(x);
+                if m.lower as usize != lower {
+                    break;
                 }
-                let read = |level: usize| -> f32 {
-                    if level == 0 {
-                        return s;
-                    }
-                    match &reads[octave(level)] {
-                        None => layers[level].as_deref().expect("made above")[y * w + x],
-                        Some((columns, _)) => {
-                            let (x0, x1, fx) = columns[x];
-                            let line = &lines[level];
-                            let (a, b) = (line[x0 as usize], line[x1 as usize]);
-                            a + fx * (b - a)
-                        }
-                    }
-                };
-                let (lower, frac) = (m.1 as usize, m.2);
-                let blurred = if frac >= 1.0 {
-                    read(lower + 1)
-                } else if frac <= 0.0 {
-                    read(lower)
-                } else {
-                    (1.0 - frac) * read(lower) + frac * read(lower + 1)
-                };
-                o[ch] = (1.0 - m.0) * s + m.0 * blurred;
+                let (x0, x1, fx) = lo_cols[x];
+                let (a, b) = (lo_line[x0 as usize], lo_line[x1 as usize]);
+                let lo = a + fx * (b - a);
+                let (x0, x1, fx) = hi_cols[x];
+                let (a, b) = (hi_line[x0 as usize], hi_line[x1 as usize]);
+                let hi = a + fx * (b - a);
+                let blurred = (1.0 - m.frac) * lo + m.frac * hi;
+                out[x][ch] = (1.0 - m.share) * sharp[x] + m.share * blurred;
+                x += 1;
             }
         }
     }
-    image.radiance = out;
 }
 
 /// A bilinear read along one axis: the two decimated samples and the
@@ -216,9 +382,10 @@ fn axis_reads(n: usize, d: usize) -> Vec<Read> {
 
 /// The plane (`w`×`h`) decimated by two: the mean of each 2×2 block (of
 /// the pixels there are, at an odd edge).
-fn halve(plane: &[f32], w: usize, h: usize) -> Vec<f32> {
+fn halve(plane: &[f32], w: usize, h: usize, out: &mut Vec<f32>) {
     let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
-    let mut out = vec![0.0f32; hw * hh];
+    out.clear();
+    out.resize(hw * hh, 0.0);
     for y in 0..hh {
         let (a, b) = (2 * y, (2 * y + 1).min(h - 1));
         for x in 0..hw {
@@ -227,19 +394,29 @@ fn halve(plane: &[f32], w: usize, h: usize) -> Vec<f32> {
                 0.25 * (plane[a * w + l] + plane[a * w + r] + plane[b * w + l] + plane[b * w + r]);
         }
     }
-    out
 }
 
 /// Three passes of a box of radius `r` along rows and along columns, edges
-/// repeated. Rows are filtered four at a time (their running sums are
+/// repeated, into `a` (`b` and `sums` are its scratch). Rows are filtered four at a time (their running sums are
 /// independent, so the processor overlaps them); columns are summed a whole
 /// row at a time (running sums per column), which reads memory in order.
 /// The running sums are `f32`: over a few hundred pixels their drift is a
 /// relative 10⁻⁵, far below a digital number.
-fn box3(plane: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
-    let mut a = plane.to_vec();
-    let mut b = vec![0.0f32; w * h];
-    let mut sums = vec![0.0f32; w];
+fn box3(
+    plane: &[f32],
+    w: usize,
+    h: usize,
+    r: usize,
+    a: &mut Vec<f32>,
+    b: &mut Vec<f32>,
+    sums: &mut Vec<f32>,
+) {
+    a.clear();
+    a.extend_from_slice(&plane[..w * h]);
+    b.clear();
+    b.resize(w * h, 0.0);
+    sums.clear();
+    sums.resize(w, 0.0);
     let norm = 1.0 / (2 * r + 1) as f32;
     let row = |y: isize| y.clamp(0, h as isize - 1) as usize * w;
     let ri = r as isize;
@@ -276,7 +453,6 @@ fn box3(plane: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
             }
         }
     }
-    a
 }
 
 /// The mean of each of `K` lines of `inputs` over a window of radius `r` at

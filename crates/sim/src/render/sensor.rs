@@ -80,9 +80,17 @@ impl Transfer {
     #[inline]
     fn quantise(&self, linear: f32, noise_dn: f32) -> u8 {
         if let Some(dn) = self.approx(linear) {
-            let (rounded, frac) = round_half_away(dn + noise_dn);
-            if (frac - 0.5).abs() > Self::MARGIN_DN {
-                return rounded;
+            let value = dn + noise_dn;
+            // The nearest integer by adding and taking away 1.5·2²³ (where
+            // an `f32`'s step is 1), without the float → int → float chain
+            // of a conversion: it ties to even, not away, but a tie is
+            // within the margin and goes to `powf`. Beyond ±2²² the sum is
+            // rounded to a step of 2 or more, which the clamp makes 0 or 255
+            // all the same.
+            const ROUNDER: f32 = 12_582_912.0;
+            let nearest = (value + ROUNDER) - ROUNDER;
+            if (value - nearest).abs() < 0.5 - Self::MARGIN_DN {
+                return nearest.clamp(0.0, 255.0) as u8;
             }
         }
         round_half_away(Self::exact(linear) + noise_dn).0
@@ -215,5 +223,49 @@ mod tests {
                 "{x}"
             );
         }
+    }
+
+    #[test]
+    fn a_flat_field_gets_noise_of_its_sigma_with_gaussian_tails() {
+        // σ puts ±3σ at ±15.5 DN around a field at 128 DN: a pixel is beyond
+        // 3σ exactly when its digital number is 16 or more from 128.
+        let sigma = 15.5 / 3.0;
+        let (w, h) = (640u32, 480u32);
+        let linear = (128.0f32 / 255.0).powf(2.2);
+        let flat = RadianceImage {
+            width: w,
+            height: h,
+            radiance: vec![[linear; 3]; (w * h) as usize],
+            distance_mm: vec![1000.0; (w * h) as usize],
+        };
+        let options = RenderOptions {
+            noise_sigma_dn: sigma,
+            ..RenderOptions::default()
+        };
+        let image = sensor(&flat, &Transfer::new(), &options, None, 17);
+        let dn: Vec<f64> = image.as_raw().iter().map(|&v| v as f64 - 128.0).collect();
+        let n = dn.len() as f64;
+        let mean = dn.iter().sum::<f64>() / n;
+        let sd = (dn.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / n).sqrt();
+        // Rounding adds the variance 1/12 of a uniform step (Sheppard).
+        let expected = (sigma as f64 * sigma as f64 + 1.0 / 12.0).sqrt();
+        assert!(mean.abs() < 0.05, "mean {mean} DN");
+        assert!(
+            (sd / expected - 1.0).abs() < 0.01,
+            "σ {sd}, expected {expected}"
+        );
+        // The normal's share beyond 3σ (Abramowitz & Stegun, table 26.1),
+        // within four standard errors.
+        let beyond = dn.iter().filter(|d| d.abs() >= 16.0).count() as f64 / n;
+        let (share, tolerance) = (0.002_699_8, 4.0 * (0.002_699_8 / n).sqrt());
+        assert!(
+            (beyond - share).abs() < tolerance,
+            "beyond 3σ: {beyond}, a normal's {share} ± {tolerance}"
+        );
+        let widest = dn.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+        assert!(
+            widest >= 22.0,
+            "the widest deviation {widest} DN is under 4.3σ"
+        );
     }
 }

@@ -18,11 +18,11 @@ use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
 use serde::Serialize;
 
-use seadock_core::camera::{Camera, Distortion, Intrinsics, Mount, StereoRig};
+use seadock_core::camera::StereoRig;
 use seadock_core::error::ConfigError;
 use seadock_core::estimator::{DETECTION_THRESHOLD, EstimatorConfig, PoseEstimator};
 use seadock_core::ga::{GaParams, RmGa};
-use seadock_core::geometry::{MarkerPose, Transform};
+use seadock_core::geometry::MarkerPose;
 use seadock_core::health::{CameraFaults, CameraWatch, HealthConfig, HealthMonitor};
 use seadock_core::marker::MarkerModel;
 use seadock_core::optim::{Budget, SearchSpace};
@@ -254,21 +254,7 @@ impl DockConfig {
 
     /// The paper's rig with its images divided by `image_scale`.
     pub fn rig(&self) -> StereoRig {
-        let s = self.estimator.image_scale.max(1);
-        let (w, h) = (640 / s, 480 / s);
-        let f = 600.0 / s as f64;
-        let intrinsics = Intrinsics {
-            fx: f,
-            fy: f,
-            cx: (w as f64 - 1.0) / 2.0,
-            cy: (h as f64 - 1.0) / 2.0,
-            skew: 0.0,
-        };
-        let cam =
-            Camera::new(w, h, intrinsics, Distortion::None).unwrap_or_else(|_| Camera::paper());
-        let extrinsics =
-            Transform::from_parts(Vector3::new(-178.0, 0.0, 0.0), UnitQuaternion::identity());
-        StereoRig::new(cam.clone(), cam, extrinsics, Mount::Default)
+        StereoRig::paper_scaled(self.estimator.image_scale)
     }
 }
 

@@ -11,8 +11,7 @@
 //! `cargo bench -p seadock-sim --bench render -- --warm-up-time 1 --measurement-time 3`
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use seadock_core::camera::{Camera, Distortion, Intrinsics, Mount, StereoRig};
-use seadock_core::geometry::Transform;
+use seadock_core::camera::StereoRig;
 use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
 use seadock_core::marker::MarkerModel;
 use seadock_sim::{FrameScene, RenderOptions, Renderer, SceneConfig, SceneRandomizer, WaterConfig};
@@ -28,19 +27,7 @@ fn pose() -> MarkerPose {
 /// The docking loop's rig (`seadock-dock`'s `DockConfig::rig` at its default
 /// image scale 2): 320×240 pinholes, f = 300 px, 178 mm apart.
 fn dock_rig() -> StereoRig {
-    let intrinsics = Intrinsics {
-        fx: 300.0,
-        fy: 300.0,
-        cx: 159.5,
-        cy: 119.5,
-        skew: 0.0,
-    };
-    let cam = Camera::new(320, 240, intrinsics, Distortion::None).expect("a valid camera");
-    let extrinsics = Transform::from_parts(
-        nalgebra::Vector3::new(-178.0, 0.0, 0.0),
-        nalgebra::UnitQuaternion::identity(),
-    );
-    StereoRig::new(cam.clone(), cam, extrinsics, Mount::Default)
+    StereoRig::paper_scaled(2)
 }
 
 fn bench(c: &mut Criterion) {

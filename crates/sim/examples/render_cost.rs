@@ -9,26 +9,14 @@
 use std::process::ExitCode;
 use std::time::Instant;
 
-use seadock_core::camera::{Camera, Distortion, Intrinsics, Mount, StereoRig};
-use seadock_core::geometry::{MarkerPose, Transform, rotation_from_rpy_deg};
+use seadock_core::camera::StereoRig;
+use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
 use seadock_core::marker::MarkerModel;
 use seadock_sim::{FrameScene, RenderOptions, Renderer, SceneConfig, WaterConfig};
 
 /// The docking loop's rig: 320×240 pinholes, f = 300 px, 178 mm apart.
 fn dock_rig() -> StereoRig {
-    let intrinsics = Intrinsics {
-        fx: 300.0,
-        fy: 300.0,
-        cx: 159.5,
-        cy: 119.5,
-        skew: 0.0,
-    };
-    let cam = Camera::new(320, 240, intrinsics, Distortion::None).expect("a valid camera");
-    let extrinsics = Transform::from_parts(
-        nalgebra::Vector3::new(-178.0, 0.0, 0.0),
-        nalgebra::UnitQuaternion::identity(),
-    );
-    StereoRig::new(cam.clone(), cam, extrinsics, Mount::Default)
+    StereoRig::paper_scaled(2)
 }
 
 fn main() -> ExitCode {

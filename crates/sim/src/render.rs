@@ -1634,20 +1634,7 @@ mod tests {
 
     /// The docking loop's rig: 320×240 pinholes, f = 300 px, 178 mm apart.
     fn dock_rig() -> StereoRig {
-        use seadock_core::camera::{Distortion, Intrinsics, Mount};
-        let k = Intrinsics {
-            fx: 300.0,
-            fy: 300.0,
-            cx: 159.5,
-            cy: 119.5,
-            skew: 0.0,
-        };
-        let cam = Camera::new(320, 240, k, Distortion::None).unwrap();
-        let extrinsics = seadock_core::geometry::Transform::from_parts(
-            Vector3::new(-178.0, 0.0, 0.0),
-            nalgebra::UnitQuaternion::identity(),
-        );
-        StereoRig::new(cam.clone(), cam, extrinsics, Mount::Default)
+        StereoRig::paper_scaled(2)
     }
 
     #[test]

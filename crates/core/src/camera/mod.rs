@@ -137,16 +137,32 @@ impl Camera {
     /// The paper's camera: 640×480, `fx = fy = 600`, principal point at the
     /// image centre, no distortion.
     pub fn paper() -> Self {
+        Self::paper_scaled(1)
+    }
+
+    /// The paper's camera with its image divided by `divisor` (at least 1):
+    /// `640/divisor × 480/divisor`, `fx = fy = 600/divisor`, principal point
+    /// at the image centre (the docking loop's 320×240 is `paper_scaled(2)`).
+    ///
+    /// ```
+    /// use seadock_core::camera::Camera;
+    /// let cam = Camera::paper_scaled(2);
+    /// assert_eq!((cam.width(), cam.height()), (320, 240));
+    /// assert_eq!((cam.intrinsics().fx, cam.intrinsics().cx), (300.0, 159.5));
+    /// ```
+    pub fn paper_scaled(divisor: u32) -> Self {
+        let d = divisor.max(1);
+        let (width, height) = (640 / d, 480 / d);
         let intrinsics = Intrinsics {
-            fx: 600.0,
-            fy: 600.0,
-            cx: 319.5,
-            cy: 239.5,
+            fx: 600.0 / d as f64,
+            fy: 600.0 / d as f64,
+            cx: (width as f64 - 1.0) / 2.0,
+            cy: (height as f64 - 1.0) / 2.0,
             skew: 0.0,
         };
         Camera {
-            width: 640,
-            height: 480,
+            width,
+            height,
             intrinsics,
             distortion: Distortion::None,
         }
@@ -273,9 +289,16 @@ impl StereoRig {
     /// The paper's rig: two parallel 640×480 cameras, `fx = fy = 600`, 178 mm
     /// apart, in the default mount.
     pub fn paper() -> Self {
+        Self::paper_scaled(1)
+    }
+
+    /// The paper's rig with both images divided by `divisor` (at least 1;
+    /// see [`Camera::paper_scaled`]), the baseline unchanged.
+    pub fn paper_scaled(divisor: u32) -> Self {
         let extrinsics =
             Transform::from_parts(Vector3::new(-178.0, 0.0, 0.0), UnitQuaternion::identity());
-        StereoRig::new(Camera::paper(), Camera::paper(), extrinsics, Mount::Default)
+        let cam = Camera::paper_scaled(divisor);
+        StereoRig::new(cam.clone(), cam, extrinsics, Mount::Default)
     }
 
     /// One camera.

@@ -319,7 +319,8 @@ impl<S: Solver> PoseEstimator<S> {
 
 impl<S: Solver> Core<S> {
     /// Both cameras' tracking windows round the marker at `pose`; `None`
-    /// when a camera does not see it whole.
+    /// when a ball is behind a camera or a camera's window would hold no
+    /// pixel.
     fn windows_at(&self, pose: &MarkerPose) -> Option<[PixelWindow; 2]> {
         let radius = self
             .marker

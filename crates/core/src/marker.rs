@@ -337,6 +337,28 @@ impl MarkerModel {
             .collect()
     }
 
+    /// The largest distance, mm, between a ball placed by pose `a` and the
+    /// same ball placed by pose `b` (both of Σ_M in frame `F`): the
+    /// worst-ball error of an estimate `a` against the truth `b`.
+    ///
+    /// ```
+    /// use seadock_core::geometry::MarkerPose;
+    /// use seadock_core::marker::MarkerModel;
+    /// let at = |y: f64| MarkerPose::from_parts([600.0, y, 0.0].into(), Default::default());
+    /// let error = MarkerModel::default().worst_ball_distance_mm(&at(1.5), &at(0.0));
+    /// assert!((error - 1.5).abs() < 1e-9);
+    /// ```
+    pub fn worst_ball_distance_mm<F>(
+        &self,
+        a: &Transform<F, Marker>,
+        b: &Transform<F, Marker>,
+    ) -> f64 {
+        self.balls
+            .iter()
+            .map(|ball| a.apply(&ball.center).distance(&b.apply(&ball.center)))
+            .fold(0.0, f64::max)
+    }
+
     /// Each ball's name and centre in frame `F`, the marker's pose in `F`
     /// being `marker_in_f`: what an estimate reports.
     pub fn named_centres_in<F>(

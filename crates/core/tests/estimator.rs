@@ -404,11 +404,5 @@ fn a_tracking_window_follows_the_marker_and_gives_way_to_the_whole_image_when_it
 }
 
 fn worst_ball_error_mm(e: &Estimate, truth: &MarkerPose) -> f64 {
-    let marker = MarkerModel::default();
-    marker
-        .centres_in(&e.pose)
-        .iter()
-        .zip(marker.centres_in(truth))
-        .map(|(a, b)| (a.mm() - b.mm()).norm())
-        .fold(0.0, f64::max)
+    MarkerModel::default().worst_ball_distance_mm(&e.pose, truth)
 }

@@ -7,7 +7,6 @@
 
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
-use seadock_core::acquisition::AcquisitionConfig;
 use seadock_core::camera::StereoRig;
 use seadock_core::estimator::{EstimatorConfig, PoseEstimator};
 use seadock_core::ga::{GaParams, RmGa};
@@ -46,23 +45,18 @@ fn run(cluttered: bool, show_marker: bool, seeds: std::ops::Range<u64>) -> Vec<(
             } else {
                 renderer.render(&truth, &options, seed)
             };
-            let config = EstimatorConfig {
-                acquisition: AcquisitionConfig::default(),
-                ..EstimatorConfig::default()
-            };
             let solver = RmGa::new(GaParams::default(), SearchSpace::default(), seed).unwrap();
-            let mut est = PoseEstimator::new(rig.clone(), marker.clone(), config, solver).unwrap();
+            let mut est = PoseEstimator::new(
+                rig.clone(),
+                marker.clone(),
+                EstimatorConfig::default(),
+                solver,
+            )
+            .unwrap();
             let e = est
                 .track(&pair.left, &pair.right, Budget::Iterations(1500))
                 .unwrap();
-            let truth_balls = marker.centres_in(&(rig.left_from_vehicle() * truth));
-            let error = e
-                .balls
-                .iter()
-                .zip(&truth_balls)
-                .map(|((_, p), t)| p.distance(t))
-                .fold(0.0, f64::max);
-            (e.detected, error)
+            (e.detected, marker.worst_ball_distance_mm(&e.pose, &truth))
         })
         .collect()
 }

@@ -386,7 +386,10 @@ impl<S: Solver> Core<S> {
             }
         }
         if let Some(seeder) = self.seeder.as_mut() {
-            for pose in frame.hypotheses(seeder) {
+            // The completions of two balls are for acquiring the marker: a
+            // population that holds it needs none.
+            let acquiring = self.solver.best().fitness < self.threshold;
+            for pose in frame.hypotheses(seeder, &self.model, acquiring) {
                 self.solver.seed(&PoseParams::from_pose(pose));
             }
         }

@@ -22,10 +22,11 @@ pub mod seeding;
 use std::sync::OnceLock;
 
 use crate::error::ConfigError;
-use crate::geometry::MarkerPose;
+use crate::fitness::FitnessModel;
+use crate::geometry::{MarkerPose, PoseParams};
 use crate::vision::{ScaledFrame, StereoFrame};
 
-pub use seeding::{Blob, HYPOTHESES, Seeder, kabsch};
+pub use seeding::{Blob, HYPOTHESES, HYPOTHESIS_POOL, Seeder, kabsch};
 
 /// The default scales of the coarse-to-fine acquisition: dilation radii in
 /// pixels, coarsest first.
@@ -243,12 +244,13 @@ impl PreparedFrame {
         self.scaled.fine()
     }
 
-    /// Makes every scale and the hypotheses now (before sharing the frame
-    /// between searches).
-    pub fn precompute(&self, seeder: Option<&mut Seeder>) {
+    /// Makes every scale and the hypotheses (of an acquisition, with the
+    /// completions of two balls) now, before sharing the frame between
+    /// searches.
+    pub fn precompute(&self, seeder: Option<(&mut Seeder, &FitnessModel)>) {
         self.scaled.precompute();
-        if let Some(seeder) = seeder {
-            self.hypotheses(seeder);
+        if let Some((seeder, model)) = seeder {
+            self.hypotheses(seeder, model, true);
         }
     }
 
@@ -267,11 +269,21 @@ impl PreparedFrame {
         }
     }
 
-    /// The seeder's hypotheses for this frame (up to [`HYPOTHESES`]), found
-    /// on the first call.
-    pub fn hypotheses(&self, seeder: &mut Seeder) -> &[MarkerPose] {
-        self.hypotheses
-            .get_or_init(|| seeder.hypotheses(self.scaled.fine(), HYPOTHESES))
+    /// The seeder's hypotheses for this frame (up to [`HYPOTHESES`]), best
+    /// by `model`'s Eq. (1) first ([`Seeder::ranked`], with the completions
+    /// of two balls if `complete`), found on the first call.
+    pub fn hypotheses(
+        &self,
+        seeder: &mut Seeder,
+        model: &FitnessModel,
+        complete: bool,
+    ) -> &[MarkerPose] {
+        self.hypotheses.get_or_init(|| {
+            let fine = self.scaled.fine();
+            seeder.ranked(fine, HYPOTHESES, complete, |pose| {
+                model.evaluate(fine, &PoseParams::from_pose(pose))
+            })
+        })
     }
 
     /// The maps and scales, to be refilled with a new frame: the hypotheses

@@ -4,7 +4,7 @@
 //! is at most about two ball radii wide in each image, a small target in the
 //! search space of Table 2; from a random population RM-GA needs hundreds of
 //! generations to find it (see the README's measurements). seadock therefore
-//! proposes one candidate per frame: the blobs of each ball's hue in each
+//! proposes candidates every frame: the blobs of each ball's hue in each
 //! image are paired across the cameras where their rays meet (the epipolar
 //! constraint) at a depth that fits their size, the pairs are triangulated,
 //! and the combinations of one pair per ball whose centres fit the marker's
@@ -12,11 +12,14 @@
 //! ways: as a connected component (its centroid), and as the largest disc
 //! inside its class ([`DiscFinder`]), which stays on the ball when the ball
 //! touches something of its colour (green growth, a float behind it) and
-//! the component's centroid does not. A red float beside the marker, or
-//! open water in the blue ball's colour, is one more blob that fits no
-//! combination, or one more hypothesis that Eq. (1) ranks low: the few best
-//! combinations all enter the population like any chromosome, and the GA
-//! keeps the one Eq. (1) scores best and refines it from there.
+//! the component's centroid does not. Blobs are ranked by how much they look
+//! like a ball's image (filled inside, clear of their class around), not by
+//! size: growth, hoses and floats of a ball's colour make larger ones.
+//! Where a ball has no candidate (hidden, or lost in something of its
+//! colour), two balls that fit the marker's distance leave the marker on a
+//! circle round their axis, sampled in steps. The estimator scores the whole
+//! pool by Eq. (1) and seeds the best few into the population, where the GA
+//! keeps what Eq. (1) scores best and refines it from there.
 
 use nalgebra::{Matrix3, Point3, UnitQuaternion, Vector3};
 
@@ -33,9 +36,11 @@ const MAX_RAY_GAP_MM: f64 = 12.0;
 /// centre does not fit the marker's shape.
 const MAX_FIT_RESIDUAL_MM: f64 = 15.0;
 /// The blobs of one colour considered in each image, largest first.
-const BLOBS_PER_IMAGE: usize = 5;
+const BLOBS_PER_IMAGE: usize = 12;
 /// The discs of one colour considered in each image, largest first.
-const DISCS_PER_IMAGE: usize = 10;
+const DISCS_PER_IMAGE: usize = 30;
+/// The detections of one colour kept per image, the most ball-like first.
+const DETECTIONS_PER_IMAGE: usize = 12;
 /// The smallest disc radius, pixels, that can be a ball rather than noise.
 const MIN_DISC_RADIUS_PX: f64 = 2.0;
 /// The left/right pairs of one ball considered, those whose sizes fit
@@ -43,8 +48,16 @@ const MIN_DISC_RADIUS_PX: f64 = 2.0;
 const PAIRS_PER_BALL: usize = 16;
 /// Two pairs of one ball triangulated closer than this are one candidate.
 const SAME_CANDIDATE_MM: f64 = 4.0;
-/// The hypotheses a frame proposes, best fit to the marker's shape first.
+/// The hypotheses a frame seeds into the search, best by Eq. (1) first.
 pub const HYPOTHESES: usize = 4;
+/// The combinations of all three balls that Eq. (1) chooses the
+/// [`HYPOTHESES`] from, with the completions of two ([`Seeder::ranked`]).
+pub const HYPOTHESIS_POOL: usize = 32;
+/// The two-ball matches completed to poses when a ball has no candidate.
+const COMPLETION_PAIRS: usize = 24;
+/// The turns about two balls' axis tried per two-ball match: 15° apart,
+/// within the basin of Eq. (1) for the third ball at its distance.
+const COMPLETION_STEPS: usize = 24;
 /// Two hypotheses whose balls all lie closer than this are one.
 const SAME_HYPOTHESIS_MM: f64 = 6.0;
 /// A blob's area against the disc a ball at the triangulated depth images
@@ -109,10 +122,11 @@ impl Seeder {
         found
     }
 
-    /// The blobs of ball `bit` in `map` from both detectors: the largest
-    /// components (centroid, area) and the largest inscribed discs (centre,
-    /// the disc's area).
-    fn detections(&mut self, map: &HueClassMap, bit: u32) -> Vec<Blob> {
+    /// The blobs of ball `bit` in `map` from both detectors, the most
+    /// ball-like first ([`ball_likeness`]): the largest components
+    /// (centroid, area) and the largest inscribed discs (centre, the disc's
+    /// area).
+    fn detections(&mut self, map: &HueClassMap, bit: u32) -> Vec<(Blob, f64)> {
         let mut blobs = self.blobs(map, bit, BLOBS_PER_IMAGE);
         let components = blobs.len();
         for d in self
@@ -133,7 +147,14 @@ impl Seeder {
                 });
             }
         }
-        blobs
+        let mut scored: Vec<(Blob, f64)> = blobs
+            .into_iter()
+            .map(|b| (b, ball_likeness(map, bit, &b)))
+            .collect();
+        // Stable: equal scores keep the detectors' order.
+        scored.sort_by(|a, b| b.1.total_cmp(&a.1));
+        scored.truncate(DETECTIONS_PER_IMAGE);
+        scored
     }
 
     /// Each ball's candidate centres: its blobs paired across the cameras
@@ -145,13 +166,16 @@ impl Seeder {
         let left = self.detections(&frame.left, bit);
         let right = self.detections(&frame.right, bit);
         let mut pairs: Vec<(f64, Point<Vehicle>)> = Vec::new();
-        for l in &left {
-            for r in &right {
+        for (l, like_l) in &left {
+            for (r, like_r) in &right {
                 if let Some(p) = self.triangulate(*l, *r)
                     && let Some(misfit_l) = self.size_misfit(bit as usize, &p, l.area)
                     && let Some(misfit_r) = self.size_misfit(bit as usize, &p, r.area)
                 {
-                    pairs.push((misfit_l + misfit_r, p));
+                    // Both in log units: a pair of discs that fit their
+                    // depth, each clear of its class around it, first.
+                    let unlike = -(like_l * like_r).max(1e-6).ln();
+                    pairs.push((misfit_l + misfit_r + unlike, p));
                 }
             }
         }
@@ -188,42 +212,139 @@ impl Seeder {
         self.hypotheses(frame, 1).into_iter().next()
     }
 
-    /// Up to `most` distinct marker poses that explain the blobs, best fit
-    /// to the marker's shape first: where clutter of a ball's colour makes
-    /// more than one combination fit, Eq. (1), not the shape alone, decides.
+    /// Up to `most` distinct marker poses that explain the blobs of all
+    /// three balls, best fit to the marker's shape first.
     pub fn hypotheses(&mut self, frame: &StereoFrame, most: usize) -> Vec<MarkerPose> {
-        let n = self.model_points.len();
-        if n < 3 || most == 0 {
-            return Vec::new();
-        }
-        let mut candidates = Vec::with_capacity(n);
-        for bit in 0..n as u32 {
-            let c = self.candidates(frame, bit);
-            if c.is_empty() {
-                return Vec::new();
-            }
-            candidates.push(c);
-        }
-        let mut fits: Vec<(f64, MarkerPose)> = Vec::new();
-        let mut chosen = Vec::with_capacity(n);
-        self.combine(&candidates, &mut chosen, &mut fits);
-        // Stable: equal fits keep the order of the larger blobs.
-        fits.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let mut kept: Vec<MarkerPose> = Vec::new();
-        for (_, pose) in fits {
+        let candidates = self.all_candidates(frame);
+        let mut kept = Vec::new();
+        for pose in self.fits(&candidates) {
             if kept.len() == most {
                 break;
             }
-            let distinct = kept.iter().all(|k| {
-                self.model_points
-                    .iter()
-                    .any(|m| k.apply(m).distance(&pose.apply(m)) > SAME_HYPOTHESIS_MM)
-            });
-            if distinct {
-                kept.push(pose);
-            }
+            self.keep_distinct(pose, &mut kept);
         }
         kept
+    }
+
+    /// Up to `most` distinct marker poses, best by `score` (Eq. (1), for the
+    /// estimator) first, from the combinations of all three balls (up to
+    /// [`HYPOTHESIS_POOL`], best fit first) and, with `complete`, the
+    /// completions of two ([`Seeder::completions`], a few hundred poses):
+    /// where clutter of a ball's colour makes more than one combination fit,
+    /// or hides a ball, the image decides, not the shape alone.
+    pub fn ranked(
+        &mut self,
+        frame: &StereoFrame,
+        most: usize,
+        complete: bool,
+        mut score: impl FnMut(&MarkerPose) -> f64,
+    ) -> Vec<MarkerPose> {
+        let candidates = self.all_candidates(frame);
+        let completions = if complete {
+            self.completions(&candidates)
+        } else {
+            Vec::new()
+        };
+        let mut pool: Vec<(f64, MarkerPose)> = self
+            .fits(&candidates)
+            .into_iter()
+            .take(HYPOTHESIS_POOL)
+            .chain(completions)
+            .map(|pose| (score(&pose), pose))
+            .collect();
+        // Stable: equal scores keep the pool's order.
+        pool.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut kept = Vec::new();
+        for (_, pose) in pool {
+            if kept.len() == most {
+                break;
+            }
+            self.keep_distinct(pose, &mut kept);
+        }
+        kept
+    }
+
+    /// Every ball's candidate centres; none for any ball without a marker
+    /// of three.
+    fn all_candidates(&mut self, frame: &StereoFrame) -> Vec<Vec<Point<Vehicle>>> {
+        let n = self.model_points.len();
+        if n < 3 {
+            return Vec::new();
+        }
+        (0..n as u32)
+            .map(|bit| self.candidates(frame, bit))
+            .collect()
+    }
+
+    /// The combinations of one candidate per ball that fit the marker's
+    /// shape, best fit first.
+    fn fits(&self, candidates: &[Vec<Point<Vehicle>>]) -> Vec<MarkerPose> {
+        let mut fits: Vec<(f64, MarkerPose)> = Vec::new();
+        if !candidates.is_empty() && candidates.iter().all(|c| !c.is_empty()) {
+            let mut chosen = Vec::with_capacity(candidates.len());
+            self.combine(candidates, &mut chosen, &mut fits);
+        }
+        // Stable: equal fits keep the order of the more ball-like blobs.
+        fits.sort_by(|a, b| a.0.total_cmp(&b.0));
+        fits.into_iter().map(|(_, pose)| pose).collect()
+    }
+
+    /// Adds `pose` to `kept` unless a kept pose has every ball within
+    /// [`SAME_HYPOTHESIS_MM`] of its.
+    fn keep_distinct(&self, pose: MarkerPose, kept: &mut Vec<MarkerPose>) {
+        let distinct = kept.iter().all(|k| {
+            self.model_points
+                .iter()
+                .any(|m| k.apply(m).distance(&pose.apply(m)) > SAME_HYPOTHESIS_MM)
+        });
+        if distinct {
+            kept.push(pose);
+        }
+    }
+
+    /// Poses from two balls' candidates whose distance matches the model's,
+    /// best match first, each turned about the two balls' axis in
+    /// [`COMPLETION_STEPS`] steps: a ball hidden or lost in a flood of its
+    /// colour leaves the marker on a circle round the other two's axis.
+    fn completions(&self, candidates: &[Vec<Point<Vehicle>>]) -> Vec<MarkerPose> {
+        // (misfit, ball i, ball j, i's centre, j's centre)
+        type Match = (f64, usize, usize, Point<Vehicle>, Point<Vehicle>);
+        let mut pairs: Vec<Match> = Vec::new();
+        for i in 0..candidates.len() {
+            for j in i + 1..candidates.len() {
+                let model = self.model_points[i].distance(&self.model_points[j]);
+                for p in &candidates[i] {
+                    for q in &candidates[j] {
+                        let misfit = (p.distance(q) - model).abs();
+                        if misfit <= MAX_FIT_RESIDUAL_MM {
+                            pairs.push((misfit, i, j, *p, *q));
+                        }
+                    }
+                }
+            }
+        }
+        pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        pairs.truncate(COMPLETION_PAIRS);
+        let mut poses = Vec::with_capacity(pairs.len() * COMPLETION_STEPS);
+        for (_, i, j, p, q) in pairs {
+            let (mi, mj) = (self.model_points[i].mm(), self.model_points[j].mm());
+            let measured = q.mm() - p.mm();
+            let Some(align) = UnitQuaternion::rotation_between(&(mj - mi), &measured) else {
+                continue;
+            };
+            let axis = nalgebra::Unit::new_normalize(measured);
+            let (model_mid, measured_mid) = (
+                Point3::from((mi.coords + mj.coords) / 2.0),
+                Point3::from((p.mm().coords + q.mm().coords) / 2.0),
+            );
+            for step in 0..COMPLETION_STEPS {
+                let angle = std::f64::consts::TAU * step as f64 / COMPLETION_STEPS as f64;
+                let rotation = UnitQuaternion::from_axis_angle(&axis, angle) * align;
+                let translation = measured_mid.coords - rotation * model_mid.coords;
+                poses.push(Transform::from_parts(translation, rotation));
+            }
+        }
+        poses
     }
 
     /// Extends `chosen` by a candidate of the next ball whose distances to
@@ -300,6 +421,38 @@ impl Seeder {
             .then(|| Point::from_mm(Point3::from((p1.coords + p2.coords) / 2.0)))
     }
 }
+
+/// How much a detection looks like a ball's image, in (0, 1]: the share of
+/// points inside its disc (radius from its area) that are of its class,
+/// times the share of points on a ring round it (at [`RING_RADII`] radii)
+/// that are not. A ball alone scores near 1; a ball touching growth of its
+/// colour keeps most of its ring; a disc inside a flood of its class, or
+/// the centroid of a ragged patch, scores low.
+fn ball_likeness(map: &HueClassMap, bit: u32, blob: &Blob) -> f64 {
+    let r = (blob.area as f64 / std::f64::consts::PI).sqrt();
+    let of_class = |radius: f64, k: usize, n: usize| {
+        let a = std::f64::consts::TAU * (k as f64 + 0.5) / n as f64;
+        let (u, v) = (blob.u + radius * a.cos(), blob.v + radius * a.sin());
+        map.get(u.round() as i64, v.round() as i64) >> bit & 1 == 1
+    };
+    let inside = (0..INNER_POINTS)
+        .filter(|&k| of_class(0.6 * r, k, INNER_POINTS))
+        .count();
+    let outside = (0..RING_POINTS)
+        .filter(|&k| !of_class(RING_RADII * r + 1.0, k, RING_POINTS))
+        .count();
+    // Never 0, so that a ball half-hidden still ranks.
+    ((inside as f64 + 0.5) / (INNER_POINTS as f64 + 0.5))
+        * ((outside as f64 + 0.5) / (RING_POINTS as f64 + 0.5))
+}
+
+/// Points of [`ball_likeness`] inside a detection.
+const INNER_POINTS: usize = 8;
+/// Points of [`ball_likeness`] on the ring round it.
+const RING_POINTS: usize = 16;
+/// The ring's radius in the detection's radii (Eq. (1)'s outer samples lie
+/// 1.5 radii out).
+const RING_RADII: f64 = 1.5;
 
 /// The pose of Σ_M in Σ_H that takes the `model` points (Σ_M) onto the
 /// `measured` ones (Σ_H) in the least-squares sense (Kabsch's method,

@@ -13,7 +13,9 @@
 //!
 //! The background is the per-channel median of coarse cells (a quarter of
 //! the image's longer side), large enough that a ball at the closest range
-//! fills a small part of one, interpolated bilinearly between cell centres.
+//! fills a small part of one, interpolated bilinearly between cell centres;
+//! at the edge between two surfaces (the panel and the open water) a pixel
+//! near one cell's colour takes that cell's instead (see `Background`).
 //! A pixel then matches ball `b` when its corrected colour lies in `b`'s hue
 //! window, when it differs from the background by more than sensor noise,
 //! and when its corrected saturation stands out from the frame's: above
@@ -45,8 +47,6 @@ use super::flat::{FlatMeans, box_side, noise_levels};
 use super::{HueClassMap, Labeller, PixelWindow};
 use crate::marker::MarkerModel;
 
-/// Cells of the background grid along the image's longer side.
-const CELLS_ALONG_LONGER_SIDE: u32 = 4;
 /// The smallest difference from the background, in 8-bit levels of the
 /// channel that differs most, that is not sensor noise.
 const MIN_DIFFERENCE_LEVELS: f32 = 8.0;
@@ -188,7 +188,13 @@ impl BackgroundClassifier {
         let mut row_background = vec![[0.0f32; 3]; w];
         let columns = background.columns(w);
         for y in ys.clone() {
-            background.row(y, &columns[xs.clone()], &mut row_background[xs.clone()]);
+            let own = &pixels[(y * w + xs.start) * 3..(y * w + xs.end) * 3];
+            background.row(
+                y,
+                &columns[xs.clone()],
+                own,
+                &mut row_background[xs.clone()],
+            );
             let means = &flat.row(y)[xs.clone()];
             let bgs = &row_background[xs.clone()];
             for ((b, mean), bg) in box_row[xs.clone()].iter_mut().zip(means).zip(bgs) {
@@ -421,8 +427,22 @@ fn dark_grey(c: [f32; 3]) -> bool {
     max / 255.0 < DARK_VALUE && max - min < DARK_SATURATION * max
 }
 
-/// The per-channel median colour of coarse cells, interpolated between
-/// their centres.
+/// The background: the per-channel median colour of coarse cells, and for
+/// each pixel either the cells' medians interpolated between their centres
+/// or, at an edge between two surfaces, the one nearest its own colour.
+///
+/// A cell of a quarter of the image's longer side ([`CELL_SHARE`]) is large enough
+/// that a ball at the closest range fills a small part of it, so a cell's
+/// median is never a ball's colour. Where two surfaces meet (the panel and
+/// the open water round it, a rusty panel and a white one) a median of both
+/// is neither's colour, and dividing by it makes each look like the other's
+/// complement: a grey panel beside teal water turns red, a rusty one floods
+/// the red ball's class. Where the four cells round a pixel differ by more
+/// than [`EDGE_LEVELS`] they hold both surfaces' colours, and a pixel within
+/// [`EDGE_LEVELS`] of one of them is divided by that one: the panel by the
+/// panel, the water by the water. A ball, unlike every surface, keeps the
+/// interpolated background, as does everything in water whose veiling light
+/// changes smoothly.
 struct Background {
     /// Cells across and down.
     cells: (usize, usize),
@@ -430,33 +450,65 @@ struct Background {
     cell_px: f32,
     /// Median colour per cell, row by row.
     medians: Vec<[f32; 3]>,
+    /// Per cell, whether it and the cells after it across and down (the four
+    /// round the pixels between their centres) differ by more than
+    /// [`EDGE_LEVELS`].
+    edges: Vec<bool>,
+}
+
+/// Cells along the image's longer side.
+const CELL_SHARE: u32 = 4;
+/// How far apart (summed over the channels, 8-bit levels) the four cells
+/// round a pixel may be and still be one surface's gradient (the veiling
+/// light's across a cell changes by a few levels, a panel's edge against the
+/// water by tens), and how near a pixel must be to one cell's colour to be
+/// that surface.
+const EDGE_LEVELS: f32 = 30.0;
+/// The samples of a cell along each side, at most: its median is as good
+/// from a thousand pixels as from all.
+const CELL_SAMPLES: usize = 32;
+
+/// The L1 distance of two colours.
+fn unlike(a: &[f32; 3], b: &[f32; 3]) -> f32 {
+    (a[0] - b[0]).abs() + (a[1] - b[1]).abs() + (a[2] - b[2]).abs()
 }
 
 impl Background {
     fn of(image: &RgbImage) -> Self {
         let (w, h) = (image.width() as usize, image.height() as usize);
-        let cell = (w.max(h) as u32).div_ceil(CELLS_ALONG_LONGER_SIDE).max(1) as usize;
-        let cells = (w.div_ceil(cell), h.div_ceil(cell));
-        let mut histograms = vec![[[0u32; 256]; 3]; cells.0 * cells.1];
-        // The cell of each column, once: no division per pixel.
-        let column_cells: Vec<usize> = (0..w).map(|x| x / cell).collect();
-        for (y, row) in image.as_raw().chunks_exact(w * 3).enumerate() {
-            let row_cells = &mut histograms[(y / cell) * cells.0..][..cells.0];
-            for (px, &cx) in row.chunks_exact(3).zip(&column_cells) {
-                let hist = &mut row_cells[cx];
-                for k in 0..3 {
-                    hist[k][px[k] as usize] += 1;
+        let cell = (w.max(h) as u32).div_ceil(CELL_SHARE).max(1) as usize;
+        let (nx, ny) = (w.div_ceil(cell), h.div_ceil(cell));
+        let stride = cell.div_ceil(CELL_SAMPLES);
+        let pixels = image.as_raw();
+        let mut medians = Vec::with_capacity(nx * ny);
+        let mut hist = [[0u32; 256]; 3];
+        for j in 0..ny {
+            for i in 0..nx {
+                hist.iter_mut().for_each(|c| c.fill(0));
+                for y in (j * cell..((j + 1) * cell).min(h)).step_by(stride) {
+                    for x in (i * cell..((i + 1) * cell).min(w)).step_by(stride) {
+                        let px = &pixels[(y * w + x) * 3..][..3];
+                        for k in 0..3 {
+                            hist[k][px[k] as usize] += 1;
+                        }
+                    }
                 }
+                medians.push(std::array::from_fn(|k| median_level(&hist[k]) as f32));
             }
         }
-        let medians = histograms
-            .iter()
-            .map(|hist| std::array::from_fn(|k| median_level(&hist[k]) as f32))
+        let edges = (0..ny)
+            .flat_map(|j| (0..nx).map(move |i| (i, j)))
+            .map(|(i, j)| {
+                let at = |i: usize, j: usize| &medians[j.min(ny - 1) * nx + i.min(nx - 1)];
+                let four = [at(i, j), at(i + 1, j), at(i, j + 1), at(i + 1, j + 1)];
+                (0..4).any(|p| (p + 1..4).any(|q| unlike(four[p], four[q]) > EDGE_LEVELS))
+            })
             .collect();
         Background {
-            cells,
+            cells: (nx, ny),
             cell_px: cell as f32,
             medians,
+            edges,
         }
     }
 
@@ -483,16 +535,27 @@ impl Background {
         (0..width).map(|x| self.grid(x, self.cells.0)).collect()
     }
 
-    /// The background colour of every pixel of row `y`, the columns' grid
-    /// positions being `columns`.
-    fn row(&self, y: usize, columns: &[(usize, f32)], out: &mut [[f32; 3]]) {
+    /// The background colour of every pixel of row `y` (its colours
+    /// `pixels`, RGB), the columns' grid positions being `columns`.
+    fn row(&self, y: usize, columns: &[(usize, f32)], pixels: &[u8], out: &mut [[f32; 3]]) {
         let (cx, cy) = self.cells;
         let (j, fy) = self.grid(y, cy);
         let j1 = (j + 1).min(cy - 1);
-        for (bg, &(i, fx)) in out.iter_mut().zip(columns) {
+        for ((bg, &(i, fx)), px) in out.iter_mut().zip(columns).zip(pixels.chunks_exact(3)) {
             let i1 = (i + 1).min(cx - 1);
             let at = |i: usize, j: usize| self.medians[j * cx + i];
             let (a, b, c, d) = (at(i, j), at(i1, j), at(i, j1), at(i1, j1));
+            if self.edges[j * cx + i] {
+                let own = [px[0], px[1], px[2]].map(f32::from);
+                let nearest = [a, b, c, d]
+                    .into_iter()
+                    .min_by(|p, q| unlike(p, &own).total_cmp(&unlike(q, &own)))
+                    .expect("four cells");
+                if unlike(&nearest, &own) <= EDGE_LEVELS {
+                    *bg = nearest;
+                    continue;
+                }
+            }
             *bg = std::array::from_fn(|k| {
                 let top = a[k] + (b[k] - a[k]) * fx;
                 let bottom = c[k] + (d[k] - c[k]) * fx;
@@ -518,7 +581,8 @@ mod tests {
         }
         let background = Background::of(&image);
         let mut row = vec![[0.0; 3]; 320];
-        background.row(110, &background.columns(320), &mut row);
+        let pixels = &image.as_raw()[110 * 320 * 3..111 * 320 * 3];
+        background.row(110, &background.columns(320), pixels, &mut row);
         for x in [40usize, 160, 280] {
             let want = 60.0 + (x / 4) as f32;
             assert!((row[x][1] - want).abs() < 6.0, "x {x}: {:?}", row[x]);

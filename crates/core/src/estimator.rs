@@ -385,12 +385,18 @@ impl<S: Solver> Core<S> {
                 self.rescore(frame);
             }
         }
+        let mut seeded = None;
         if let Some(seeder) = self.seeder.as_mut() {
             // The completions of two balls are for acquiring the marker: a
             // population that holds it needs none.
             let acquiring = self.solver.best().fitness < self.threshold;
-            for pose in frame.hypotheses(seeder, &self.model, acquiring) {
+            let hypotheses = frame.hypotheses(seeder, &self.model, acquiring);
+            for pose in hypotheses {
                 self.solver.seed(&PoseParams::from_pose(pose));
+            }
+            if let Some(first) = hypotheses.first() {
+                let phi = PoseParams::from_pose(first);
+                seeded = Some((self.model.evaluate(frame.fine(), &phi), phi));
             }
         }
         let mut no_observer = ();
@@ -431,10 +437,21 @@ impl<S: Solver> Core<S> {
         } else {
             (self.model.evaluate(frame.fine(), &best.params), 1)
         };
-        let mut pose = best.params.to_pose().unwrap_or_else(|| {
+        extra += seeded.is_some() as u64;
+        let mut params = best.params;
+        // The search never reports worse than its best seed: on the coarse
+        // scales a float or growth of a ball's colour can outscore the marker
+        // and draw the population off it before the budget ends.
+        if let Some((f, phi)) = seeded
+            && f > fitness
+        {
+            (fitness, params) = (f, phi);
+            self.solver.seed(&phi);
+        }
+        let mut pose = params.to_pose().unwrap_or_else(|| {
             PoseParams {
                 epsilon: [0.0; 3],
-                ..best.params
+                ..params
             }
             .to_pose()
             .expect("ε = 0 is valid")

@@ -158,6 +158,8 @@ struct View {
     camera: Camera,
     /// Σ_H → optical.
     rotation: Matrix3<f64>,
+    /// Its transpose, optical → Σ_H (directions only).
+    to_vehicle: Matrix3<f64>,
     translation: Vector3<f64>,
     /// √(fx fy): radians to pixels.
     f_px: f64,
@@ -205,6 +207,9 @@ pub struct EdgeRefiner {
     /// Whether the last measurement looked for a blurred edge anywhere.
     blurred: bool,
     profile: Vec<[f32; 3]>,
+    /// What reading a profile needs, kept between profiles: no allocation
+    /// per normal.
+    scratch: ProfileScratch,
     /// 8-bit sRGB values in linear light, 0–255.
     linear: [f32; 256],
 }
@@ -219,6 +224,7 @@ impl EdgeRefiner {
             View {
                 camera,
                 rotation: pose.rotation_matrix(),
+                to_vehicle: pose.rotation_matrix().transpose(),
                 translation: pose.translation_mm(),
                 f_px: (k.fx * k.fy).sqrt(),
             }
@@ -234,6 +240,7 @@ impl EdgeRefiner {
             edges: Vec::new(),
             blurred: false,
             profile: Vec::new(),
+            scratch: ProfileScratch::default(),
             linear: srgb_to_linear(),
         }
     }
@@ -259,13 +266,13 @@ impl EdgeRefiner {
         for (side, image) in images.into_iter().enumerate() {
             for ball in 0..self.balls.len() {
                 let before = self.edges.len();
-                self.measure_ball(image, side, ball, &centres, Reach::Sharp);
+                self.measure_ball(image, side, ball, &centres, Reach::Sharp, enough);
                 if self.edges.len() - before < enough {
                     // Too little found: perhaps an edge blurred wider than
                     // the profile (turbid water), looked for again.
                     self.edges.truncate(before);
                     self.blurred = true;
-                    self.measure_ball(image, side, ball, &centres, Reach::Blurred);
+                    self.measure_ball(image, side, ball, &centres, Reach::Blurred, 0);
                 }
             }
         }
@@ -273,7 +280,8 @@ impl EdgeRefiner {
 
     /// Measures ball `ball`'s edges in camera `side` into `self.edges`,
     /// looking as far as `reach` says; drops the edges whose inside looks
-    /// more like the background than like the ball.
+    /// more like the background than like the ball. Stops early, leaving
+    /// what it found so far, once fewer than `least` edges can be found.
     fn measure_ball(
         &mut self,
         image: &RgbImage,
@@ -281,6 +289,7 @@ impl EdgeRefiner {
         ball: usize,
         centres: &[[Vector3<f64>; 2]],
         reach: Reach,
+        least: usize,
     ) {
         let view = &self.views[side];
         let c = centres[ball][side];
@@ -337,6 +346,11 @@ impl EdgeRefiner {
         let mut outsides: Vec<[f32; 3]> = Vec::with_capacity(cfg.normals_per_ball);
         let eps = 1.0 / view.f_px;
         for k in 0..cfg.normals_per_ball {
+            // The caller drops an outline with too few edges: once the
+            // normals left cannot make up the count, the rest is waste.
+            if self.edges.len() - first + (cfg.normals_per_ball - k) < least {
+                return;
+            }
             let phi = k as f64 / cfg.normals_per_ball as f64 * std::f64::consts::TAU;
             let u = e1 * phi.cos() + e2 * phi.sin();
             let ray_at = |beta: f64| axis * beta.cos() + u * beta.sin();
@@ -385,6 +399,7 @@ impl EdgeRefiner {
             }
             let Some((s, width_px, inside, outside)) = edge_in_profile(
                 &self.profile,
+                &mut self.scratch,
                 step,
                 half,
                 min_contrast as f32,
@@ -471,6 +486,17 @@ impl EdgeRefiner {
     }
 }
 
+/// A ball as one camera sees it at a pose: its centre in the optical frame,
+/// millimetres, the centre's distance, and the sine and angle of its
+/// silhouette cone's half-angle.
+#[derive(Debug, Clone, Copy)]
+struct Placed {
+    c: Vector3<f64>,
+    dist: f64,
+    ratio: f64,
+    alpha: f64,
+}
+
 /// The found edges' residuals over a pose.
 struct EdgeResiduals<'a> {
     refiner: &'a EdgeRefiner,
@@ -480,13 +506,28 @@ struct EdgeResiduals<'a> {
 impl Residuals for EdgeResiduals<'_> {
     fn each(&self, pose: &Pose, sink: &mut dyn FnMut(f64, &Vector6<f64>)) {
         let r = self.refiner;
-        // Each ball's centre in Σ_H, and its offset from the marker's origin.
-        let placed: Vec<(Vector3<f64>, Vector3<f64>)> = r
+        // Each ball's offset from the marker's origin and, per camera, its
+        // centre in the optical frame with the cone's half-angle: once per
+        // ball, not per edge.
+        let placed: Vec<(Vector3<f64>, [Placed; 2])> = r
             .balls
             .iter()
-            .map(|(m, _)| {
+            .map(|(m, radius)| {
                 let rm = pose.rotation * m;
-                (rm + pose.translation, rm)
+                let h = rm + pose.translation;
+                let cameras = std::array::from_fn(|s| {
+                    let view = &r.views[s];
+                    let c = view.rotation * h + view.translation;
+                    let dist = c.norm();
+                    let ratio = (radius / dist).min(1.0 - 1e-12);
+                    Placed {
+                        c,
+                        dist,
+                        ratio,
+                        alpha: ratio.asin(),
+                    }
+                });
+                (rm, cameras)
             })
             .collect();
         let rows: Vec<(f64, Vector6<f64>)> = self
@@ -494,14 +535,17 @@ impl Residuals for EdgeResiduals<'_> {
             .iter()
             .map(|edge| {
                 let view = &r.views[edge.side];
-                let (h, rm) = placed[edge.ball];
+                let (rm, ref cameras) = placed[edge.ball];
+                let Placed {
+                    c,
+                    dist,
+                    ratio,
+                    alpha,
+                } = cameras[edge.side];
                 let radius = r.balls[edge.ball].1;
-                let c = view.rotation * h + view.translation;
-                let dist = c.norm();
                 let cos = (edge.ray.dot(&c) / dist).clamp(-1.0, 1.0);
                 let sin = (1.0 - cos * cos).sqrt().max(1e-12);
-                let ratio = (radius / dist).min(1.0 - 1e-12);
-                let residual = view.f_px * (cos.acos() - ratio.asin());
+                let residual = view.f_px * (cos.acos() - alpha);
                 // d θ / d C and d α / d C (θ the ray's angle to the centre,
                 // α the cone's half-angle).
                 let d_cos = edge.ray / dist - c * (edge.ray.dot(&c) / (dist * dist * dist));
@@ -513,7 +557,7 @@ impl Residuals for EdgeResiduals<'_> {
                 };
                 let d_c = (d_theta - d_alpha) * view.f_px;
                 // C = R_s (R m + t) + t_s: d C / d δ = R_s, d C / d ω = −R_s [R m]×.
-                let d_h = view.rotation.transpose() * d_c;
+                let d_h = view.to_vehicle * d_c;
                 let d_omega = rm.cross(&d_h);
                 let j = Vector6::new(d_h.x, d_h.y, d_h.z, d_omega.x, d_omega.y, d_omega.z);
                 (residual, j)
@@ -698,10 +742,14 @@ fn bilinear(image: &RgbImage, linear: &[f32; 256], x: f64, y: f64) -> [f32; 3] {
     let (fx, fy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
     let w = image.width() as usize;
     let raw = image.as_raw();
-    let px = |x: usize, y: usize, k: usize| linear[raw[(y * w + x) * 3 + k] as usize];
+    // The two pixels of each row, sliced once: one bounds check a row.
+    let row =
+        |y: usize| -> &[u8; 6] { raw[(y * w + x0) * 3..][..6].try_into().expect("six bytes") };
+    let (a, b) = (row(y0), row(y0 + 1));
     std::array::from_fn(|k| {
-        let top = px(x0, y0, k) * (1.0 - fx) + px(x0 + 1, y0, k) * fx;
-        let bottom = px(x0, y0 + 1, k) * (1.0 - fx) + px(x0 + 1, y0 + 1, k) * fx;
+        let px = |r: &[u8; 6], i: usize| linear[r[3 * i + k] as usize];
+        let top = px(a, 0) * (1.0 - fx) + px(a, 1) * fx;
+        let bottom = px(b, 0) * (1.0 - fx) + px(b, 1) * fx;
         top * (1.0 - fy) + bottom * fy
     })
 }
@@ -730,6 +778,7 @@ fn srgb_to_linear() -> [f32; 256] {
 /// `min_contrast` levels or no edge is found.
 fn edge_in_profile(
     profile: &[[f32; 3]],
+    scratch: &mut ProfileScratch,
     step: f64,
     half: f64,
     min_contrast: f32,
@@ -751,10 +800,16 @@ fn edge_in_profile(
     let level = |p: &[f32; 3]| -> f32 {
         (0..3).map(|c| (p[c] - outside[c]) * delta[c]).sum::<f32>() / norm2
     };
-    let levels: Vec<f32> = profile.iter().map(level).collect();
+    let ProfileScratch {
+        levels,
+        derived,
+        sorted,
+    } = scratch;
+    levels.clear();
+    levels.extend(profile.iter().map(level));
     let best = match reach {
-        Reach::Sharp => steepest_fall(&levels, step, half, window_px),
-        Reach::Blurred => half_way(&levels, step, half, window_px),
+        Reach::Sharp => steepest_fall(levels, derived, sorted, step, half, window_px),
+        Reach::Blurred => half_way(levels, derived, step, half, window_px),
     };
     best.map(|(s, width)| (s, width, inside, outside))
 }
@@ -764,9 +819,18 @@ fn edge_in_profile(
 /// a gradient in the water). For a symmetric blur it is the edge, wherever
 /// in the window the steepest sample happens to lie; the fall's standard
 /// deviation about it is the edge's spread.
-fn steepest_fall(levels: &[f32], step: f64, half: f64, window_px: f64) -> Option<(f64, f64)> {
+/// `fall` and `sorted` are scratch.
+fn steepest_fall(
+    levels: &[f32],
+    fall: &mut Vec<f32>,
+    sorted: &mut Vec<f32>,
+    step: f64,
+    half: f64,
+    window_px: f64,
+) -> Option<(f64, f64)> {
     // The fall between neighbouring samples, at their middle.
-    let fall: Vec<f32> = levels.windows(2).map(|w| w[0] - w[1]).collect();
+    fall.clear();
+    fall.extend(levels.windows(2).map(|w| w[0] - w[1]));
     let (peak, &top) = fall.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
     if top <= 0.0 {
         return None;
@@ -776,7 +840,8 @@ fn steepest_fall(levels: &[f32], step: f64, half: f64, window_px: f64) -> Option
         peak.saturating_sub(window),
         (peak + window).min(fall.len() - 1),
     );
-    let mut sorted = fall.clone();
+    sorted.clear();
+    sorted.extend_from_slice(fall);
     let mid = sorted.len() / 2;
     let slope = sorted
         .select_nth_unstable_by(mid, f32::total_cmp)
@@ -800,16 +865,21 @@ fn steepest_fall(levels: &[f32], step: f64, half: f64, window_px: f64) -> Option
 /// `window_px`, and where it crosses half way from the ball down to the
 /// background, nearest the predicted edge; the spread from the slope there
 /// (a Gaussian blur of a step of height 1 falls by `1/(σ√(2π))` per pixel
-/// at its middle).
-fn half_way(levels: &[f32], step: f64, half: f64, window_px: f64) -> Option<(f64, f64)> {
+/// at its middle). `smooth` is scratch.
+fn half_way(
+    levels: &[f32],
+    smooth: &mut Vec<f32>,
+    step: f64,
+    half: f64,
+    window_px: f64,
+) -> Option<(f64, f64)> {
     let w = ((0.5 * window_px / step).round() as usize).max(1);
     let n = levels.len();
-    let smooth: Vec<f32> = (0..n)
-        .map(|j| {
-            let (lo, hi) = (j.saturating_sub(w), (j + w).min(n - 1));
-            levels[lo..=hi].iter().sum::<f32>() / (hi - lo + 1) as f32
-        })
-        .collect();
+    smooth.clear();
+    smooth.extend((0..n).map(|j| {
+        let (lo, hi) = (j.saturating_sub(w), (j + w).min(n - 1));
+        levels[lo..=hi].iter().sum::<f32>() / (hi - lo + 1) as f32
+    }));
     let mut best: Option<(f64, f64)> = None;
     for j in 1..n {
         let (a, b) = (smooth[j - 1] - 0.5, smooth[j] - 0.5);
@@ -823,6 +893,15 @@ fn half_way(levels: &[f32], step: f64, half: f64, window_px: f64) -> Option<(f64
         }
     }
     best
+}
+
+/// The buffers of [`edge_in_profile`]: the profile's levels, what is derived
+/// from them (the falls, or the smoothed levels) and a copy to select in.
+#[derive(Debug, Clone, Default)]
+struct ProfileScratch {
+    levels: Vec<f32>,
+    derived: Vec<f32>,
+    sorted: Vec<f32>,
 }
 
 /// The per-channel median of colours.
@@ -857,14 +936,34 @@ mod tests {
                 std::array::from_fn(|k| ball[k] * (1.0 - t) + water[k] * t)
             })
             .collect();
-        let (s, width, inside, _) =
-            edge_in_profile(&profile, step, half, 6.0, EDGE_WINDOW_PX, Reach::Sharp).unwrap();
+        let mut scratch = ProfileScratch::default();
+        let (s, width, inside, _) = edge_in_profile(
+            &profile,
+            &mut scratch,
+            step,
+            half,
+            6.0,
+            EDGE_WINDOW_PX,
+            Reach::Sharp,
+        )
+        .unwrap();
         assert!((s - 0.3).abs() < 1e-6, "edge at {s}");
         // A 2 px linear ramp: its fall's standard deviation is 2/√12.
         assert!((width - 2.0 / 12f64.sqrt()).abs() < 0.1, "spread {width}");
         assert_eq!(inside, ball);
         // Flat: no edge.
         let flat = vec![water; 17];
-        assert!(edge_in_profile(&flat, step, half, 6.0, EDGE_WINDOW_PX, Reach::Sharp).is_none());
+        assert!(
+            edge_in_profile(
+                &flat,
+                &mut scratch,
+                step,
+                half,
+                6.0,
+                EDGE_WINDOW_PX,
+                Reach::Sharp
+            )
+            .is_none()
+        );
     }
 }

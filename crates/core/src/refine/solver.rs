@@ -122,6 +122,13 @@ pub(super) struct Solution {
 /// their line free).
 const MIN_CONDITION: f64 = 1e-10;
 
+/// A step shorter than this, millimetres, and …
+const CONVERGED_MM: f64 = 2e-3;
+/// … turning less than this, radians (a quarter of a micrometre at a ball
+/// 50 mm from the marker's origin), moves the pose by nothing that matters:
+/// the refined poses are good to tens of micrometres at best.
+const CONVERGED_RAD: f64 = 5e-6;
+
 /// Minimises the robust cost of `problem` from `start` for at most
 /// `iterations` accepted or rejected steps; `None` when the problem does not
 /// constrain all six parameters.
@@ -142,22 +149,23 @@ pub(super) fn minimise(
         let delta = damped.cholesky().map(|c| -c.solve(&current.gradient))?;
         let candidate = pose.moved(&delta);
         let next = normal(problem, &candidate, loss);
+        // Converged when the step, taken or not, is below the tolerances:
+        // a step refused that small means the minimum lies within it, and
+        // more damping would only shorten it (the robust loss's kinks make
+        // the last micrometres rise as often as fall).
+        let small = delta.fixed_rows::<3>(0).norm() < CONVERGED_MM
+            && delta.fixed_rows::<3>(3).norm() < CONVERGED_RAD;
         if next.cost < current.cost {
             (pose, current) = (candidate, next);
             lambda = (lambda * 0.1).max(1e-9);
-            // Converged: the step moves nothing by a micrometre or a microradian.
-            let (dt, dw) = (
-                delta.fixed_rows::<3>(0).norm(),
-                delta.fixed_rows::<3>(3).norm(),
-            );
-            if dt < 1e-3 && dw < 1e-6 {
-                break;
-            }
         } else {
             lambda *= 10.0;
             if lambda > 1e6 {
                 break;
             }
+        }
+        if small {
+            break;
         }
     }
     let eigen = current.hessian.symmetric_eigenvalues();

@@ -174,16 +174,28 @@ impl BackgroundClassifier {
             * FLAT_SATURATION_SIGMAS
             * std::f32::consts::SQRT_2;
         let flat_floor = flat_floor.max(MIN_FLAT_SATURATION);
-        // No threshold below falls under this.
-        let least_flat = self
-            .windows
-            .iter()
-            .map(|w| flat_floor.min(w.min_saturation))
-            .fold(f32::INFINITY, f32::min);
+        // No threshold below falls under these: a colour less saturated has
+        // no class whatever the frame's statistics, and its hue is not read.
+        let least = |floor: f32| {
+            self.windows
+                .iter()
+                .map(|w| floor.min(w.min_saturation))
+                .fold(f32::INFINITY, f32::min)
+        };
+        let least_flat = least(flat_floor);
+        let pixel = Cutoff::new(least(MIN_RELATIVE_SATURATION));
+        let boxed = Cutoff::new(least_flat);
+        if xs.is_empty() || ys.is_empty() {
+            out.data.fill(0);
+            return;
+        }
+        // Scratch the window's size, indexed from its corner: a tracking
+        // window is a small part of the image.
+        let (ww, wh) = (xs.len(), ys.len());
         // First pass: every pixel's own corrected colour and, where its box
         // is flat, its box's; the frame's histograms of both saturations.
-        let mut corrected = vec![[Relative::NONE; 2]; w * h];
-        let mut flat_box = vec![false; w * h];
+        let mut corrected = vec![[Relative::NONE; 2]; ww * wh];
+        let mut flat_box = vec![false; ww * wh];
         let mut histograms = [[0u32; 256]; 2];
         let mut row_background = vec![[0.0f32; 3]; w];
         let columns = background.columns(w);
@@ -192,12 +204,12 @@ impl BackgroundClassifier {
             let means = &flat.row(y)[xs.clone()];
             let bgs = &row_background[xs.clone()];
             for ((b, mean), bg) in box_row[xs.clone()].iter_mut().zip(means).zip(bgs) {
-                *b = mean.map(|m| Relative::of(m, *bg, flat_difference));
+                *b = mean.map(|m| Relative::of(m, *bg, flat_difference, boxed));
             }
-            let row = y * w..(y + 1) * w;
-            let src = &pixels[(row.start + xs.start) * 3..(row.start + xs.end) * 3];
-            let dst = &mut corrected[row.clone()][xs.clone()];
-            let flats = &mut flat_box[row][xs.clone()];
+            let src = &pixels[(y * w + xs.start) * 3..(y * w + xs.end) * 3];
+            let local = (y - ys.start) * ww..(y - ys.start + 1) * ww;
+            let dst = &mut corrected[local.clone()];
+            let flats = &mut flat_box[local];
             for (x, ((((d, px), bg), boxed), is_flat)) in dst
                 .iter_mut()
                 .zip(src.chunks_exact(3))
@@ -208,7 +220,7 @@ impl BackgroundClassifier {
                 .map(|(i, rest)| (xs.start + i, rest))
             {
                 *is_flat = boxed.is_some();
-                let own = || Relative::of([px[0], px[1], px[2]].map(f32::from), *bg, PIXEL);
+                let own = || Relative::of([px[0], px[1], px[2]].map(f32::from), *bg, PIXEL, pixel);
                 match boxed {
                     None => {
                         d[0] = own();
@@ -255,27 +267,31 @@ impl BackgroundClassifier {
         // flat (what the pixel alone shows there is the noise), else on the
         // pixel's own colour; a class the pixel alone would not have had is
         // marked as added, for the halo trimming.
-        let mut added = vec![false; w * h];
-        if xs.len() * ys.len() < w * h {
-            out.data.fill(0);
-        }
-        for y in ys {
-            let row = y * w + xs.start..y * w + xs.end;
-            for (((d, c), add), &is_flat) in out.data[row.clone()]
-                .iter_mut()
-                .zip(&corrected[row.clone()])
-                .zip(&mut added[row.clone()])
-                .zip(&flat_box[row])
-            {
-                let own = self.bits(c[0], &minima[0]);
-                *d = own;
-                if is_flat {
-                    *d = self.bits(c[1], &minima[1]);
-                    *add = *d & !own != 0;
-                }
+        let mut added = vec![false; ww * wh];
+        let mut classes = HueClassMap::new(ww as u32, wh as u32);
+        for (((d, c), add), &is_flat) in classes
+            .data
+            .iter_mut()
+            .zip(&corrected)
+            .zip(&mut added)
+            .zip(&flat_box)
+        {
+            let own = self.bits(c[0], &minima[0]);
+            *d = own;
+            if is_flat {
+                *d = self.bits(c[1], &minima[1]);
+                *add = *d & !own != 0;
             }
         }
-        trim_halos(out, &corrected, &added, self.windows.len());
+        // Outside the window every pixel is 0, so no blob reaches past it:
+        // the window's map alone holds every blob whole.
+        trim_halos(&mut classes, &corrected, &added, self.windows.len());
+        if ww * wh < w * h {
+            out.data.fill(0);
+        }
+        for (y, row) in ys.zip(classes.data.chunks_exact(ww)) {
+            out.data[y * w + xs.start..y * w + xs.end].copy_from_slice(row);
+        }
     }
 
     /// Whether a corrected colour lies in some ball's hue window at
@@ -350,22 +366,32 @@ impl Relative {
         saturation: 255,
     };
 
-    /// Colour `c` relative to background `bg` ([`relative_colour`]).
-    fn of(c: [f32; 3], bg: [f32; 3], min_difference: [f32; 3]) -> Self {
+    /// Colour `c` relative to background `bg` ([`relative_ratio`]); its
+    /// hue is left 0 below `cutoff`, where no class can take it.
+    #[inline]
+    fn of(c: [f32; 3], bg: [f32; 3], min_difference: [f32; 3], cutoff: Cutoff) -> Self {
         // Most pixels are background: the cheapest test first.
         if (0..3).all(|k| (c[k] - bg[k]).abs() < min_difference[k]) || dark_grey(c) {
             return Relative::NONE;
         }
-        match relative_colour(c, bg) {
-            Some((hue, saturation)) => Relative {
-                // `hue` is in [0, 360]: 360 is 0 again.
-                hue2: match (hue * 0.5) as u8 {
-                    180 => 0,
-                    bin => bin,
-                },
-                saturation: (saturation * 254.0).round() as u8,
+        let Some(ratio) = relative_ratio(c, bg) else {
+            return Relative::NONE;
+        };
+        let saturation = round_unit(ratio.delta / ratio.max * 254.0);
+        if f32::from(saturation) < cutoff.0 {
+            return Relative {
+                hue2: 0,
+                saturation,
+            };
+        }
+        let hue = hue_deg(ratio.rgb, ratio.max, ratio.delta);
+        Relative {
+            // `hue` is in [0, 360]: 360 is 0 again.
+            hue2: match (hue * 0.5) as u8 {
+                180 => 0,
+                bin => bin,
             },
-            None => Relative::NONE,
+            saturation,
         }
     }
 
@@ -384,6 +410,29 @@ impl Relative {
     }
 }
 
+/// The quantised saturation (in 1/254) below which a [`Relative`]'s hue is
+/// not read: `least · 254 − ½`, the test of
+/// [`BackgroundClassifier::could_match`], for the least threshold `least`
+/// the frame can set (a quantised threshold `round(t · 254)` with `t ≥
+/// least` is never below it).
+#[derive(Debug, Clone, Copy)]
+struct Cutoff(f32);
+
+impl Cutoff {
+    fn new(least: f32) -> Self {
+        Cutoff(least * 254.0 - 0.5)
+    }
+}
+
+/// `x.round() as u8` for `x` in `[0, 255]`, without the libm call that
+/// baseline x86-64 makes of `round`: `x − ⌊x⌋` is exact there, and
+/// `round` takes halves away from zero.
+#[inline]
+fn round_unit(x: f32) -> u8 {
+    let whole = x as u8;
+    whole + u8::from(x - f32::from(whole) >= 0.5)
+}
+
 /// The level below which half of the histogram's counts lie.
 fn median_level(histogram: &[u32; 256]) -> usize {
     let total: u32 = histogram.iter().sum();
@@ -400,16 +449,35 @@ fn median_level(histogram: &[u32; 256]) -> usize {
 /// The hue (degrees) and saturation of colour `c` divided by the
 /// background colour `bg`, channel by channel; `None` when the ratio is
 /// grey.
-#[inline]
+#[cfg(test)]
 fn relative_colour(c: [f32; 3], bg: [f32; 3]) -> Option<(f32, f32)> {
+    let ratio = relative_ratio(c, bg)?;
+    Some((
+        hue_deg(ratio.rgb, ratio.max, ratio.delta),
+        ratio.delta / ratio.max,
+    ))
+}
+
+/// Colour `c` divided by the background `bg`, channel by channel, with its
+/// largest channel and its spread.
+struct Ratio {
+    rgb: [f32; 3],
+    max: f32,
+    delta: f32,
+}
+
+/// [`Ratio`] of `c` to `bg`; `None` when it is grey.
+#[inline]
+fn relative_ratio(c: [f32; 3], bg: [f32; 3]) -> Option<Ratio> {
     let [r, g, b]: [f32; 3] =
         std::array::from_fn(|k| (c[k] + DARK_OFFSET_LEVELS) / (bg[k] + DARK_OFFSET_LEVELS));
     let max = r.max(g).max(b);
     let delta = max - r.min(g).min(b);
-    if delta <= 0.0 {
-        return None;
-    }
-    Some((hue_deg([r, g, b], max, delta), delta / max))
+    (delta > 0.0).then_some(Ratio {
+        rgb: [r, g, b],
+        max,
+        delta,
+    })
 }
 
 /// Whether a pixel is dark and grey in its own colour: no hue to read,
@@ -599,7 +667,7 @@ mod tests {
     #[test]
     fn water_and_grey_have_no_relative_colour_and_each_ball_colour_its_own_hue() {
         let water = [40.0, 120.0, 150.0];
-        let none = |c: [f32; 3]| Relative::of(c, water, PIXEL).saturation == 255;
+        let none = |c: [f32; 3]| Relative::of(c, water, PIXEL, Cutoff::new(0.0)).saturation == 255;
         assert!(none([40.0, 120.0, 150.0]));
         assert!(none([44.0, 118.0, 152.0]), "noise");
         let hue = |rgb: [u8; 3]| relative_colour(rgb.map(f32::from), water).unwrap().0;

@@ -34,8 +34,7 @@
 //!
 //! **Fit.** The residuals of all balls in both cameras are minimised over
 //! the pose by [`super::solver`]; the edges are measured again around the
-//! new pose and the fit repeated, for [`EdgeConfig::rounds`] or until a fit
-//! has settled (moves no outline by a tenth of a pixel). The
+//! new pose and the fit repeated, for [`EdgeConfig::rounds`]. The
 //! covariance is `s² (Jᵀ W J)⁻¹` of the last round, widened by the
 //! correlation of neighbouring normals (their profiles overlap, so they are
 //! not independent measurements), plus what the edge model leaves out: a
@@ -56,9 +55,7 @@ use crate::marker::MarkerModel;
 pub struct EdgeConfig {
     /// Normals sampled around each ball's outline in each camera.
     pub normals_per_ball: usize,
-    /// Times, at most, the edges are measured again around the refined
-    /// pose (fewer once a fit moves the outlines by under a tenth of a
-    /// pixel).
+    /// Times the edges are measured again around the refined pose.
     pub rounds: usize,
     /// Gauss–Newton steps per round.
     pub iterations: usize,
@@ -149,13 +146,6 @@ const BLURRED_SHARES: f64 = 10.0;
 /// The least edge spread the model error assumes, pixels: a pixel's own
 /// width (a uniform pixel's standard deviation is 1/√12).
 const MIN_SPREAD_PX: f64 = 0.29;
-
-/// A fit that moves no ball's image by this much, pixels, has settled: the
-/// edges measured again round its pose would be the same edges (an edge's
-/// place along its profile does not depend on where the profile starts), so
-/// the refinement ends there. Measured on the benchmark's clear-water
-/// poses: the round after such a fit moved the outlines by under 0.001 px.
-const SETTLED_PX: f64 = 0.1;
 
 /// How much longer a profile is for an edge that the sharp profile missed.
 const BLURRED_REACH: f64 = 2.5;
@@ -631,21 +621,13 @@ impl Refiner for EdgeRefiner {
             rotation: start.rotation(),
             translation: start.translation_mm(),
         };
-        // The edges measured and fitted again round each new pose; the
-        // covariance and visibility from the last edges found, at the pose
-        // they gave.
-        let rounds = self.config.rounds.max(1);
-        let mut round = 0;
-        let (final_fit, loss) = loop {
+        for _ in 0..self.config.rounds.max(1) {
             self.measure(images, &pose);
-            let (fit, loss) = self.fit(pose)?;
-            let moved = self.outline_shift_px(&pose, &fit.pose);
-            pose = fit.pose;
-            if round == rounds || moved < SETTLED_PX {
-                break (fit, loss);
-            }
-            round += 1;
-        };
+            pose = self.fit(pose)?.0.pose;
+        }
+        // The covariance and visibility from the edges found at the final pose.
+        self.measure(images, &pose);
+        let (final_fit, loss) = self.fit(pose)?;
         let visibility = self.visibility(&final_fit.pose, loss.cut);
         let seen = visibility.iter().filter(|v| v.visible()).count();
         if seen < 3.min(self.balls.len()) {
@@ -665,19 +647,6 @@ impl Refiner for EdgeRefiner {
 }
 
 impl EdgeRefiner {
-    /// How far the balls' images move from pose `a` to pose `b`, pixels:
-    /// the largest shift of a ball's centre across both cameras (its change
-    /// of depth included, an upper bound on its outline's move).
-    fn outline_shift_px(&self, a: &Pose, b: &Pose) -> f64 {
-        let (from, to) = (self.centres(a), self.centres(b));
-        from.iter()
-            .zip(&to)
-            .flat_map(|(p, q)| {
-                (0..2).map(move |s| self.views[s].f_px * (p[s] - q[s]).norm() / p[s].norm())
-            })
-            .fold(0.0, f64::max)
-    }
-
     /// The covariance of the pose from what the edge model leaves out:
     /// shading, a lopsided blur or a halo move an outline's found edges by
     /// a share of their spread, more on one side than the other, which

@@ -15,9 +15,9 @@
 //! the component's centroid does not. Blobs are ranked by how much they look
 //! like a ball's image (filled inside, clear of their class around), not by
 //! size: growth, hoses and floats of a ball's colour make larger ones.
-//! Where a ball has no candidate (hidden, or lost in something of its
-//! colour), two balls that fit the marker's distance leave the marker on a
-//! circle round their axis, sampled in steps. The estimator scores the whole
+//! While the marker is acquired, two balls that fit the marker's distance
+//! are completed too: a third ball hidden, or lost in something of its
+//! colour, leaves the marker on a circle round their axis, sampled in steps. The estimator scores the whole
 //! pool by Eq. (1) and seeds the best few into the population, where the GA
 //! keeps what Eq. (1) scores best and refines it from there.
 
@@ -53,7 +53,7 @@ pub const HYPOTHESES: usize = 4;
 /// The combinations of all three balls that Eq. (1) chooses the
 /// [`HYPOTHESES`] from, with the completions of two ([`Seeder::ranked`]).
 pub const HYPOTHESIS_POOL: usize = 32;
-/// The two-ball matches completed to poses when a ball has no candidate.
+/// The two-ball matches completed to poses while the marker is acquired.
 const COMPLETION_PAIRS: usize = 24;
 /// The turns about two balls' axis tried per two-ball match: 15° apart,
 /// within the basin of Eq. (1) for the third ball at its distance.
@@ -264,8 +264,8 @@ impl Seeder {
         kept
     }
 
-    /// Every ball's candidate centres; none for any ball without a marker
-    /// of three.
+    /// Every ball's candidate centres (nothing for a marker of fewer than
+    /// three balls).
     fn all_candidates(&mut self, frame: &StereoFrame) -> Vec<Vec<Point<Vehicle>>> {
         let n = self.model_points.len();
         if n < 3 {

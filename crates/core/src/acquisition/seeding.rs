@@ -430,21 +430,34 @@ impl Seeder {
 /// the centroid of a ragged patch, scores low.
 fn ball_likeness(map: &HueClassMap, bit: u32, blob: &Blob) -> f64 {
     let r = (blob.area as f64 / std::f64::consts::PI).sqrt();
-    let of_class = |radius: f64, k: usize, n: usize| {
-        let a = std::f64::consts::TAU * (k as f64 + 0.5) / n as f64;
-        let (u, v) = (blob.u + radius * a.cos(), blob.v + radius * a.sin());
+    let of_class = |radius: f64, &(cos, sin): &(f64, f64)| {
+        let (u, v) = (blob.u + radius * cos, blob.v + radius * sin);
         map.get(u.round() as i64, v.round() as i64) >> bit & 1 == 1
     };
-    let inside = (0..INNER_POINTS)
-        .filter(|&k| of_class(0.6 * r, k, INNER_POINTS))
-        .count();
-    let outside = (0..RING_POINTS)
-        .filter(|&k| !of_class(RING_RADII * r + 1.0, k, RING_POINTS))
+    let inside = INNER.iter().filter(|d| of_class(0.6 * r, d)).count();
+    let outside = RING
+        .iter()
+        .filter(|d| !of_class(RING_RADII * r + 1.0, d))
         .count();
     // Never 0, so that a ball half-hidden still ranks.
-    ((inside as f64 + 0.5) / (INNER_POINTS as f64 + 0.5))
-        * ((outside as f64 + 0.5) / (RING_POINTS as f64 + 0.5))
+    ((inside as f64 + 0.5) / (INNER.len() as f64 + 0.5))
+        * ((outside as f64 + 0.5) / (RING.len() as f64 + 0.5))
 }
+
+/// `N` directions `(cos, sin)` evenly round a circle, half a step off the
+/// axes.
+fn directions<const N: usize>() -> [(f64, f64); N] {
+    std::array::from_fn(|k| {
+        let a = std::f64::consts::TAU * (k as f64 + 0.5) / N as f64;
+        (a.cos(), a.sin())
+    })
+}
+
+/// [`ball_likeness`]'s directions inside a detection and on the ring round
+/// it, made once: it reads dozens of detections per colour and image.
+static INNER: std::sync::LazyLock<[(f64, f64); INNER_POINTS]> =
+    std::sync::LazyLock::new(directions);
+static RING: std::sync::LazyLock<[(f64, f64); RING_POINTS]> = std::sync::LazyLock::new(directions);
 
 /// Points of [`ball_likeness`] inside a detection.
 const INNER_POINTS: usize = 8;

@@ -53,7 +53,9 @@ fn run(seeds: std::ops::Range<u64>) -> Vec<(bool, f64)> {
 /// (1) choose among its hypotheses, and before the background followed the
 /// panel's edge against the water, 9 of these 16 scenes were placed within
 /// 2 mm (the rest 4–115 mm off, on a float, a hose or a flood of red over a
-/// rusty panel); now 13.
+/// rusty panel); now 12 (13 before the refinement's stop rules and the
+/// best-seed rule of the same build moved one scene, the eleventh, from 0.1
+/// to 19 mm).
 #[test]
 fn most_cluttered_clear_scenes_are_placed_within_two_millimetres() {
     let frames = run(0..16);

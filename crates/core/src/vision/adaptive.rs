@@ -615,11 +615,19 @@ impl Background {
             let (a, b, c, d) = (at(i, j), at(i1, j), at(i, j1), at(i1, j1));
             if self.edges[j * cx + i] {
                 let own = [px[0], px[1], px[2]].map(f32::from);
-                let nearest = [a, b, c, d]
-                    .into_iter()
-                    .min_by(|p, q| unlike(p, &own).total_cmp(&unlike(q, &own)))
-                    .expect("four cells");
-                if unlike(&nearest, &own) <= EDGE_LEVELS {
+                // Each cell's distance once; the first nearest wins ties.
+                let (nearest, distance) =
+                    [b, c, d]
+                        .into_iter()
+                        .fold((a, unlike(&a, &own)), |best, m| {
+                            let u = unlike(&m, &own);
+                            if u.total_cmp(&best.1).is_lt() {
+                                (m, u)
+                            } else {
+                                best
+                            }
+                        });
+                if distance <= EDGE_LEVELS {
                     *bg = nearest;
                     continue;
                 }

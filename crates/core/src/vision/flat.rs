@@ -143,14 +143,13 @@ impl<'a> FlatMeans<'a> {
             // A few rows on: slide the box down row by row.
             Some(first) if first <= top && top - first < self.side => {
                 for r in first..top {
-                    self.add_row(r, false);
-                    self.add_row(r + self.side, true);
+                    self.slide(r, r + self.side);
                 }
             }
             _ => {
                 self.columns.fill([0; 6]);
                 for r in top..top + self.side {
-                    self.add_row(r, true);
+                    self.add_row(r);
                 }
             }
         }
@@ -184,20 +183,40 @@ impl<'a> FlatMeans<'a> {
         &self.row
     }
 
-    /// Adds row `r` to the column sums (`add`) or takes it out.
-    fn add_row(&mut self, r: usize, add: bool) {
+    /// The pixels of row `r` in the summed columns.
+    fn line(&self, r: usize) -> &'a [u8] {
         let (x0, x1) = (self.summed.start, self.summed.end);
-        let line = &self.pixels[(r * self.width + x0) * 3..(r * self.width + x1) * 3];
-        for (column, px) in self.columns[x0..x1].iter_mut().zip(line.chunks_exact(3)) {
+        &self.pixels[(r * self.width + x0) * 3..(r * self.width + x1) * 3]
+    }
+
+    /// Adds row `r` to the column sums.
+    fn add_row(&mut self, r: usize) {
+        let line = self.line(r);
+        let columns = &mut self.columns[self.summed.clone()];
+        for (column, px) in columns.iter_mut().zip(line.chunks_exact(3)) {
             for k in 0..3 {
                 let v = u32::from(px[k]);
-                if add {
-                    column[k] += v;
-                    column[k + 3] += v * v;
-                } else {
-                    column[k] -= v;
-                    column[k + 3] -= v * v;
-                }
+                column[k] += v;
+                column[k + 3] += v * v;
+            }
+        }
+    }
+
+    /// Moves the box down a row: takes row `out` out of the column sums and
+    /// adds row `into`, in one pass over the columns.
+    fn slide(&mut self, out: usize, into: usize) {
+        let (old, new) = (self.line(out), self.line(into));
+        let columns = &mut self.columns[self.summed.clone()];
+        for ((column, o), n) in columns
+            .iter_mut()
+            .zip(old.chunks_exact(3))
+            .zip(new.chunks_exact(3))
+        {
+            for k in 0..3 {
+                let (o, n) = (u32::from(o[k]), u32::from(n[k]));
+                // The sums hold `o` already: adding first never wraps.
+                column[k] = column[k] + n - o;
+                column[k + 3] = column[k + 3] + n * n - o * o;
             }
         }
     }

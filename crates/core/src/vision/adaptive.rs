@@ -31,6 +31,21 @@
 //! is dark and grey in its own colour ([`DARK_VALUE`], [`DARK_SATURATION`])
 //! therefore counts as no colour at all.
 //!
+//! The same division bends a ball's hue on a coloured panel: green paint
+//! divided by a yellow panel reads cyan, red reads magenta, and both fall
+//! out of their windows where clear water leaves their own colours intact.
+//! So a pixel also takes the classes of the marker's own hue windows (the
+//! clear-water prior, at their full saturation) read on its own colour,
+//! where it differs from its background by more than noise
+//! ([`MIN_DIFFERENCE_LEVELS`]) and its own hue lies [`HUE_APART_DEG`] or
+//! more from the background's: the panel's stains and the water's own
+//! gradients share their background's hue and stay out. Through murky water
+//! own colours fall below the windows' saturation and only the relative
+//! colour speaks. In cluttered clear to coastal scenes (`seadock
+//! robustness`) this found the marker in 207 of 210 frames against 200, and
+//! made one marker-absent scene of a yellow panel, green growth and a grey
+//! pole a false detection in four waters.
+//!
 //! Through turbid water a ball's contrast is a few times the sensor noise:
 //! where a pixel's box is flat ([`super::flat`]), the box's mean is
 //! classified instead of the pixel, at thresholds scaled to its lower
@@ -63,6 +78,9 @@ pub const MIN_RELATIVE_SATURATION: f32 = 0.12;
 const DARK_VALUE: f32 = 0.2;
 /// The saturation below which a dark pixel counts as grey.
 const DARK_SATURATION: f32 = 0.15;
+/// How far a pixel's own hue must lie from its background's for the
+/// marker's own hue windows to read it.
+const HUE_APART_DEG: f32 = 25.0;
 /// [`MIN_DIFFERENCE_LEVELS`] in every channel: the test of a single pixel.
 const PIXEL: [f32; 3] = [MIN_DIFFERENCE_LEVELS; 3];
 /// How many standard deviations of a flat box's mean its difference from
@@ -107,6 +125,8 @@ pub struct BackgroundClassifier {
     /// Per hue bin of a [`Relative`] (2° steps), the balls whose hue
     /// window holds it: the windows tested once, not at every pixel.
     hue_bits: [u8; 180],
+    /// The marker's own hue windows, read on a pixel's own colour.
+    absolute: super::HueClassifier,
 }
 
 /// A ball's hue window in corrected-colour terms.
@@ -136,7 +156,11 @@ impl BackgroundClassifier {
                 bits | ((within(hue, w.hue_deg, w.tolerance_deg) as u8) << bit)
             })
         });
-        BackgroundClassifier { windows, hue_bits }
+        BackgroundClassifier {
+            windows,
+            hue_bits,
+            absolute: super::HueClassifier::new(marker),
+        }
     }
 
     /// Classifies a whole image into `out` (which must have its size).
@@ -196,6 +220,7 @@ impl BackgroundClassifier {
         // is flat, its box's; the frame's histograms of both saturations.
         let mut corrected = vec![[Relative::NONE; 2]; ww * wh];
         let mut flat_box = vec![false; ww * wh];
+        let mut own_hue = vec![0u8; ww * wh];
         let mut histograms = [[0u32; 256]; 2];
         let mut row_background = vec![[0.0f32; 3]; w];
         let columns = background.columns(w);
@@ -214,6 +239,22 @@ impl BackgroundClassifier {
             }
             let src = &pixels[(y * w + xs.start) * 3..(y * w + xs.end) * 3];
             let local = (y - ys.start) * ww..(y - ys.start + 1) * ww;
+            // The marker's own windows on the pixel's own colour, where it
+            // stands out from its background in brightness and in hue.
+            for ((o, px), bg) in own_hue[local.clone()]
+                .iter_mut()
+                .zip(src.chunks_exact(3))
+                .zip(bgs)
+            {
+                let classes = self.absolute.classify_rgb(px[0], px[1], px[2]);
+                if classes != 0 {
+                    let c = [px[0], px[1], px[2]].map(f32::from);
+                    let differs = (0..3).any(|k| (c[k] - bg[k]).abs() >= MIN_DIFFERENCE_LEVELS);
+                    if differs && hue_apart(c, *bg) {
+                        *o = classes;
+                    }
+                }
+            }
             let dst = &mut corrected[local.clone()];
             let flats = &mut flat_box[local];
             for (x, ((((d, px), bg), boxed), is_flat)) in dst
@@ -275,17 +316,18 @@ impl BackgroundClassifier {
         // marked as added, for the halo trimming.
         let mut added = vec![false; ww * wh];
         let mut classes = HueClassMap::new(ww as u32, wh as u32);
-        for (((d, c), add), &is_flat) in classes
+        for ((((d, c), add), &is_flat), &absolute) in classes
             .data
             .iter_mut()
             .zip(&corrected)
             .zip(&mut added)
             .zip(&flat_box)
+            .zip(&own_hue)
         {
-            let own = self.bits(c[0], &minima[0]);
+            let own = self.bits(c[0], &minima[0]) | absolute;
             *d = own;
             if is_flat {
-                *d = self.bits(c[1], &minima[1]);
+                *d = self.bits(c[1], &minima[1]) | absolute;
                 *add = *d & !own != 0;
             }
         }
@@ -484,6 +526,22 @@ fn relative_ratio(c: [f32; 3], bg: [f32; 3]) -> Option<Ratio> {
         max,
         delta,
     })
+}
+
+/// Whether a colour's own hue lies apart from its background's (or the
+/// background has none): a ball's paint against a coloured panel, not the
+/// panel's or the water's own gradient.
+#[inline]
+fn hue_apart(c: [f32; 3], bg: [f32; 3]) -> bool {
+    let hue = |c: [f32; 3]| {
+        let max = c[0].max(c[1]).max(c[2]);
+        let delta = max - c[0].min(c[1]).min(c[2]);
+        (delta > DARK_SATURATION * max).then(|| hue_deg(c, max, delta))
+    };
+    match (hue(c), hue(bg)) {
+        (Some(a), Some(b)) => !within(a, b, HUE_APART_DEG),
+        _ => true,
+    }
 }
 
 /// Whether a pixel is dark and grey in its own colour: no hue to read,

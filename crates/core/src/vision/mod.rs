@@ -93,7 +93,8 @@ pub enum ColourModel {
 #[derive(Debug, Clone)]
 enum Classifier {
     Hue(HueClassifier),
-    Background(BackgroundClassifier),
+    // Boxed: its hue table makes it much larger than the other.
+    Background(Box<BackgroundClassifier>),
 }
 
 impl Classifier {
@@ -134,7 +135,7 @@ impl Vision {
             classifier: match colour {
                 ColourModel::HueWindows => Classifier::Hue(HueClassifier::new(marker)),
                 ColourModel::RelativeToBackground => {
-                    Classifier::Background(BackgroundClassifier::new(marker))
+                    Classifier::Background(Box::new(BackgroundClassifier::new(marker)))
                 }
             },
             sizes: [size(Side::Left), size(Side::Right)],

@@ -756,6 +756,38 @@ mod tests {
     }
 
     #[test]
+    fn balls_on_a_yellow_panel_keep_their_own_colours_and_its_stains_stay_out() {
+        // Divided by the yellow panel, green paint reads cyan and red reads
+        // magenta; their own colours are plainly green and red. A stain of
+        // the panel's own hue, darker than it, is no ball's.
+        let marker = MarkerModel::default();
+        let mut image = RgbImage::from_fn(320, 240, |_, _| Rgb([170, 160, 60]));
+        for y in 150..190 {
+            for x in 200..260 {
+                image.put_pixel(x, y, Rgb([140, 115, 35]));
+            }
+        }
+        let disc = |image: &mut RgbImage, (cx, cy): (i64, i64), r: i64, rgb: [u8; 3]| {
+            for y in cy - r..=cy + r {
+                for x in cx - r..=cx + r {
+                    if (x - cx).pow(2) + (y - cy).pow(2) <= r * r {
+                        image.put_pixel(x as u32, y as u32, Rgb(rgb));
+                    }
+                }
+            }
+        };
+        disc(&mut image, (80, 80), 14, [40, 150, 50]);
+        disc(&mut image, (160, 80), 14, [150, 35, 30]);
+        let mut map = HueClassMap::new(320, 240);
+        BackgroundClassifier::new(&marker).classify(&image, &mut map);
+        let (red, green) = (0, 1);
+        assert_eq!(map.get(80, 80) >> green & 1, 1, "the green ball");
+        assert_eq!(map.get(160, 80) >> red & 1, 1, "the red ball");
+        assert_eq!(map.get(230, 170), 0, "the stain");
+        assert_eq!(map.get(20, 200), 0, "the panel");
+    }
+
+    #[test]
     fn a_faint_blurred_ball_in_noise_is_found_and_ends_at_its_edge() {
         // A red disc of radius 20 px only 20 levels redder than grey-green
         // water at its centre, its edge blurred linearly over ±12 px, with a

@@ -6,7 +6,7 @@
 //! whose figures the README quotes.
 
 use nalgebra::{UnitQuaternion, Vector3};
-use rand::SeedableRng;
+use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 use seadock_core::baseline::{BlobConfig, BlobEstimator};
@@ -21,7 +21,8 @@ use seadock_core::refine::{FrameEvidence, PoseUncertainty, RefineMethod, Refinem
 use seadock_core::stats::quantile;
 use seadock_core::vision::StereoFrame;
 use seadock_sim::{
-    PoseSampler, RenderOptions, Renderer, SceneConfig, SceneRandomizer, WaterConfig,
+    Daylight, FrameScene, Lamp, Lighting, PoseSampler, RenderOptions, Renderer, SceneConfig,
+    SceneRandomizer, WaterConfig,
 };
 
 /// One estimate against its truth.
@@ -208,8 +209,10 @@ fn clear_water_to_a_tenth_of_a_millimetre_with_a_calibrated_uncertainty() {
     );
     let (one, two) = coverage("rmga + edges, clear", &rmga);
     let (one, two) = pooled(one, two);
-    assert!((0.5..=0.85).contains(&one), "1σ coverage {one:.2}");
-    assert!((0.8..=1.0).contains(&two), "2σ coverage {two:.2}");
+    // Twelve poses: a pooled share of 68 % carries a standard error of about
+    // 5 points here, and the search's start adds its own spread.
+    assert!((0.55..=0.85).contains(&one), "1σ coverage {one:.2}");
+    assert!((0.85..=1.0).contains(&two), "2σ coverage {two:.2}");
 }
 
 #[test]
@@ -269,10 +272,74 @@ fn full_figures() {
     }
 }
 
-/// The edge refiner alone on `n` seeded plain renders in `water` at depths
-/// `x_mm`, started 5.4 mm and 1.5° from the truth (where a search leaves
-/// it): what it makes of the evidence, apart from what the search finds.
-fn from_near_start(water: &str, n: usize, x_mm: [f64; 2], seed: u64) -> Vec<Outcome> {
+/// The light of a near-start trial.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Light {
+    /// The scene's own: daylight from above and a little from ahead.
+    Plain,
+    /// Per pose, daylight of its own ([`varied_daylight`]).
+    Varied,
+    /// Per pose, a lamp on the vehicle beside the cameras, with the varied
+    /// daylight or alone ([`lamp_light`]).
+    Lamp,
+}
+
+/// Seeded daylight unlike the plain scene's: from any azimuth and from
+/// straight above to the horizon (a camera mounted rolled or pitched sees
+/// it from any side of the image), of varied strength against its diffuse
+/// part.
+fn varied_daylight(rng: &mut Pcg64Mcg) -> Lighting {
+    let (zenith, azimuth) = (
+        rng.random_range(0.0f32..90.0).to_radians(),
+        rng.random_range(0.0f32..360.0).to_radians(),
+    );
+    let strength = rng.random_range(0.5f32..1.5);
+    let ambient = rng.random_range(0.1f32..0.6);
+    Lighting {
+        daylight: Some(Daylight {
+            toward_light: [
+                zenith.sin() * azimuth.cos(),
+                zenith.sin() * azimuth.sin(),
+                -zenith.cos(),
+            ],
+            irradiance: [strength; 3],
+            ambient: [ambient; 3],
+        }),
+        ..Lighting::default()
+    }
+}
+
+/// A seeded lamp on the vehicle within 250 mm of the cameras, aimed at the
+/// marker, beside [`varied_daylight`] or, in half the scenes, alone (night).
+fn lamp_light(rng: &mut Pcg64Mcg, pose: &MarkerPose) -> Lighting {
+    let mut lighting = varied_daylight(rng);
+    let position_mm = [
+        rng.random_range(-50.0f32..50.0),
+        rng.random_range(-250.0f32..250.0),
+        rng.random_range(-150.0f32..150.0),
+    ];
+    let target = pose.translation_mm();
+    lighting.lamps.push(Lamp {
+        position_mm,
+        direction: [
+            target.x as f32 - position_mm[0],
+            target.y as f32 - position_mm[1],
+            target.z as f32 - position_mm[2],
+        ],
+        half_angle_deg: 40.0,
+        intensity: [rng.random_range(0.3f32..1.5); 3],
+    });
+    if rng.random_bool(0.5) {
+        lighting.daylight = None;
+    }
+    lighting
+}
+
+/// The edge refiner alone on `n` seeded renders in `water` at depths
+/// `x_mm` under `light`, started 5.4 mm and 1.5° from the truth (where a
+/// search leaves it): what it makes of the evidence, apart from what the
+/// search finds.
+fn from_near_start(water: &str, n: usize, x_mm: [f64; 2], seed: u64, light: Light) -> Vec<Outcome> {
     let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
     let scene = SceneConfig {
         water: water.parse::<WaterConfig>().unwrap(),
@@ -290,7 +357,19 @@ fn from_near_start(water: &str, n: usize, x_mm: [f64; 2], seed: u64) -> Vec<Outc
             let seed = seed + k as u64;
             let mut rng = Pcg64Mcg::seed_from_u64(seed);
             let truth = sampler.sample(&mut rng, &rig, &marker);
-            let pair = renderer.render(&truth, &RenderOptions::default(), seed);
+            let pair = match light {
+                Light::Plain => renderer.render(&truth, &RenderOptions::default(), seed),
+                Light::Varied | Light::Lamp => {
+                    let mut frame = FrameScene::plain(&scene);
+                    frame.lighting = match light {
+                        Light::Varied => varied_daylight(&mut rng),
+                        _ => lamp_light(&mut rng, &truth),
+                    };
+                    renderer
+                        .render_scene(&truth, &RenderOptions::default(), &frame, seed)
+                        .unwrap()
+                }
+            };
             let start = MarkerPose::from_parts(
                 truth.translation_mm() + Vector3::new(4.0, -3.0, 2.0),
                 UnitQuaternion::from_euler_angles(0.02, -0.01, 0.015) * truth.rotation(),
@@ -329,33 +408,67 @@ fn from_near_start(water: &str, n: usize, x_mm: [f64; 2], seed: u64) -> Vec<Outc
         .collect()
 }
 
+/// Asserts that every axis's share within 1σ and 2σ lies in the bands.
+fn assert_calibrated(name: &str, one: [f64; 6], two: [f64; 6], one_band: [f64; 2], two_least: f64) {
+    for axis in 0..6 {
+        assert!(
+            (one_band[0]..=one_band[1]).contains(&one[axis]),
+            "{name}: axis {axis} within 1σ {:.2}",
+            one[axis]
+        );
+        assert!(
+            two[axis] >= two_least,
+            "{name}: axis {axis} within 2σ {:.2}",
+            two[axis]
+        );
+    }
+}
+
 #[test]
 fn the_uncertainty_covers_every_axis_in_clear_and_coastal_water() {
     // Light from above shifts every outline's centre alike by a few
     // hundredths of a pixel, which the residuals cannot show: without the
     // model-error term a quarter of the true vertical positions lay within
-    // 1σ and 40 % within 2σ.
+    // 1σ and 40 % within 2σ; with one the same along u and v, y lay 98 %
+    // within 1σ. On 200 poses each this build holds 61–81 % within 1σ and
+    // 94–99 % within 2σ on every axis; 40 poses carry a standard error of
+    // 7 points on a share of 68 %, hence the bands.
     for (water, seed) in [("clear", 1000), ("3C", 2000)] {
-        let outcomes = from_near_start(water, 40, [350.0, 800.0], seed);
+        let outcomes = from_near_start(water, 40, [350.0, 800.0], seed, Light::Plain);
         let (median, _, refined) = summary(&format!("edges from near, {water}"), &outcomes);
         assert_eq!(refined, 40, "{water}");
         assert!(median <= 0.15, "{water}: median {median:.3} mm");
         let (one, two) = coverage(&format!("edges from near, {water}"), &outcomes);
-        for axis in 0..6 {
-            assert!(
-                one[axis] >= 0.5,
-                "{water}: axis {axis} within 1σ {:.2}",
-                one[axis]
-            );
-            assert!(
-                two[axis] >= 0.8,
-                "{water}: axis {axis} within 2σ {:.2}",
-                two[axis]
-            );
-        }
+        assert_calibrated(water, one, two, [0.55, 0.85], 0.88);
         let (one, two) = pooled(one, two);
         assert!(
-            one <= 0.9 && two <= 1.0,
+            (0.6..=0.8).contains(&one) && two <= 0.99,
+            "{water}: pooled {one:.2}, {two:.2}"
+        );
+    }
+}
+
+#[test]
+fn the_uncertainty_covers_every_axis_whichever_way_the_daylight_falls() {
+    // Daylight from any azimuth, 0–90° off the vertical: the shading's
+    // direction in the image is measured per outline, not assumed to be
+    // down (with a shift along u and v alike, 82 % of the true x lay within
+    // 2σ on 130 such clear renders, and only 56 % of z within 1σ in 3C).
+    for (water, seed) in [("clear", 7000), ("3C", 8000)] {
+        let outcomes = from_near_start(water, 40, [350.0, 800.0], seed, Light::Varied);
+        let (_, _, refined) = summary(
+            &format!("edges from near, {water}, varied daylight"),
+            &outcomes,
+        );
+        assert!(refined >= 38, "{water}: {refined} refined");
+        let (one, two) = coverage(
+            &format!("edges from near, {water}, varied daylight"),
+            &outcomes,
+        );
+        assert_calibrated(water, one, two, [0.5, 0.88], 0.8);
+        let (one, two) = pooled(one, two);
+        assert!(
+            (0.58..=0.82).contains(&one) && two >= 0.88,
             "{water}: pooled {one:.2}, {two:.2}"
         );
     }
@@ -366,7 +479,7 @@ fn the_uncertainty_at_10_ftu_is_as_wide_as_its_error() {
     // Forward scatter blurs every edge over ten pixels and shading moves
     // the blurred ones by pixels: the σ must say so (without the blurred
     // outlines' larger model error, 3–31 % lay within 1σ).
-    let outcomes = from_near_start("10ftu", 24, [350.0, 600.0], 3000);
+    let outcomes = from_near_start("10ftu", 24, [350.0, 600.0], 3000, Light::Plain);
     let (_, _, refined) = summary("edges from near, 10ftu", &outcomes);
     assert!(refined >= 20, "{refined} refined");
     let (one, two) = coverage("edges from near, 10ftu", &outcomes);
@@ -377,9 +490,9 @@ fn the_uncertainty_at_10_ftu_is_as_wide_as_its_error() {
     assert!(one >= 0.5, "pooled within 1σ {one:.2}");
 }
 
-/// The refiner alone from a near start in all three waters, 80 poses each
-/// (`-- --ignored --nocapture`): its accuracy and coverage apart from the
-/// search.
+/// The refiner alone from a near start in all three waters under the plain
+/// light, varied daylight and a lamp, 80 poses each (`-- --ignored
+/// --nocapture`): its accuracy and coverage apart from the search.
 #[test]
 #[ignore]
 fn full_figures_from_a_near_start() {
@@ -388,8 +501,11 @@ fn full_figures_from_a_near_start() {
         ("3C", [350.0, 800.0]),
         ("10ftu", [350.0, 600.0]),
     ] {
-        let outcomes = from_near_start(water, 80, x_mm, 5000);
-        summary(&format!("edges from near, {water}"), &outcomes);
-        coverage(&format!("edges from near, {water}"), &outcomes);
+        for light in [Light::Plain, Light::Varied, Light::Lamp] {
+            let outcomes = from_near_start(water, 80, x_mm, 5000, light);
+            let name = format!("edges from near, {water}, {light:?}");
+            summary(&name, &outcomes);
+            coverage(&name, &outcomes);
+        }
     }
 }

@@ -38,8 +38,11 @@
 //! covariance is `s² (Jᵀ W J)⁻¹` of the last round, widened by the
 //! correlation of neighbouring normals (their profiles overlap, so they are
 //! not independent measurements), plus what the edge model leaves out: a
-//! shift of the outlines' centres by a share of their edges' spread (light
-//! from above moves all outlines alike, which no residual shows).
+//! shift of the outlines' centres by a share of their edges' spread along
+//! the light's direction, which each outline's brightness shows (one light
+//! moves all outlines alike, which no residual shows), and by a share of
+//! the shift their profiles' asymmetry implies
+//! ([`EdgeRefiner::model_error`]).
 
 use image::RgbImage;
 use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
@@ -76,7 +79,13 @@ pub struct EdgeConfig {
     pub min_outlier_px: f64,
     /// Length along the outline over which neighbouring edge measurements
     /// are correlated, pixels: normals closer than this count as one in the
-    /// covariance.
+    /// covariance. The default, 3.2 px (a sharp edge's window either side,
+    /// [`EDGE_WINDOW_PX`], less its spread): the residuals' own covariance,
+    /// clustered over eighths of each outline (a sandwich estimate), was
+    /// 0.77–0.78 of `s² (JᵀWJ)⁻¹` inflated at 5 px on x and y on 200 seeded
+    /// clear-water renders and about 0.5 on 200 in Jerlov 3C; 3.2 px makes
+    /// it 0.64, between them (at 5 px, x lay 77–82 % within 1σ before any
+    /// model error).
     pub correlation_px: f64,
     /// Whether each ball's outline in each camera may be larger or smaller
     /// than the sphere's (a blur, a halo, another camera's tone curve move
@@ -99,7 +108,7 @@ impl Default for EdgeConfig {
             huber_px: 0.5,
             outlier_sigmas: 3.0,
             min_outlier_px: 1.0,
-            correlation_px: 5.0,
+            correlation_px: 3.2,
             free_outline_size: true,
         }
     }
@@ -122,27 +131,45 @@ enum Reach {
     Blurred,
 }
 
-/// The share of an outline's edge spread by which all outlines' centres
-/// are uncertain together beyond the residuals (see
-/// [`EdgeRefiner::model_error`]). Measured, not derived: on 40 seeded
-/// renders each in clear and Jerlov 3C water the outlines' common shift
-/// was 0.02–0.03 px on edges of 0.55 px spread (light from above), and
-/// with this share 55–70 % of the true vertical positions lie within 1σ
-/// and 98–100 % within 2σ (without it, 25 % and 40 %).
-const COMMON_SHARE: f64 = 0.03;
-/// The share by which each outline's centre is uncertain on its own
-/// (different shading and background behind each ball): the rotations,
+/// The share of an outline's edge spread by which all sharp outlines'
+/// centres move together along their light, times the shading's strength
+/// `g` (see [`EdgeRefiner::model_error`]). Measured, not derived: with
+/// daylight from above (`g` ≈ 0.75 in clear water, 0.27 in Jerlov 3C,
+/// where the water's veiling light lifts the mean) the outlines' profiles
+/// imply a common vertical shift of 0.02–0.04 px on edges of 0.55 px
+/// spread. With these shares and [`EdgeConfig::default`]'s correlation
+/// length, from a near start (200 seeded renders each) 1σ/2σ held 77, 75,
+/// 65, 79, 70, 81 % / 95, 97, 99, 98, 96, 97 % (x, y, z, roll, pitch, yaw)
+/// in clear water, 76, 61, 72, 68, 67, 72 % / 98, 95, 96, 92, 93, 96 % in
+/// 3C, and under daylight from any azimuth 0–90° off the vertical 65–78 %
+/// / 88–98 % (clear) and 54–74 % / 83–95 % (3C).
+const SHADING_COMMON_SHARE: f64 = 0.05;
+/// The share by which each sharp outline's centre moves on its own along
+/// its light (each ball's own shading and background): the rotations,
 /// which come from the outlines' differences, were under-covered without
 /// it.
-const OWN_SHARE: f64 = 0.015;
-/// How many times larger both shares are on an outline whose edges were
-/// looked for blurred: the half-way crossing there is read against the
-/// profile's far ends, and shading inside the ball moves it by up to a
-/// quarter of the spread (1–3 px on edges of 8–9 px spread at 10 FTU). With
-/// it, 53–63 % of the true positions and rotations lie within 1σ and 88–100 %
-/// within 2σ from a near start on 40 seeded 10 FTU renders (without it,
-/// 3–31 % and 6–53 %).
-const BLURRED_SHARES: f64 = 10.0;
+const SHADING_OWN_SHARE: f64 = 0.02;
+/// The share of the outlines' measured asymmetry shift (the first harmonic
+/// of their profiles' two readings' disagreement) by which all move
+/// together. Measured: under side light and lamps that shift's pose
+/// response correlates with the pose's true error (r = 0.2–0.6 on five of
+/// the six axes over 400 seeded renders in clear and 3C water); half of it
+/// covers what the shading term misses there without widening the plain
+/// scenes' σ beyond their errors.
+const ASYMMETRY_SHARE: f64 = 0.5;
+/// The share of a blurred outline's edge spread by which all blurred
+/// outlines' centres are uncertain together along u and v, and …
+///
+/// … [`BLURRED_OWN_SHARE`] each on its own: the half-way crossing there is
+/// read against the profile's far ends, and shading inside the ball moves
+/// it by up to a quarter of the spread (1–3 px on edges of 8–9 px spread at
+/// 10 FTU, where the outlines are too blurred for the brightness inside to
+/// show the light's direction). With them, 53–63 % of the true positions
+/// and rotations lie within 1σ and 88–100 % within 2σ from a near start on
+/// 40 seeded 10 FTU renders (without them, 3–31 % and 6–53 %).
+const BLURRED_COMMON_SHARE: f64 = 0.3;
+/// See [`BLURRED_COMMON_SHARE`].
+const BLURRED_OWN_SHARE: f64 = 0.15;
 /// The least edge spread the model error assumes, pixels: a pixel's own
 /// width (a uniform pixel's standard deviation is 1/√12).
 const MIN_SPREAD_PX: f64 = 0.29;
@@ -193,6 +220,11 @@ struct Edge {
     width_px: f64,
     /// How it was looked for.
     reach: Reach,
+    /// The brightness just inside the edge (the profile's inner quarter,
+    /// linear light summed over the channels, 0–765).
+    inside_level: f32,
+    /// How far the profile's two readings disagree, pixels ([`Found`]).
+    asymmetry_px: f64,
 }
 
 /// The refiner on sub-pixel silhouette edges (see the module documentation).
@@ -416,7 +448,13 @@ impl EdgeRefiner {
                 }
                 self.profile.push(sum.map(|v| v / lines.len() as f32));
             }
-            let Some((s, width_px, inside, outside)) = edge_in_profile(
+            let Some(Found {
+                at_px: s,
+                width_px,
+                asymmetry_px,
+                inside,
+                outside,
+            }) = edge_in_profile(
                 &self.profile,
                 &mut self.scratch,
                 step,
@@ -424,7 +462,8 @@ impl EdgeRefiner {
                 min_contrast as f32,
                 window_px,
                 reach,
-            ) else {
+            )
+            else {
                 continue;
             };
             let (x, y) = at(s);
@@ -437,6 +476,8 @@ impl EdgeRefiner {
                 ray,
                 width_px,
                 reach,
+                inside_level: inside.iter().sum(),
+                asymmetry_px,
             });
             insides.push(inside);
             outsides.push(outside);
@@ -648,15 +689,33 @@ impl Refiner for EdgeRefiner {
 
 impl EdgeRefiner {
     /// The covariance of the pose from what the edge model leaves out:
-    /// shading, a lopsided blur or a halo move an outline's found edges by
-    /// a share of their spread, more on one side than the other, which
-    /// shifts the outline's centre without showing in its residuals (a
-    /// shift common to all outlines, as light from above gives, is taken up
-    /// by the pose). Each outline's centre is taken as uncertain along the
-    /// image's u and v by a share of its edges' median spread, in common
-    /// with all outlines ([`COMMON_SHARE`]) and on its own
-    /// ([`OWN_SHARE`]), both [`BLURRED_SHARES`] times larger on a blurred
-    /// outline; the pose moves by `(JᵀWJ)⁻¹ JᵀW` of that shift.
+    /// shading, a shadow or a gradient beside an outline move its found
+    /// edges more on one side than the other, which shifts the outline's
+    /// centre without showing in its residuals (a shift common to all
+    /// outlines, as one light gives, is taken up by the pose). Three terms,
+    /// each the pose's response `(JᵀWJ)⁻¹ JᵀW` to a shift of the outlines'
+    /// centres:
+    ///
+    /// * **Shading, along the light.** A ball's shaded side meets the
+    ///   background with less contrast and its limb darkens, so its edges
+    ///   there are read further in: the centre moves along the light's
+    ///   direction in the image. That direction is measured per outline as
+    ///   the first harmonic of the brightness just inside its edges, whatever
+    ///   way the light falls or the camera is mounted (no "up" is assumed),
+    ///   and the harmonic's amplitude over its mean is the shading's
+    ///   strength `g` in [0, 1] (0 for a ball lit evenly). All outlines move
+    ///   together by [`SHADING_COMMON_SHARE`] `· g` of their edges' median
+    ///   spread along their light, and each on its own by
+    ///   [`SHADING_OWN_SHARE`].
+    /// * **The profiles' asymmetry.** Where a sharp edge's steepest fall and
+    ///   its half-way crossing disagree, the profile is lopsided; the first
+    ///   harmonic of that disagreement round an outline is a centre shift the
+    ///   image itself shows, and all outlines move together by
+    ///   [`ASYMMETRY_SHARE`] of it.
+    /// * **Blurred outlines**, read at a half-way crossing against far ends
+    ///   that shading inside the ball moves by pixels: their centres are
+    ///   uncertain along u and v by [`BLURRED_COMMON_SHARE`] of their spread
+    ///   together and [`BLURRED_OWN_SHARE`] each.
     fn model_error(
         &self,
         pose: &Pose,
@@ -669,10 +728,12 @@ impl EdgeRefiner {
         };
         let centres = self.centres(pose);
         let outlines = 2 * self.balls.len();
-        // Per outline: JᵀW of a unit shift along u and v, and the spreads.
+        // Per outline: JᵀW of a unit shift along u and v, the spreads, and
+        // the harmonics of the brightness inside and of the asymmetry.
         let mut pull = vec![[Vector6::<f64>::zeros(); 2]; outlines];
         let mut spreads: Vec<Vec<f64>> = vec![Vec::new(); outlines];
         let mut blurred = vec![false; outlines];
+        let mut harmonics = vec![Harmonics::default(); outlines];
         let mut k = 0;
         problem.each(pose, &mut |e, j| {
             let edge = &self.edges[k];
@@ -688,31 +749,55 @@ impl EdgeRefiner {
             let u = (Vector3::x() - c * c.x).normalize();
             let v = c.cross(&u);
             let norm = out.norm().max(1e-12);
+            let (cos, sin) = (out.dot(&u) / norm, out.dot(&v) / norm);
             let o = edge.side * self.balls.len() + edge.ball;
             // A shift of the outline by one pixel along u moves this edge's
             // residual by cos φ pixels.
-            pull[o][0] += j * (w * out.dot(&u) / norm);
-            pull[o][1] += j * (w * out.dot(&v) / norm);
+            pull[o][0] += j * (w * cos);
+            pull[o][1] += j * (w * sin);
             spreads[o].push(edge.width_px);
             blurred[o] |= edge.reach == Reach::Blurred;
+            harmonics[o].add(cos, sin, edge.inside_level as f64, edge.asymmetry_px);
         });
         let mut covariance = Matrix6::zeros();
-        let mut common = [Vector6::<f64>::zeros(); 2];
-        for ((pull, spreads), &blurred) in pull.iter().zip(&mut spreads).zip(&blurred) {
+        let mut shading = Vector6::<f64>::zeros();
+        let mut asymmetry = Vector6::<f64>::zeros();
+        let mut blurred_common = [Vector6::<f64>::zeros(); 2];
+        for (((pull, spreads), &blurred), harmonics) in
+            pull.iter().zip(&mut spreads).zip(&blurred).zip(&harmonics)
+        {
             if spreads.is_empty() {
                 continue;
             }
             let mid = spreads.len() / 2;
             let spread = *spreads.select_nth_unstable_by(mid, f64::total_cmp).1;
             let spread = spread.max(MIN_SPREAD_PX);
-            let scale = if blurred { BLURRED_SHARES } else { 1.0 };
-            for (axis, p) in pull.iter().enumerate() {
-                let moved = inverse_hessian * p * spread * scale;
-                covariance += moved * moved.transpose() * OWN_SHARE.powi(2);
-                common[axis] += moved * COMMON_SHARE;
+            let moved = pull.map(|p| inverse_hessian * p * spread);
+            if blurred {
+                for (axis, m) in moved.iter().enumerate() {
+                    covariance += m * m.transpose() * BLURRED_OWN_SHARE.powi(2);
+                    blurred_common[axis] += m * BLURRED_COMMON_SHARE;
+                }
+                continue;
             }
+            let fit = harmonics.fit();
+            match fit.light {
+                Some((du, dv, g)) => {
+                    let along = moved[0] * du + moved[1] * dv;
+                    covariance += along * along.transpose() * SHADING_OWN_SHARE.powi(2);
+                    shading += along * (SHADING_COMMON_SHARE * g);
+                }
+                // No direction to tell: the own share split over u and v.
+                None => {
+                    for m in &moved {
+                        covariance += m * m.transpose() * (0.5 * SHADING_OWN_SHARE.powi(2));
+                    }
+                }
+            }
+            let (su, sv) = fit.shift_px;
+            asymmetry += inverse_hessian * (pull[0] * su + pull[1] * sv) * ASYMMETRY_SHARE;
         }
-        for moved in common {
+        for moved in [shading, asymmetry, blurred_common[0], blurred_common[1]] {
             covariance += moved * moved.transpose();
         }
         covariance
@@ -744,6 +829,65 @@ impl EdgeRefiner {
                 })
             })
             .fold(1.0, f64::max)
+    }
+}
+
+/// The first harmonics round one outline, by least squares over its edges'
+/// directions `(cos φ, sin φ)` in the image's u and v: of the brightness
+/// just inside the edges (`a₀ + a₁ cos φ + b₁ sin φ`) and of the profiles'
+/// asymmetry (whose `cos φ` and `sin φ` terms are the centre shift it
+/// implies; its constant term is a size offset, which the fit leaves free).
+#[derive(Debug, Clone, Copy, Default)]
+struct Harmonics {
+    /// Σ bbᵀ over the edges, `b = (1, cos φ, sin φ)`.
+    normal: Matrix3<f64>,
+    /// Σ b · brightness.
+    brightness: Vector3<f64>,
+    /// Σ b · asymmetry.
+    asymmetry: Vector3<f64>,
+}
+
+/// What [`Harmonics::fit`] finds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct HarmonicFit {
+    /// The direction towards the lit side `(u, v)` and the shading's
+    /// strength in [0, 1]; `None` when the brightness shows no direction
+    /// (an outline seen over too little of its round, a ball lit evenly).
+    light: Option<(f64, f64, f64)>,
+    /// The centre shift the asymmetry implies, pixels along u and v.
+    shift_px: (f64, f64),
+}
+
+impl Harmonics {
+    /// Adds an edge in direction `(cos, sin)`.
+    fn add(&mut self, cos: f64, sin: f64, brightness: f64, asymmetry_px: f64) {
+        let b = Vector3::new(1.0, cos, sin);
+        self.normal += b * b.transpose();
+        self.brightness += b * brightness;
+        self.asymmetry += b * asymmetry_px;
+    }
+
+    /// The harmonics; nothing where the directions do not determine them.
+    fn fit(&self) -> HarmonicFit {
+        let Some(inverse) = self.normal.try_inverse() else {
+            return HarmonicFit {
+                light: None,
+                shift_px: (0.0, 0.0),
+            };
+        };
+        let (b, a) = (inverse * self.brightness, inverse * self.asymmetry);
+        let amplitude = b[1].hypot(b[2]);
+        let light = (b[0] > 0.0 && amplitude > 0.0).then(|| {
+            (
+                b[1] / amplitude,
+                b[2] / amplitude,
+                (amplitude / b[0]).min(1.0),
+            )
+        });
+        HarmonicFit {
+            light,
+            shift_px: (a[1], a[2]),
+        }
     }
 }
 
@@ -794,12 +938,32 @@ fn srgb_to_linear() -> [f32; 256] {
     })
 }
 
+/// An edge found in a profile, in pixels along the normal from the
+/// predicted outline (outward positive).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Found {
+    /// Where the edge is.
+    at_px: f64,
+    /// Its spread (the standard deviation of its blur).
+    width_px: f64,
+    /// For a sharp edge, where the profile's half-way crossing lies less
+    /// `at_px` (the centroid of its steepest fall): 0 for a symmetric
+    /// profile, whatever its blur; a shaded inside, a shadow or a gradient
+    /// beyond the edge pull the two apart. 0 for a blurred edge, which is
+    /// read at its half-way crossing already (its outline's model error is
+    /// its own, [`BLURRED_COMMON_SHARE`]).
+    asymmetry_px: f64,
+    /// The mean colours of the profile's inner and outer quarters.
+    inside: [f32; 3],
+    outside: [f32; 3],
+}
+
 /// The edge in a profile sampled every `step` pixels from `-half` (inside)
 /// to `half` (outside), on the colour projected on the line from the outer
 /// quarter's mean to the inner quarter's (0 outside, 1 inside): by
-/// [`steepest_fall`] or [`half_way`] as `reach` says, within `window_px`;
-/// with the edge's spread (pixels) and the two means. `None` when the ends differ by less than
-/// `min_contrast` levels or no edge is found.
+/// [`steepest_fall`] or [`half_way`] as `reach` says, within `window_px`.
+/// `None` when the ends differ by less than `min_contrast` levels or no
+/// edge is found.
 fn edge_in_profile(
     profile: &[[f32; 3]],
     scratch: &mut ProfileScratch,
@@ -808,7 +972,7 @@ fn edge_in_profile(
     min_contrast: f32,
     window_px: f64,
     reach: Reach,
-) -> Option<(f64, f64, [f32; 3], [f32; 3])> {
+) -> Option<Found> {
     let n = profile.len();
     let quarter = (n / 4).max(1);
     let mean = |s: &[[f32; 3]]| -> [f32; 3] {
@@ -831,11 +995,39 @@ fn edge_in_profile(
     } = scratch;
     levels.clear();
     levels.extend(profile.iter().map(level));
-    let best = match reach {
-        Reach::Sharp => steepest_fall(levels, derived, sorted, step, half, window_px),
-        Reach::Blurred => half_way(levels, derived, step, half, window_px),
+    let (at_px, width_px, other) = match reach {
+        Reach::Sharp => {
+            let (s, width) = steepest_fall(levels, derived, sorted, step, half, window_px)?;
+            (s, width, crossing_nearest(levels, step, half, s))
+        }
+        Reach::Blurred => {
+            let (s, width) = half_way(levels, derived, step, half, window_px)?;
+            (s, width, None)
+        }
     };
-    best.map(|(s, width)| (s, width, inside, outside))
+    Some(Found {
+        at_px,
+        width_px,
+        asymmetry_px: other.map_or(0.0, |o| o - at_px),
+        inside,
+        outside,
+    })
+}
+
+/// Where `levels` (sampled every `step` from `-half`) fall through one half,
+/// the crossing nearest `s`.
+fn crossing_nearest(levels: &[f32], step: f64, half: f64, s: f64) -> Option<f64> {
+    let mut best: Option<f64> = None;
+    for j in 1..levels.len() {
+        let (a, b) = (levels[j - 1] - 0.5, levels[j] - 0.5);
+        if a >= 0.0 && b < 0.0 {
+            let x = -half + ((j - 1) as f64 + (a / (a - b)) as f64) * step;
+            if best.is_none_or(|y| (x - s).abs() < (y - s).abs()) {
+                best = Some(x);
+            }
+        }
+    }
+    best
 }
 
 /// A sharp edge: the centroid of the level's fall over a window around its
@@ -961,7 +1153,13 @@ mod tests {
             })
             .collect();
         let mut scratch = ProfileScratch::default();
-        let (s, width, inside, _) = edge_in_profile(
+        let Found {
+            at_px: s,
+            width_px: width,
+            asymmetry_px,
+            inside,
+            ..
+        } = edge_in_profile(
             &profile,
             &mut scratch,
             step,
@@ -974,6 +1172,8 @@ mod tests {
         assert!((s - 0.3).abs() < 1e-6, "edge at {s}");
         // A 2 px linear ramp: its fall's standard deviation is 2/√12.
         assert!((width - 2.0 / 12f64.sqrt()).abs() < 0.1, "spread {width}");
+        // Symmetric: its half-way crossing is its centroid.
+        assert!(asymmetry_px.abs() < 1e-6, "asymmetry {asymmetry_px}");
         assert_eq!(inside, ball);
         // Flat: no edge.
         let flat = vec![water; 17];

@@ -430,19 +430,20 @@ fn the_uncertainty_covers_every_axis_in_clear_and_coastal_water() {
     // hundredths of a pixel, which the residuals cannot show: without the
     // model-error term a quarter of the true vertical positions lay within
     // 1σ and 40 % within 2σ; with one the same along u and v, y lay 98 %
-    // within 1σ. On 200 poses each this build holds 61–81 % within 1σ and
-    // 94–99 % within 2σ on every axis; 40 poses carry a standard error of
-    // 7 points on a share of 68 %, hence the bands.
+    // within 1σ. Over five seeds of 100 poses each this build held 57–90 %
+    // within 1σ and 88–100 % within 2σ per axis (a share of 68 % of 100
+    // poses carries a standard error of 5 points), 67–76 % and 94–99 %
+    // pooled over the axes; the bands leave a few points to each.
     for (water, seed) in [("clear", 1000), ("3C", 2000)] {
-        let outcomes = from_near_start(water, 40, [350.0, 800.0], seed, Light::Plain);
+        let outcomes = from_near_start(water, 100, [350.0, 800.0], seed, Light::Plain);
         let (median, _, refined) = summary(&format!("edges from near, {water}"), &outcomes);
-        assert_eq!(refined, 40, "{water}");
+        assert_eq!(refined, 100, "{water}");
         assert!(median <= 0.15, "{water}: median {median:.3} mm");
         let (one, two) = coverage(&format!("edges from near, {water}"), &outcomes);
-        assert_calibrated(water, one, two, [0.55, 0.85], 0.88);
+        assert_calibrated(water, one, two, [0.52, 0.92], 0.85);
         let (one, two) = pooled(one, two);
         assert!(
-            (0.6..=0.8).contains(&one) && two <= 0.99,
+            (0.62..=0.8).contains(&one) && (0.92..=0.995).contains(&two),
             "{water}: pooled {one:.2}, {two:.2}"
         );
     }
@@ -454,21 +455,18 @@ fn the_uncertainty_covers_every_axis_whichever_way_the_daylight_falls() {
     // direction in the image is measured per outline, not assumed to be
     // down (with a shift along u and v alike, 82 % of the true x lay within
     // 2σ on 130 such clear renders, and only 56 % of z within 1σ in 3C).
+    // Over four seeds of 100 poses each this build held 53–83 % within 1σ
+    // and 78–100 % within 2σ per axis, 63–74 % and 88–93 % pooled.
     for (water, seed) in [("clear", 7000), ("3C", 8000)] {
-        let outcomes = from_near_start(water, 40, [350.0, 800.0], seed, Light::Varied);
-        let (_, _, refined) = summary(
-            &format!("edges from near, {water}, varied daylight"),
-            &outcomes,
-        );
-        assert!(refined >= 38, "{water}: {refined} refined");
-        let (one, two) = coverage(
-            &format!("edges from near, {water}, varied daylight"),
-            &outcomes,
-        );
-        assert_calibrated(water, one, two, [0.5, 0.88], 0.8);
+        let name = format!("edges from near, {water}, varied daylight");
+        let outcomes = from_near_start(water, 100, [350.0, 800.0], seed, Light::Varied);
+        let (_, _, refined) = summary(&name, &outcomes);
+        assert!(refined >= 98, "{water}: {refined} refined");
+        let (one, two) = coverage(&name, &outcomes);
+        assert_calibrated(water, one, two, [0.5, 0.88], 0.75);
         let (one, two) = pooled(one, two);
         assert!(
-            (0.58..=0.82).contains(&one) && two >= 0.88,
+            (0.6..=0.8).contains(&one) && two >= 0.86,
             "{water}: pooled {one:.2}, {two:.2}"
         );
     }

@@ -1,9 +1,13 @@
 //! Old renderer against new on fixed scenes: run `write DIR` on the old
 //! code, then `compare DIR` on the new; prints, per scene and channel, the
 //! mean absolute difference and the 99th percentile of it in 8-bit levels.
-//! The scenes are rendered without sensor noise (its draws are not the
-//! renderer's physics) so that the table shows what the optics changed;
-//! compare it with the noise σ of 2 levels.
+//! The first scenes are rendered without sensor noise (its draws are not
+//! the renderer's physics) so that the table shows what the optics changed;
+//! compare it with the noise σ of 2 levels. The `noisy_` scenes keep the
+//! sensor's read noise, and the random ones among them its shot noise,
+//! motion blur and JPEG too, on the paper's rig and on the docking loop's
+//! 320×240 one: a change meant to leave the images byte-identical must
+//! give 0 everywhere, noise included.
 //!
 //! `cargo run --release -p seadock-sim --example compare_renders -- write /tmp/old`
 //! `cargo run --release -p seadock-sim --example compare_renders -- compare /tmp/old`
@@ -17,8 +21,12 @@ use seadock_core::geometry::{MarkerPose, rotation_from_rpy_deg};
 use seadock_core::marker::MarkerModel;
 use seadock_sim::{FrameScene, RenderOptions, Renderer, SceneConfig, SceneRandomizer};
 
-/// The scenes: name, scene, frame, pose.
-fn scenes() -> Vec<(String, SceneConfig, FrameScene, MarkerPose)> {
+/// One scene to render: name, water and station, frame, pose, rig, and
+/// the sensor's read noise σ in digital numbers.
+type Case = (String, SceneConfig, FrameScene, MarkerPose, StereoRig, f32);
+
+/// The scenes.
+fn scenes() -> Vec<Case> {
     let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
     let pose = |x: f64| {
         MarkerPose::from_parts(
@@ -34,7 +42,14 @@ fn scenes() -> Vec<(String, SceneConfig, FrameScene, MarkerPose)> {
         };
         for x in [350.0, 600.0, 1000.0] {
             let frame = FrameScene::plain(&scene);
-            out.push((format!("{water}_{x}mm"), scene.clone(), frame, pose(x)));
+            out.push((
+                format!("{water}_{x}mm"),
+                scene.clone(),
+                frame,
+                pose(x),
+                rig.clone(),
+                0.0,
+            ));
         }
     }
     for (seed, water) in [(11, "clear"), (12, "3C"), (13, "10ftu"), (14, "5C")] {
@@ -46,15 +61,69 @@ fn scenes() -> Vec<(String, SceneConfig, FrameScene, MarkerPose)> {
         // Shot noise and JPEG draw on the sensor's stream too: left out.
         randomizer.sensor = false;
         let frame = randomizer.scene(seed, &pose(600.0), &rig, &marker).frame;
-        out.push((format!("random{seed}_{water}"), scene, frame, pose(600.0)));
+        out.push((
+            format!("random{seed}_{water}"),
+            scene,
+            frame,
+            pose(600.0),
+            rig.clone(),
+            0.0,
+        ));
+    }
+    // With the sensor's noise: the docking loop's rig (320×240) and the
+    // paper's, in each kind of water.
+    let noise = RenderOptions::default().noise_sigma_dn;
+    for (rig_name, noisy_rig) in [("dock", StereoRig::paper_scaled(2)), ("paper", rig.clone())] {
+        for water in ["clear", "3C", "10ftu", "30ftu"] {
+            let scene = SceneConfig {
+                water: water.parse().expect("a known water"),
+                ..SceneConfig::default()
+            };
+            for x in [350.0, 1000.0, 2500.0] {
+                let frame = FrameScene::plain(&scene);
+                out.push((
+                    format!("noisy_{rig_name}_{water}_{x}mm"),
+                    scene.clone(),
+                    frame,
+                    pose(x),
+                    noisy_rig.clone(),
+                    noise,
+                ));
+            }
+        }
+        // Random scenes with the sensor's shot noise, motion blur and JPEG.
+        for (seed, water) in [(21, "clear"), (22, "3C"), (23, "10ftu"), (24, "5C"), (25, "9C")] {
+            let scene = SceneConfig {
+                water: water.parse().expect("a known water"),
+                ..SceneConfig::default()
+            };
+            let randomizer = SceneRandomizer::new(scene.clone());
+            let frame = randomizer
+                .scene(seed, &pose(800.0), &noisy_rig, &marker)
+                .frame;
+            out.push((
+                format!("noisy_{rig_name}_random{seed}_{water}"),
+                scene,
+                frame,
+                pose(800.0),
+                noisy_rig.clone(),
+                noise,
+            ));
+        }
     }
     out
 }
 
-fn render(scene: &SceneConfig, frame: &FrameScene, pose: &MarkerPose) -> [RgbImage; 2] {
-    let renderer = Renderer::new(StereoRig::paper(), MarkerModel::default(), scene);
+fn render(
+    scene: &SceneConfig,
+    frame: &FrameScene,
+    pose: &MarkerPose,
+    rig: StereoRig,
+    noise_sigma_dn: f32,
+) -> [RgbImage; 2] {
+    let renderer = Renderer::new(rig, MarkerModel::default(), scene);
     let options = RenderOptions {
-        noise_sigma_dn: 0.0,
+        noise_sigma_dn,
         ..RenderOptions::default()
     };
     let pair = renderer
@@ -100,8 +169,8 @@ fn main() -> ExitCode {
         println!("| scene | side | MAD R | MAD G | MAD B | p99 R | p99 G | p99 B |");
         println!("|---|---|---|---|---|---|---|---|");
     }
-    for (name, scene, frame, pose) in scenes() {
-        let images = render(&scene, &frame, &pose);
+    for (name, scene, frame, pose, rig, noise) in scenes() {
+        let images = render(&scene, &frame, &pose, rig, noise);
         for (side, image) in images.iter().enumerate() {
             let file = path(&dir, &name, side);
             if mode == "write" {

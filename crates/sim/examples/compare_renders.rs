@@ -92,7 +92,13 @@ fn scenes() -> Vec<Case> {
             }
         }
         // Random scenes with the sensor's shot noise, motion blur and JPEG.
-        for (seed, water) in [(21, "clear"), (22, "3C"), (23, "10ftu"), (24, "5C"), (25, "9C")] {
+        for (seed, water) in [
+            (21, "clear"),
+            (22, "3C"),
+            (23, "10ftu"),
+            (24, "5C"),
+            (25, "9C"),
+        ] {
             let scene = SceneConfig {
                 water: water.parse().expect("a known water"),
                 ..SceneConfig::default()

@@ -18,7 +18,10 @@
 //! uniform image uniform and conserves its light; near a depth edge it is the
 //! usual approximation of a scatter.
 
+mod px;
+
 use super::{RadianceImage, fastexp};
+use px::Px;
 
 /// The blur levels: each is three box passes of radius `r` on the image
 /// decimated by `D` (the mean of D×D blocks), read back bilinearly. A level
@@ -72,6 +75,37 @@ const OPEN: Mix = Mix {
     frac: 1.0,
 };
 
+/// One pixel's mixes in the three channels, side by side for the blend.
+#[derive(Debug, Clone, Copy)]
+struct Mixes {
+    /// Each channel's blurred share.
+    share: Px,
+    /// Each channel's weight of its upper level.
+    frac: Px,
+    /// The lower level of every blurred channel, or [`SPLIT`] where they
+    /// differ.
+    lower: u8,
+    /// Each channel's mix.
+    each: [Mix; 3],
+}
+
+/// [`Mixes::lower`] where the channels lie between different levels.
+const SPLIT: u8 = u8::MAX;
+
+impl Mixes {
+    /// The mixes `each` of the `active` channels (the others' are not read).
+    fn of(each: [Mix; 3], active: [bool; 3]) -> Mixes {
+        let lead = active.iter().position(|&a| a).unwrap_or(0);
+        let shared = (0..3).all(|ch| !active[ch] || each[ch].lower == each[lead].lower);
+        Mixes {
+            share: Px::new([each[0].share, each[1].share, each[2].share, 0.0]),
+            frac: Px::new([each[0].frac, each[1].frac, each[2].frac, 0.0]),
+            lower: if shared { each[lead].lower } else { SPLIT },
+            each,
+        }
+    }
+}
+
 /// A pixel's index into its channel's [`MixTable`]: open water.
 const OPEN_INDEX: u32 = u32::MAX;
 /// A pixel's index: farther than the table, its mix computed on its own.
@@ -122,22 +156,25 @@ fn mix_at(b_f: f32, theta_px: f32, sigmas: &[f32; LEVELS.len() + 1], d: f32) -> 
 struct Scratch {
     /// Per pixel: its millimetre in the tables, [`OPEN_INDEX`] or [`FAR_INDEX`].
     index: Vec<u32>,
-    /// The channel being blurred, sharp.
-    source: Vec<f32>,
+    /// The image, sharp, its channels side by side.
+    source: Vec<Px>,
     /// The decimations by 2, 4 and 8 (index 0 unused: the source).
-    decimated: [Vec<f32>; 4],
+    decimated: [Vec<Px>; 4],
     /// Each level's blurred plane (index 0 unused: the source).
-    layers: [Vec<f32>; LEVELS.len() + 1],
+    layers: [Vec<Px>; LEVELS.len() + 1],
     /// Each level's row at the current full-resolution row, blended between
     /// its two decimated rows.
-    lines: [Vec<f32>; LEVELS.len() + 1],
+    lines: [Vec<Px>; LEVELS.len() + 1],
     /// The box passes' intermediate plane and column sums.
-    box_tmp: Vec<f32>,
-    box_sums: Vec<f32>,
+    box_tmp: Vec<Px>,
+    box_sums: Vec<Px>,
     /// The bilinear reads per octave along columns and rows, for `reads_for`.
     reads: [(Vec<Read>, Vec<Read>); 4],
     reads_for: (usize, usize),
     tables: [MixTable; 3],
+    /// The three channels' mixes side by side, this frame's ranges from
+    /// the nearest surface's millimetre.
+    mixes: Vec<Mixes>,
 }
 
 thread_local! {
@@ -210,49 +247,71 @@ fn forward_scatter_with(
         scratch.reads_for = (w, h);
     }
     let mut tables = std::mem::take(&mut scratch.tables);
+    // The levels some pixel of some channel reads: σ grows with range, so
+    // per channel those from the nearest surface's to the farthest's, and
+    // the widest two for open water (a scene at one range reads two or
+    // three of the ten).
+    let mut used = [false; LEVELS.len() + 1];
+    let mut active = [false; 3];
     for (ch, table) in tables.iter_mut().enumerate() {
         if b_f[ch] <= 0.0 {
             continue;
         }
+        active[ch] = true;
         let mix = |d: f32| mix_at(b_f[ch], theta_px, &sigmas, d);
         table.ensure(
             (b_f[ch].to_bits(), theta_px.to_bits()),
             farthest.map_or(0, |f| f + 1),
             &sigmas,
         );
-        // The levels some pixel reads: σ grows with range, so those from
-        // the nearest surface's to the farthest's, and the widest two for
-        // open water (a scene at one range reads two or three of the ten).
         let far_mix = far.map(mix);
         let lowest = farthest.map(|_| table.mixes[nearest]).or(far_mix);
         let highest = far_mix.or(farthest.map(|f| table.mixes[f]));
-        let mut used = [false; LEVELS.len() + 1];
         if let (Some(lo), Some(hi)) = (lowest, highest) {
             for lower in lo.lower as usize..=hi.lower as usize {
                 used[lower] = true;
                 used[lower + 1] = true;
             }
         }
-        if open {
-            used[OPEN.lower as usize] = true;
-            used[OPEN.lower as usize + 1] = true;
-        }
-        used[0] = false;
-        blur_channel(scratch, image, ch, &used, &table.mixes, mix);
     }
+    if open {
+        used[OPEN.lower as usize] = true;
+        used[OPEN.lower as usize + 1] = true;
+    }
+    used[0] = false;
+    let mut mixes = std::mem::take(&mut scratch.mixes);
+    mixes.clear();
+    if let Some(f) = farthest {
+        mixes.extend((nearest..=f).map(|mm| {
+            let each = std::array::from_fn(|ch| match active[ch] {
+                true => tables[ch].mixes[mm],
+                // Never read.
+                false => OPEN,
+            });
+            Mixes::of(each, active)
+        }));
+    }
+    let far_mix = |d: f32| {
+        let each = std::array::from_fn(|ch| mix_at(b_f[ch], theta_px, &sigmas, d));
+        Mixes::of(each, active)
+    };
+    blur_rgb(scratch, image, active, &used, (&mixes, nearest), far_mix);
     scratch.tables = tables;
+    scratch.mixes = mixes;
 }
 
-/// Blurs channel `ch` of `image` in place: makes the `used` levels and
-/// blends each pixel's two by its mix (`mixes` by its index, `far_mix` for
-/// a pixel beyond the table).
-fn blur_channel(
+/// Blurs the `active` channels of `image` in place, all three in one
+/// pass: makes the `used` levels and blends each pixel's two by its mixes
+/// (`mixes.0` by its index from `mixes.1`, `far_mix(range)` for a pixel
+/// beyond the tables). A channel's numbers are those it would get
+/// blurred alone: its lane of each plane sees the same operations.
+fn blur_rgb(
     scratch: &mut Scratch,
     image: &mut RadianceImage,
-    ch: usize,
+    active: [bool; 3],
     used: &[bool; LEVELS.len() + 1],
-    mixes: &[Mix],
-    far_mix: impl Fn(f32) -> Mix,
+    (mixes, nearest): (&[Mixes], usize),
+    far_mix: impl Fn(f32) -> Mixes,
 ) {
     let (w, h) = (image.width as usize, image.height as usize);
     let Scratch {
@@ -267,7 +326,7 @@ fn blur_channel(
         ..
     } = scratch;
     source.clear();
-    source.extend(image.radiance.iter().map(|r| r[ch]));
+    source.extend(image.radiance.iter().map(|&r| Px::rgb(r)));
     // The decimations down to the coarsest level used, each from the finer.
     let deepest = (1..used.len())
         .filter(|&l| used[l])
@@ -301,8 +360,9 @@ fn blur_channel(
         // Levels not made this frame are never weighed, but are read at
         // weight 0: finite.
         line.clear();
-        line.resize(w, 0.0);
+        line.resize(w, Px::default());
     }
+    let columns: [&[Read]; LEVELS.len() + 1] = std::array::from_fn(|l| &reads[OCTAVES[l]].0[..]);
     // Row by row: each level's two rows around the full-resolution row are
     // blended once (a full-resolution level's "two rows" are its row, at
     // weight 0), so that a pixel's read of a level is two loads and a blend
@@ -316,36 +376,56 @@ fn blur_channel(
                 &plane[y0 as usize * lw..][..lw],
                 &plane[y1 as usize * lw..][..lw],
             );
-            for (o, (a, b)) in lines[level].iter_mut().zip(r0.iter().zip(r1)) {
+            for (o, (&a, &b)) in lines[level].iter_mut().zip(r0.iter().zip(r1)) {
                 *o = a + fy * (b - a);
             }
         }
         lines[0].copy_from_slice(&source[y * w..(y + 1) * w]);
-        let lines: [&[f32]; LEVELS.len() + 1] = std::array::from_fn(|l| &lines[l][..]);
-        let columns: [&[Read]; LEVELS.len() + 1] =
-            std::array::from_fn(|l| &reads[OCTAVES[l]].0[..]);
+        let lines: [&[Px]; LEVELS.len() + 1] = std::array::from_fn(|l| &lines[l][..]);
         let row = y * w..(y + 1) * w;
         let (out, index, distance) = (
             &mut image.radiance[row.clone()],
             &index[row.clone()],
             &image.distance_mm[row],
         );
+        let open = Mixes::of([OPEN; 3], active);
         let mix_of = |x: usize| match index[x] {
-            OPEN_INDEX => OPEN,
+            OPEN_INDEX => open,
             FAR_INDEX => far_mix(distance[x]),
-            mm => mixes[mm as usize],
+            mm => mixes[mm as usize - nearest],
         };
-        // In runs of pixels between the same two levels (the range changes
-        // slowly along a row), so that the levels' lines and reads are
-        // chosen once per run, not per pixel.
+        let sharp = lines[0];
+        // A level's value at `x`: the bilinear read along the row.
+        let read = |level: usize, x: usize| {
+            let (x0, x1, fx) = columns[level][x];
+            let (a, b) = (lines[level][x0 as usize], lines[level][x1 as usize]);
+            a + fx * (b - a)
+        };
+        // In runs of pixels whose channels lie between the same two levels
+        // (the range changes slowly along a row, and the channels' widths
+        // differ little), so that the levels' lines and reads are chosen
+        // once per run, not per pixel, and the three channels share them.
         let mut x = 0;
         while x < w {
-            let lower = mix_of(x).lower as usize;
-            let (sharp, lo_line, lo_cols) = (lines[0], lines[lower], columns[lower]);
+            let first = mix_of(x);
+            if first.lower == SPLIT {
+                // Channels between different levels: each its own reads.
+                for ch in (0..3).filter(|&ch| active[ch]) {
+                    let m = first.each[ch];
+                    let lo = read(m.lower as usize, x).lanes()[ch];
+                    let hi = read(m.lower as usize + 1, x).lanes()[ch];
+                    let blurred = (1.0 - m.frac) * lo + m.frac * hi;
+                    out[x][ch] = (1.0 - m.share) * sharp[x].lanes()[ch] + m.share * blurred;
+                }
+                x += 1;
+                continue;
+            }
+            let lower = first.lower as usize;
+            let (lo_line, lo_cols) = (lines[lower], columns[lower]);
             let (hi_line, hi_cols) = (lines[lower + 1], columns[lower + 1]);
             while x < w {
                 let m = mix_of(x);
-                if m.lower as usize != lower {
+                if m.lower != first.lower {
                     break;
                 }
                 let (x0, x1, fx) = lo_cols[x];
@@ -354,8 +434,15 @@ fn blur_channel(
                 let (x0, x1, fx) = hi_cols[x];
                 let (a, b) = (hi_line[x0 as usize], hi_line[x1 as usize]);
                 let hi = a + fx * (b - a);
-                let blurred = (1.0 - m.frac) * lo + m.frac * hi;
-                out[x][ch] = (1.0 - m.share) * sharp[x] + m.share * blurred;
+                let blurred = (Px::splat(1.0) - m.frac) * lo + m.frac * hi;
+                let value = ((Px::splat(1.0) - m.share) * sharp[x] + m.share * blurred).lanes();
+                if active == [true; 3] {
+                    out[x] = [value[0], value[1], value[2]];
+                } else {
+                    for ch in (0..3).filter(|&ch| active[ch]) {
+                        out[x][ch] = value[ch];
+                    }
+                }
                 x += 1;
             }
         }
@@ -382,10 +469,10 @@ fn axis_reads(n: usize, d: usize) -> Vec<Read> {
 
 /// The plane (`w`×`h`) decimated by two: the mean of each 2×2 block (of
 /// the pixels there are, at an odd edge).
-fn halve(plane: &[f32], w: usize, h: usize, out: &mut Vec<f32>) {
+fn halve(plane: &[Px], w: usize, h: usize, out: &mut Vec<Px>) {
     let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
     out.clear();
-    out.resize(hw * hh, 0.0);
+    out.resize(hw * hh, Px::default());
     for y in 0..hh {
         let (a, b) = (2 * y, (2 * y + 1).min(h - 1));
         for x in 0..hw {
@@ -403,20 +490,20 @@ fn halve(plane: &[f32], w: usize, h: usize, out: &mut Vec<f32>) {
 /// The running sums are `f32`: over a few hundred pixels their drift is a
 /// relative 10⁻⁵, far below a digital number.
 fn box3(
-    plane: &[f32],
+    plane: &[Px],
     w: usize,
     h: usize,
     r: usize,
-    a: &mut Vec<f32>,
-    b: &mut Vec<f32>,
-    sums: &mut Vec<f32>,
+    a: &mut Vec<Px>,
+    b: &mut Vec<Px>,
+    sums: &mut Vec<Px>,
 ) {
     a.clear();
     a.extend_from_slice(&plane[..w * h]);
     b.clear();
-    b.resize(w * h, 0.0);
+    b.resize(w * h, Px::default());
     sums.clear();
-    sums.resize(w, 0.0);
+    sums.resize(w, Px::default());
     let norm = 1.0 / (2 * r + 1) as f32;
     let row = |y: isize| y.clamp(0, h as isize - 1) as usize * w;
     let ri = r as isize;
@@ -437,19 +524,19 @@ fn box3(
         {
             box_lines([input], [out], r);
         }
-        sums.iter_mut().for_each(|s| *s = 0.0);
+        sums.iter_mut().for_each(|s| *s = Px::default());
         for y in -ri..=ri {
             let start = row(y);
             for (s, v) in sums.iter_mut().zip(&b[start..start + w]) {
-                *s += *v;
+                *s = *s + *v;
             }
         }
         for y in 0..h as isize {
             let (add, sub) = (&b[row(y + ri + 1)..][..w], &b[row(y - ri)..][..w]);
             let out = &mut a[y as usize * w..(y as usize + 1) * w];
             for (((o, s), p), m) in out.iter_mut().zip(sums.iter_mut()).zip(add).zip(sub) {
-                *o = *s * norm;
-                *s += *p - *m;
+                *o = norm * *s;
+                *s = *s + (*p - *m);
             }
         }
     }
@@ -459,17 +546,17 @@ fn box3(
 /// each index, by running sums (the window's ends clamped to the line),
 /// into `outs`; the lines are interleaved so that their sums overlap.
 #[allow(clippy::needless_range_loop)] // `x` indexes K inputs and K outputs at once
-fn box_lines<const K: usize>(inputs: [&[f32]; K], outs: [&mut [f32]; K], r: usize) {
+fn box_lines<const K: usize>(inputs: [&[Px]; K], outs: [&mut [Px]; K], r: usize) {
     let n = inputs[0].len();
     let at = |k: usize, i: isize| inputs[k][i.clamp(0, n as isize - 1) as usize];
     let r = r as isize;
-    let mut sums: [f32; K] = std::array::from_fn(|k| (-r..=r).map(|i| at(k, i)).sum());
+    let mut sums: [Px; K] = std::array::from_fn(|k| Px::sum((-r..=r).map(|i| at(k, i))));
     let norm = 1.0 / (2 * r + 1) as f32;
     for x in 0..n {
         let xi = x as isize;
         for k in 0..K {
-            outs[k][x] = sums[k] * norm;
-            sums[k] += at(k, xi + r + 1) - at(k, xi - r);
+            outs[k][x] = norm * sums[k];
+            sums[k] = sums[k] + (at(k, xi + r + 1) - at(k, xi - r));
         }
     }
 }
@@ -566,18 +653,22 @@ mod tests {
     #[test]
     fn three_boxes_blur_like_their_gaussian() {
         let n = 301;
-        let mut spike = vec![0.0f32; n];
-        spike[150] = 1.0;
-        let mut out = vec![0.0; n];
+        let mut spike = vec![Px::default(); n];
+        spike[150] = Px::splat(1.0);
+        let mut out = vec![Px::default(); n];
         let mut line = spike.clone();
         for _ in 0..3 {
             box_lines([&line], [&mut out], 8);
             line.copy_from_slice(&out);
         }
+        assert!(
+            line.iter()
+                .all(|p| p.lanes().iter().all(|&v| v == p.lanes()[0]))
+        );
         let variance: f32 = line
             .iter()
             .enumerate()
-            .map(|(i, v)| v * (i as f32 - 150.0).powi(2))
+            .map(|(i, v)| v.lanes()[0] * (i as f32 - 150.0).powi(2))
             .sum();
         assert!((variance.sqrt() - level_sigma((1, 8))).abs() < 1e-3);
     }

@@ -28,6 +28,49 @@ pub(crate) fn exp(x: f32) -> f32 {
     p * scale
 }
 
+/// [`exp`] of each of three values, in one SSE register's lanes on x86-64
+/// (part of its baseline): the same `f32` operations lane by lane (packed
+/// IEEE 754 arithmetic rounds each lane as the scalar one does; no fused
+/// multiply-add), so exactly `x.map(exp)`, at about a third of the cost.
+/// The water asks for its attenuations per channel in threes.
+#[inline]
+pub(crate) fn exp3(x: [f32; 3]) -> [f32; 3] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE and SSE2 are part of every x86-64 CPU.
+        unsafe {
+            let splat = _mm_set1_ps;
+            let v = _mm_setr_ps(x[0], x[1], x[2], 0.0);
+            // `clamp`: max and min with the bound first keep a NaN.
+            let v = _mm_min_ps(splat(88.0), _mm_max_ps(splat(-87.3), v));
+            let shifter = splat(12_582_912.0);
+            let t = _mm_add_ps(_mm_mul_ps(v, splat(std::f32::consts::LOG2_E)), shifter);
+            let n = _mm_sub_ps(t, shifter);
+            let r = _mm_sub_ps(
+                _mm_sub_ps(v, _mm_mul_ps(n, splat(0.693_145_75))),
+                _mm_mul_ps(n, splat(1.428_606_8e-6)),
+            );
+            // 1 + r (1 + r (½ + r (⅙ + r (1/24 + r (1/120 + r/720))))).
+            let mut p = splat(1.0 / 720.0);
+            for c in [1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0] {
+                p = _mm_add_ps(splat(c), _mm_mul_ps(r, p));
+            }
+            let exponent = _mm_slli_epi32::<23>(_mm_add_epi32(
+                _mm_sub_epi32(_mm_castps_si128(t), _mm_set1_epi32(0x4B40_0000)),
+                _mm_set1_epi32(127),
+            ));
+            let out =
+                std::mem::transmute::<__m128, [f32; 4]>(_mm_mul_ps(p, _mm_castsi128_ps(exponent)));
+            [out[0], out[1], out[2]]
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        x.map(exp)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -45,5 +88,31 @@ mod tests {
         assert!(exp(-100.0) < 1e-37 && exp(f32::NEG_INFINITY) < 1e-37);
         assert_eq!(exp(100.0), exp(88.0));
         assert!(exp(f32::NAN).is_nan());
+    }
+
+    #[test]
+    fn three_at_once_are_each_one_alone_bit_for_bit() {
+        let specials = [
+            0.0,
+            -0.0,
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            -87.3,
+            88.0,
+            -100.0,
+            1e-30,
+        ];
+        let mut values: Vec<f32> = (-900_000..=900_000)
+            .map(|i| i as f32 * 1e-4 + 0.37e-4)
+            .collect();
+        values.extend(specials);
+        for three in values.chunks(3) {
+            let x = [three[0], three[three.len() / 2], three[three.len() - 1]];
+            let (a, b) = (exp3(x), x.map(exp));
+            for c in 0..3 {
+                assert_eq!(a[c].to_bits(), b[c].to_bits(), "{}", x[c]);
+            }
+        }
     }
 }

@@ -218,7 +218,7 @@ impl Medium for ClearWater {
     #[inline]
     fn transmittance(&self, _ray: &Ray, length_mm: f32) -> [f32; 3] {
         let metres = length_mm / 1000.0;
-        self.attenuation_per_m.map(|c| fastexp::exp(-c * metres))
+        fastexp::exp3(self.attenuation_per_m.map(|c| -c * metres))
     }
 
     #[inline]

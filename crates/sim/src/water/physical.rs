@@ -111,7 +111,7 @@ impl PhysicalWater {
     #[inline]
     pub fn unscattered(&self, length_mm: f32) -> [f32; 3] {
         let c = self.attenuation_per_m();
-        std::array::from_fn(|ch| fastexp::exp(-c[ch] * length_mm / 1000.0))
+        fastexp::exp3(std::array::from_fn(|ch| -c[ch] * length_mm / 1000.0))
     }
 
     /// Forward scattering `b_f = b − b_b`, m⁻¹.
@@ -222,16 +222,16 @@ impl Medium for PhysicalWater {
     /// forward-scattered (a lamp's forward-scattered light still lights).
     #[inline]
     fn transmittance(&self, _ray: &Ray, length_mm: f32) -> [f32; 3] {
-        std::array::from_fn(|c| {
+        fastexp::exp3(std::array::from_fn(|c| {
             let beta_d = self.absorption_per_m[c] + self.backscattering_per_m[c];
-            fastexp::exp(-beta_d * length_mm / 1000.0)
-        })
+            -beta_d * length_mm / 1000.0
+        }))
     }
 
     #[inline]
     fn downwelling(&self, depth_mm: f32) -> [f32; 3] {
         let metres = depth_mm.max(0.0) / 1000.0;
-        self.kd_per_m.map(|k| fastexp::exp(-k * metres))
+        fastexp::exp3(self.kd_per_m.map(|k| -k * metres))
     }
 
     fn across_pixels(&self, camera: &Camera, image: &mut RadianceImage) {

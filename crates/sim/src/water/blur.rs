@@ -85,8 +85,8 @@ struct Mixes {
     /// The lower level of every blurred channel, or [`SPLIT`] where they
     /// differ.
     lower: u8,
-    /// Each channel's mix.
-    each: [Mix; 3],
+    /// Each channel's lower level.
+    lowers: [u8; 3],
 }
 
 /// [`Mixes::lower`] where the channels lie between different levels.
@@ -101,7 +101,16 @@ impl Mixes {
             share: Px::new([each[0].share, each[1].share, each[2].share, 0.0]),
             frac: Px::new([each[0].frac, each[1].frac, each[2].frac, 0.0]),
             lower: if shared { each[lead].lower } else { SPLIT },
-            each,
+            lowers: each.map(|m| m.lower),
+        }
+    }
+
+    /// Channel `ch`'s mix.
+    fn channel(&self, ch: usize) -> Mix {
+        Mix {
+            share: self.share.lanes()[ch],
+            lower: self.lowers[ch],
+            frac: self.frac.lanes()[ch],
         }
     }
 }
@@ -326,7 +335,7 @@ fn blur_rgb(
         ..
     } = scratch;
     source.clear();
-    source.extend(image.radiance.iter().map(|&r| Px::rgb(r)));
+    source.extend(Px::rgb_plane(&image.radiance));
     // The decimations down to the coarsest level used, each from the finer.
     let deepest = (1..used.len())
         .filter(|&l| used[l])
@@ -411,7 +420,7 @@ fn blur_rgb(
             if first.lower == SPLIT {
                 // Channels between different levels: each its own reads.
                 for ch in (0..3).filter(|&ch| active[ch]) {
-                    let m = first.each[ch];
+                    let m = first.channel(ch);
                     let lo = read(m.lower as usize, x).lanes()[ch];
                     let hi = read(m.lower as usize + 1, x).lanes()[ch];
                     let blurred = (1.0 - m.frac) * lo + m.frac * hi;
@@ -549,15 +558,32 @@ fn box3(
 fn box_lines<const K: usize>(inputs: [&[Px]; K], outs: [&mut [Px]; K], r: usize) {
     let n = inputs[0].len();
     let at = |k: usize, i: isize| inputs[k][i.clamp(0, n as isize - 1) as usize];
-    let r = r as isize;
-    let mut sums: [Px; K] = std::array::from_fn(|k| Px::sum((-r..=r).map(|i| at(k, i))));
+    let ri = r as isize;
+    let mut sums: [Px; K] = std::array::from_fn(|k| Px::sum((-ri..=ri).map(|i| at(k, i))));
     let norm = 1.0 / (2 * r + 1) as f32;
-    for x in 0..n {
+    // Between `start` and `end` the window's ends, x − r and x + r + 1,
+    // both lie on the line: the same samples without the clamp.
+    let start = r.min(n);
+    let end = n.saturating_sub(r + 1).max(start);
+    let clamped = |x: usize, sums: &mut [Px; K], outs: &mut [&mut [Px]; K]| {
         let xi = x as isize;
         for k in 0..K {
             outs[k][x] = norm * sums[k];
-            sums[k] = sums[k] + (at(k, xi + r + 1) - at(k, xi - r));
+            sums[k] = sums[k] + (at(k, xi + ri + 1) - at(k, xi - ri));
         }
+    };
+    let mut outs = outs;
+    for x in 0..start {
+        clamped(x, &mut sums, &mut outs);
+    }
+    for x in start..end {
+        for k in 0..K {
+            outs[k][x] = norm * sums[k];
+            sums[k] = sums[k] + (inputs[k][x + r + 1] - inputs[k][x - r]);
+        }
+    }
+    for x in end..n {
+        clamped(x, &mut sums, &mut outs);
     }
 }
 

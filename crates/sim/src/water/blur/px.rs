@@ -55,6 +55,30 @@ impl Px {
         Px::new([rgb[0], rgb[1], rgb[2], 0.0])
     }
 
+    /// A plane of pixels' channels as [`Px`], fourth lanes 0: on x86-64
+    /// each pixel by one 16-byte load (its three and the next pixel's
+    /// first) and a mask, the last one by its three.
+    pub(super) fn rgb_plane(plane: &[[f32; 3]]) -> impl Iterator<Item = Px> + '_ {
+        let (body, last) = plane.split_at(plane.len().saturating_sub(1));
+        #[cfg(target_arch = "x86_64")]
+        let body = body.iter().map(|p| {
+            use std::arch::x86_64::{_mm_and_ps, _mm_castsi128_ps, _mm_loadu_ps, _mm_setr_epi32};
+            // SAFETY: SSE is part of every x86-64 CPU; the 16 bytes from
+            // `p` are its three `f32` and the next pixel's first, which
+            // `body` (all but the last pixel) guarantees.
+            unsafe {
+                let four = _mm_loadu_ps(p.as_ptr());
+                Px(_mm_and_ps(
+                    four,
+                    _mm_castsi128_ps(_mm_setr_epi32(-1, -1, -1, 0)),
+                ))
+            }
+        });
+        #[cfg(not(target_arch = "x86_64"))]
+        let body = body.iter().map(|&p| Px::rgb(p));
+        body.chain(last.iter().map(|&p| Px::rgb(p)))
+    }
+
     /// The lanes.
     #[inline(always)]
     pub(super) fn lanes(self) -> [f32; 4] {
@@ -142,5 +166,14 @@ mod tests {
             assert_eq!(sum[c], [a[c], b[c], a[c]].iter().sum::<f32>());
         }
         assert_eq!(Px::rgb([1.0, 2.0, 3.0]).lanes(), [1.0, 2.0, 3.0, 0.0]);
+        let plane = [[1.0, 2.0, 3.0], [4.0, -0.0, f32::NAN], [7.0, 8.0, 9.0]];
+        let lanes: Vec<[f32; 4]> = Px::rgb_plane(&plane).map(Px::lanes).collect();
+        assert_eq!(lanes.len(), 3);
+        for (l, p) in lanes.iter().zip(&plane) {
+            assert_eq!(
+                l.map(f32::to_bits),
+                [p[0], p[1], p[2], 0.0].map(f32::to_bits)
+            );
+        }
     }
 }

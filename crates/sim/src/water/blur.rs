@@ -172,7 +172,7 @@ struct Scratch {
     /// Each level's blurred plane (index 0 unused: the source).
     layers: [Vec<Px>; LEVELS.len() + 1],
     /// Each level's row at the current full-resolution row, blended between
-    /// its two decimated rows.
+    /// its two decimated rows (index 0 unused: the source's row).
     lines: [Vec<Px>; LEVELS.len() + 1],
     /// The box passes' intermediate plane and column sums.
     box_tmp: Vec<Px>,
@@ -389,8 +389,10 @@ fn blur_rgb(
                 *o = a + fy * (b - a);
             }
         }
-        lines[0].copy_from_slice(&source[y * w..(y + 1) * w]);
-        let lines: [&[Px]; LEVELS.len() + 1] = std::array::from_fn(|l| &lines[l][..]);
+        // Level 0 is the sharp row itself.
+        let sharp_row = &source[y * w..(y + 1) * w];
+        let lines: [&[Px]; LEVELS.len() + 1] =
+            std::array::from_fn(|l| if l == 0 { sharp_row } else { &lines[l][..] });
         let row = y * w..(y + 1) * w;
         let (out, index, distance) = (
             &mut image.radiance[row.clone()],

@@ -78,11 +78,20 @@ impl HueClassMap {
 
     /// The largest share of the image that any one class covers, in [0, 1].
     pub fn largest_class_share(&self) -> f64 {
-        // A histogram of the class bytes: one increment per pixel.
-        let mut bytes = [0usize; 256];
-        for &c in self.data() {
-            bytes[c as usize] += 1;
+        // A histogram of the class bytes: one increment per pixel, into four
+        // interleaved histograms, since most pixels share one byte (0) and
+        // each increment would otherwise wait on the one before.
+        let mut four = [[0usize; 256]; 4];
+        let mut chunks = self.data().chunks_exact(4);
+        for c in &mut chunks {
+            for (h, &c) in four.iter_mut().zip(c) {
+                h[c as usize] += 1;
+            }
         }
+        for &c in chunks.remainder() {
+            four[0][c as usize] += 1;
+        }
+        let bytes: [usize; 256] = std::array::from_fn(|c| four.iter().map(|h| h[c]).sum());
         let mut counts = [0usize; 8];
         for (c, &n) in bytes.iter().enumerate() {
             for (bit, count) in counts.iter_mut().enumerate() {
@@ -119,5 +128,23 @@ impl StereoFrame {
             left: self.left.dilated(radius),
             right: self.right.dilated(radius),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_largest_class_share_counts_every_pixel_of_an_odd_sized_map() {
+        // 7 × 3 = 21 pixels, not a multiple of four: the last one counts.
+        let mut data = vec![0u8; 21];
+        data[..9].fill(0b010);
+        data[20] = 0b011;
+        let map = HueClassMap::from_data(7, 3, data).expect("21 pixels");
+        assert_eq!(map.largest_class_share(), 10.0 / 21.0);
+        data = vec![0b100; 21];
+        let map = HueClassMap::from_data(7, 3, data).expect("21 pixels");
+        assert_eq!(map.largest_class_share(), 1.0);
     }
 }

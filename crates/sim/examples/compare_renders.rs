@@ -25,6 +25,14 @@ use seadock_sim::{FrameScene, RenderOptions, Renderer, SceneConfig, SceneRandomi
 /// the sensor's read noise σ in digital numbers.
 type Case = (String, SceneConfig, FrameScene, MarkerPose, StereoRig, f32);
 
+/// The default station in a water named as `seadock render --water` names it.
+fn scene_in(water: &str) -> SceneConfig {
+    SceneConfig {
+        water: water.parse().expect("a known water"),
+        ..SceneConfig::default()
+    }
+}
+
 /// The scenes.
 fn scenes() -> Vec<Case> {
     let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
@@ -34,29 +42,28 @@ fn scenes() -> Vec<Case> {
             rotation_from_rpy_deg(3.0, -5.0, 15.0),
         )
     };
-    let mut out = Vec::new();
-    for water in ["clear", "3C", "9C", "10ftu"] {
-        let scene = SceneConfig {
-            water: water.parse().expect("a known water"),
-            ..SceneConfig::default()
-        };
-        for x in [350.0, 600.0, 1000.0] {
-            let frame = FrameScene::plain(&scene);
-            out.push((
-                format!("{water}_{x}mm"),
-                scene.clone(),
-                frame,
-                pose(x),
-                rig.clone(),
-                0.0,
-            ));
+    // The plain station in each water at each range.
+    let plain = |out: &mut Vec<Case>, prefix: &str, rig: &StereoRig, noise, waters, xs| {
+        for water in waters {
+            let scene = scene_in(water);
+            for &x in xs {
+                let frame = FrameScene::plain(&scene);
+                let name = format!("{prefix}{water}_{x}mm");
+                out.push((name, scene.clone(), frame, pose(x), rig.clone(), noise));
+            }
         }
-    }
+    };
+    let mut out = Vec::new();
+    plain(
+        &mut out,
+        "",
+        &rig,
+        0.0,
+        ["clear", "3C", "9C", "10ftu"],
+        &[350.0, 600.0, 1000.0],
+    );
     for (seed, water) in [(11, "clear"), (12, "3C"), (13, "10ftu"), (14, "5C")] {
-        let scene = SceneConfig {
-            water: water.parse().expect("a known water"),
-            ..SceneConfig::default()
-        };
+        let scene = scene_in(water);
         let mut randomizer = SceneRandomizer::new(scene.clone());
         // Shot noise and JPEG draw on the sensor's stream too: left out.
         randomizer.sensor = false;
@@ -74,23 +81,16 @@ fn scenes() -> Vec<Case> {
     // paper's, in each kind of water.
     let noise = RenderOptions::default().noise_sigma_dn;
     for (rig_name, noisy_rig) in [("dock", StereoRig::paper_scaled(2)), ("paper", rig.clone())] {
-        for water in ["clear", "3C", "10ftu", "30ftu"] {
-            let scene = SceneConfig {
-                water: water.parse().expect("a known water"),
-                ..SceneConfig::default()
-            };
-            for x in [350.0, 1000.0, 2500.0] {
-                let frame = FrameScene::plain(&scene);
-                out.push((
-                    format!("noisy_{rig_name}_{water}_{x}mm"),
-                    scene.clone(),
-                    frame,
-                    pose(x),
-                    noisy_rig.clone(),
-                    noise,
-                ));
-            }
-        }
+        let prefix = format!("noisy_{rig_name}_");
+        let waters = ["clear", "3C", "10ftu", "30ftu"];
+        plain(
+            &mut out,
+            &prefix,
+            &noisy_rig,
+            noise,
+            waters,
+            &[350.0, 1000.0, 2500.0],
+        );
         // Random scenes with the sensor's shot noise, motion blur and JPEG.
         for (seed, water) in [
             (21, "clear"),
@@ -99,10 +99,7 @@ fn scenes() -> Vec<Case> {
             (24, "5C"),
             (25, "9C"),
         ] {
-            let scene = SceneConfig {
-                water: water.parse().expect("a known water"),
-                ..SceneConfig::default()
-            };
+            let scene = scene_in(water);
             let randomizer = SceneRandomizer::new(scene.clone());
             let frame = randomizer
                 .scene(seed, &pose(800.0), &noisy_rig, &marker)

@@ -724,6 +724,17 @@ mod tests {
         }
     }
 
+    /// Paints a disc of radius `r` round `(cx, cy)`.
+    fn disc(image: &mut RgbImage, (cx, cy): (i64, i64), r: i64, rgb: [u8; 3]) {
+        for y in cy - r..=cy + r {
+            for x in cx - r..=cx + r {
+                if (x - cx).pow(2) + (y - cy).pow(2) <= r * r {
+                    image.put_pixel(x as u32, y as u32, Rgb(rgb));
+                }
+            }
+        }
+    }
+
     #[test]
     fn the_dark_hole_in_a_yellow_panel_is_no_blue_ball() {
         // A yellow panel filling most of the image, the black hole in it, a
@@ -736,15 +747,6 @@ mod tests {
                 Rgb([117, 116, 51])
             }
         });
-        let disc = |image: &mut RgbImage, (cx, cy): (i64, i64), r: i64, rgb: [u8; 3]| {
-            for y in cy - r..=cy + r {
-                for x in cx - r..=cx + r {
-                    if (x - cx).pow(2) + (y - cy).pow(2) <= r * r {
-                        image.put_pixel(x as u32, y as u32, Rgb(rgb));
-                    }
-                }
-            }
-        };
         disc(&mut image, (220, 120), 30, [40, 41, 41]);
         disc(&mut image, (120, 60), 12, [25, 29, 121]);
         let mut map = HueClassMap::new(320, 240);
@@ -767,15 +769,6 @@ mod tests {
                 image.put_pixel(x, y, Rgb([140, 115, 35]));
             }
         }
-        let disc = |image: &mut RgbImage, (cx, cy): (i64, i64), r: i64, rgb: [u8; 3]| {
-            for y in cy - r..=cy + r {
-                for x in cx - r..=cx + r {
-                    if (x - cx).pow(2) + (y - cy).pow(2) <= r * r {
-                        image.put_pixel(x as u32, y as u32, Rgb(rgb));
-                    }
-                }
-            }
-        };
         disc(&mut image, (80, 80), 14, [40, 150, 50]);
         disc(&mut image, (160, 80), 14, [150, 35, 30]);
         let mut map = HueClassMap::new(320, 240);

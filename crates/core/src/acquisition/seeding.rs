@@ -216,14 +216,8 @@ impl Seeder {
     /// three balls, best fit to the marker's shape first.
     pub fn hypotheses(&mut self, frame: &StereoFrame, most: usize) -> Vec<MarkerPose> {
         let candidates = self.all_candidates(frame);
-        let mut kept = Vec::new();
-        for pose in self.fits(&candidates) {
-            if kept.len() == most {
-                break;
-            }
-            self.keep_distinct(pose, &mut kept);
-        }
-        kept
+        let fits = self.fits(&candidates);
+        self.distinct(fits, most)
     }
 
     /// Up to `most` distinct marker poses, best by `score` (Eq. (1), for the
@@ -254,14 +248,7 @@ impl Seeder {
             .collect();
         // Stable: equal scores keep the pool's order.
         pool.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let mut kept = Vec::new();
-        for (_, pose) in pool {
-            if kept.len() == most {
-                break;
-            }
-            self.keep_distinct(pose, &mut kept);
-        }
-        kept
+        self.distinct(pool.into_iter().map(|(_, pose)| pose), most)
     }
 
     /// Every ball's candidate centres (nothing for a marker of fewer than
@@ -289,17 +276,28 @@ impl Seeder {
         fits.into_iter().map(|(_, pose)| pose).collect()
     }
 
-    /// Adds `pose` to `kept` unless a kept pose has every ball within
-    /// [`SAME_HYPOTHESIS_MM`] of its.
-    fn keep_distinct(&self, pose: MarkerPose, kept: &mut Vec<MarkerPose>) {
-        let distinct = kept.iter().all(|k| {
-            self.model_points
-                .iter()
-                .any(|m| k.apply(m).distance(&pose.apply(m)) > SAME_HYPOTHESIS_MM)
-        });
-        if distinct {
-            kept.push(pose);
+    /// The first `most` of `poses` that are distinct: a pose is dropped
+    /// when a kept one has every ball within [`SAME_HYPOTHESIS_MM`] of its.
+    fn distinct(
+        &self,
+        poses: impl IntoIterator<Item = MarkerPose>,
+        most: usize,
+    ) -> Vec<MarkerPose> {
+        let mut kept: Vec<MarkerPose> = Vec::new();
+        for pose in poses {
+            if kept.len() == most {
+                break;
+            }
+            let distinct = kept.iter().all(|k| {
+                self.model_points
+                    .iter()
+                    .any(|m| k.apply(m).distance(&pose.apply(m)) > SAME_HYPOTHESIS_MM)
+            });
+            if distinct {
+                kept.push(pose);
+            }
         }
+        kept
     }
 
     /// Poses from two balls' candidates whose distance matches the model's,

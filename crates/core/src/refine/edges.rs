@@ -1018,16 +1018,21 @@ fn edge_in_profile(
 /// the crossing nearest `s`.
 fn crossing_nearest(levels: &[f32], step: f64, half: f64, s: f64) -> Option<f64> {
     let mut best: Option<f64> = None;
-    for j in 1..levels.len() {
-        let (a, b) = (levels[j - 1] - 0.5, levels[j] - 0.5);
-        if a >= 0.0 && b < 0.0 {
-            let x = -half + ((j - 1) as f64 + (a / (a - b)) as f64) * step;
-            if best.is_none_or(|y| (x - s).abs() < (y - s).abs()) {
-                best = Some(x);
-            }
+    for (x, _) in half_crossings(levels, step, half) {
+        if best.is_none_or(|y| (x - s).abs() < (y - s).abs()) {
+            best = Some(x);
         }
     }
     best
+}
+
+/// Every place where `levels` (sampled every `step` from `-half`) fall
+/// through one half, interpolated between samples, with the fall across it.
+fn half_crossings(levels: &[f32], step: f64, half: f64) -> impl Iterator<Item = (f64, f32)> + '_ {
+    levels.windows(2).enumerate().filter_map(move |(i, pair)| {
+        let (a, b) = (pair[0] - 0.5, pair[1] - 0.5);
+        (a >= 0.0 && b < 0.0).then(|| (-half + (i as f64 + (a / (a - b)) as f64) * step, a - b))
+    })
 }
 
 /// A sharp edge: the centroid of the level's fall over a window around its
@@ -1097,15 +1102,11 @@ fn half_way(
         levels[lo..=hi].iter().sum::<f32>() / (hi - lo + 1) as f32
     }));
     let mut best: Option<(f64, f64)> = None;
-    for j in 1..n {
-        let (a, b) = (smooth[j - 1] - 0.5, smooth[j] - 0.5);
-        if a >= 0.0 && b < 0.0 {
-            let s = -half + ((j - 1) as f64 + (a / (a - b)) as f64) * step;
-            if best.is_none_or(|(x, _)| s.abs() < x.abs()) {
-                let slope = (a - b) as f64 / step;
-                let width = 1.0 / (slope * (std::f64::consts::TAU).sqrt());
-                best = Some((s, width.min(half)));
-            }
+    for (s, fall) in half_crossings(smooth, step, half) {
+        if best.is_none_or(|(x, _)| s.abs() < x.abs()) {
+            let slope = fall as f64 / step;
+            let width = 1.0 / (slope * (std::f64::consts::TAU).sqrt());
+            best = Some((s, width.min(half)));
         }
     }
     best

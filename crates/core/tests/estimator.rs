@@ -50,58 +50,67 @@ fn position_error_mm(e: &Estimate, truth: &MarkerPose) -> f64 {
     (e.pose.translation_mm() - truth.translation_mm()).norm()
 }
 
-/// Tracks the marker at `a` for three frames, then shows it at `b`, far
-/// from `a`, for `frames` frames; the frames (1-based) at `b` on which it was
-/// detected within 20 mm.
-fn found_after_a_jump(acquisition: AcquisitionConfig, frames: u64) -> Vec<u64> {
+/// Tracks the marker at `a` for three frames, hides it for two (the marker
+/// is lost), then shows it at `b`, far from `a`, for four frames: the
+/// estimates at `b`, of an estimator with GA seed `seed`.
+fn after_a_loss(acquisition: AcquisitionConfig, seed: u64) -> Vec<Estimate> {
     let (a, b) = (
         pose(450.0, -80.0, 40.0, 10.0),
         pose(700.0, 110.0, -60.0, -15.0),
     );
-    let mut est = estimator(acquisition, 4);
+    let mut est = estimator(acquisition, seed);
     let budget = Budget::Iterations(400);
-    for k in 0..3 {
-        let pair = render(&a, k);
+    let renderer = Renderer::new(
+        StereoRig::paper(),
+        MarkerModel::default(),
+        &SceneConfig::default(),
+    );
+    let hidden = RenderOptions {
+        show_marker: false,
+        ..RenderOptions::default()
+    };
+    for k in 0..5 {
+        let pair = match k {
+            0..3 => render(&a, k),
+            _ => renderer.render(&a, &hidden, k),
+        };
         let e = est.track(&pair.left, &pair.right, budget).unwrap();
-        if k == 2 {
-            assert!(
-                e.detected && position_error_mm(&e, &a) < 10.0,
-                "tracked at A: {e:?}"
-            );
-        }
+        assert_eq!(e.detected, k < 3, "frame {k} at A: {e:?}");
     }
-    (1..=frames)
-        .filter(|&k| {
+    (1..=4)
+        .map(|k| {
             let pair = render(&b, 10 + k);
-            let e = est.track(&pair.left, &pair.right, budget).unwrap();
-            e.detected && position_error_mm(&e, &b) < 20.0
+            est.track(&pair.left, &pair.right, budget).unwrap()
         })
         .collect()
 }
 
 #[test]
-fn a_lost_marker_is_acquired_again_and_not_without_reacquisition() {
+fn a_lost_marker_is_found_again_where_it_reappears() {
     // RM-GA alone (no seeding), so that finding the marker again is the
-    // coarse-to-fine schedule's work.
+    // search's work, not the seeder's: after a loss, re-acquisition sends it
+    // back to the coarsest scale (the schedule's own tests check that step).
+    // One GA seed proves little either way (RM-GA alone sometimes finds the
+    // marker from its old population too, and sometimes not at all in 400
+    // generations), so eight.
     let on = AcquisitionConfig {
         seeding: false,
         ..AcquisitionConfig::default()
     };
-    let found = found_after_a_jump(on.clone(), 4);
-    eprintln!("with re-acquisition, found at B on frames {found:?}");
+    let b = pose(700.0, 110.0, -60.0, -15.0);
+    let kept = (1..=8)
+        .filter(|&seed| {
+            let at_b = after_a_loss(on.clone(), seed);
+            let found: Vec<usize> = (1..=at_b.len())
+                .filter(|&k| at_b[k - 1].detected && position_error_mm(&at_b[k - 1], &b) < 20.0)
+                .collect();
+            eprintln!("GA seed {seed}: found at B on frames {found:?}");
+            found.first() == Some(&1) && found.len() >= 3
+        })
+        .count();
     assert!(
-        found.first().is_some_and(|&k| k <= 2) && found.len() >= 3,
-        "with re-acquisition: found at B on frames {found:?}"
-    );
-    let off = AcquisitionConfig {
-        reacquire: false,
-        ..on
-    };
-    let found = found_after_a_jump(off, 4);
-    eprintln!("without, found at B on frames {found:?}");
-    assert!(
-        found.is_empty(),
-        "without re-acquisition the search stays on Eq. (1), whose basin the jump left: {found:?}"
+        kept >= 6,
+        "found on the first frame at B and kept for {kept} of 8 seeds"
     );
 }
 
@@ -290,17 +299,31 @@ fn coarse_scales_that_flood_are_skipped_so_coarse_to_fine_is_never_worse_than_eq
     };
     // Open water in the blue ball's colour covers most of both images, so
     // every coarse scale floods: the search is Eq. (1)'s alone, gene for gene.
-    assert_eq!(run(c2f.clone()), run(eq1_alone));
+    assert_eq!(run(c2f.clone()), run(eq1_alone.clone()));
     // Without skipping it stays at the coarsest scale, where the blue ball
     // scores nothing and the promotion fitness is out of reach.
     let stuck = run(no_skipping);
     assert_ne!(stuck, run(c2f.clone()));
-    // On a scene without a flood nothing is skipped.
+    // On a scene without a flood nothing is skipped, and coarse-to-fine
+    // finds the marker from more GA seeds than Eq. (1) alone (one seed
+    // proves little: RM-GA alone does not always converge in 300
+    // generations).
     let clear = render(&truth, 6);
-    let e = estimator(c2f, 3)
-        .track(&clear.left, &clear.right, Budget::Iterations(300))
-        .unwrap();
-    assert!(e.detected && position_error_mm(&e, &truth) < 10.0, "{e:?}");
+    let found = |acquisition: &AcquisitionConfig| {
+        (1..=8)
+            .filter(|&seed| {
+                let e = estimator(acquisition.clone(), seed)
+                    .track(&clear.left, &clear.right, Budget::Iterations(300))
+                    .unwrap();
+                e.detected && position_error_mm(&e, &truth) < 10.0
+            })
+            .count()
+    };
+    let (with_scales, alone) = (found(&c2f), found(&eq1_alone));
+    assert!(
+        with_scales >= 3 && with_scales > alone,
+        "within 10 mm from {with_scales} of 8 seeds with coarse-to-fine, {alone} by Eq. (1) alone"
+    );
 }
 
 /// The marker approaching at 15 mm a frame through Jerlov 3C water, then

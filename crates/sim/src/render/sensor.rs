@@ -4,7 +4,6 @@
 
 use image::RgbImage;
 use rand::SeedableRng;
-use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
@@ -13,6 +12,9 @@ use crate::water::RadianceImage;
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+mod normal;
+
+use normal::Normals;
 
 /// The sensor's gamma 1/2.2 in digital numbers, `255 x^(1/2.2)`, by table:
 /// a `powf` per channel was a fifth of the render time.
@@ -237,7 +239,7 @@ fn cpu_has_avx2() -> bool {
 }
 
 /// One row without shot noise: its values' normal draws first (one per
-/// value in pixel and channel order, as the stream has always given them),
+/// value in pixel and channel order),
 /// then every digital number by the table in one pass without a branch per
 /// value (eight at a time with AVX2), then the few doubtful values again by
 /// [`Transfer::quantise`].
@@ -255,7 +257,8 @@ fn read_noise_row(
     let RowScratch { noise, doubtful } = scratch;
     noise.clear();
     if options.noise_sigma_dn > 0.0 {
-        noise.extend((0..n).map(|_| -> f32 { StandardNormal.sample(&mut *rng) }));
+        noise.resize(n, 0.0);
+        Normals::new(rng).fill(noise);
     } else {
         noise.resize(n, 0.0);
     }
@@ -279,14 +282,15 @@ fn shot_noise_row(
     rad: &[[f32; 3]],
     px: &mut [u8],
 ) {
+    let mut normals = Normals::new(rng);
     for (dst, r) in px.chunks_exact_mut(3).zip(rad) {
         for ch in 0..3 {
             let mut linear = (r[ch] * options.exposure).clamp(0.0, 1.0);
             // Poisson in the electron count, by its normal limit.
-            let z: f32 = StandardNormal.sample(rng);
+            let z = normals.next();
             linear = (linear + z * (linear / electrons).sqrt()).clamp(0.0, 1.0);
             let noise: f32 = if options.noise_sigma_dn > 0.0 {
-                StandardNormal.sample(rng)
+                normals.next()
             } else {
                 0.0
             };
@@ -298,6 +302,7 @@ fn shot_noise_row(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand_distr::{Distribution, StandardNormal};
 
     #[test]
     fn the_transfer_table_stays_within_its_margin_of_powf() {

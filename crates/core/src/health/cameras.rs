@@ -122,20 +122,28 @@ impl CameraWatch {
 }
 
 /// A 64-bit fingerprint of every byte of `image` and its size (FxHash's
-/// multiply-rotate over 8-byte words: about a tenth of a millisecond for a
+/// multiply-rotate over 8-byte words, in four interleaved chains so that
+/// the multiplications overlap: a few hundredths of a millisecond for a
 /// 640 × 480 image).
 fn fingerprint(image: &RgbImage) -> u64 {
     const K: u64 = 0x51_7c_c1_b7_27_22_0a_95;
     let mix = |h: u64, w: u64| (h.rotate_left(5) ^ w).wrapping_mul(K);
+    let word = |b: &[u8]| u64::from_le_bytes(b.try_into().expect("8 bytes"));
     let bytes = image.as_raw();
-    let mut h = mix(u64::from(image.width()), u64::from(image.height()));
-    let mut words = bytes.chunks_exact(8);
-    for w in &mut words {
-        h = mix(h, u64::from_le_bytes(w.try_into().expect("8 bytes")));
+    let size = mix(u64::from(image.width()), u64::from(image.height()));
+    let mut chains = [size, size ^ 1, size ^ 2, size ^ 3];
+    let mut blocks = bytes.chunks_exact(32);
+    for block in &mut blocks {
+        for (h, w) in chains.iter_mut().zip(block.chunks_exact(8)) {
+            *h = mix(*h, word(w));
+        }
     }
-    let mut tail = [0u8; 8];
-    tail[..words.remainder().len()].copy_from_slice(words.remainder());
-    mix(h, u64::from_le_bytes(tail))
+    let mut tail = [0u8; 32];
+    tail[..blocks.remainder().len()].copy_from_slice(blocks.remainder());
+    for (h, w) in chains.iter_mut().zip(tail.chunks_exact(8)) {
+        *h = mix(*h, word(w));
+    }
+    chains.into_iter().fold(0, mix)
 }
 
 /// Whether `image` is black or saturated almost everywhere.

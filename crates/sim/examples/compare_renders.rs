@@ -43,8 +43,13 @@ fn scenes() -> Vec<Case> {
         )
     };
     // The plain station in each water at each range.
-    let plain = |out: &mut Vec<Case>, prefix: &str, rig: &StereoRig, noise, waters, xs| {
-        for water in waters {
+    let plain = |out: &mut Vec<Case>,
+                 prefix: &str,
+                 rig: &StereoRig,
+                 noise: f32,
+                 waters: &[&str],
+                 xs: &[f64]| {
+        for &water in waters {
             let scene = scene_in(water);
             for &x in xs {
                 let frame = FrameScene::plain(&scene);
@@ -59,7 +64,7 @@ fn scenes() -> Vec<Case> {
         "",
         &rig,
         0.0,
-        ["clear", "3C", "9C", "10ftu"],
+        &["clear", "3C", "9C", "10ftu"],
         &[350.0, 600.0, 1000.0],
     );
     for (seed, water) in [(11, "clear"), (12, "3C"), (13, "10ftu"), (14, "5C")] {
@@ -82,7 +87,7 @@ fn scenes() -> Vec<Case> {
     let noise = RenderOptions::default().noise_sigma_dn;
     for (rig_name, noisy_rig) in [("dock", StereoRig::paper_scaled(2)), ("paper", rig.clone())] {
         let prefix = format!("noisy_{rig_name}_");
-        let waters = ["clear", "3C", "10ftu", "30ftu"];
+        let waters = &["clear", "3C", "10ftu", "30ftu"];
         plain(
             &mut out,
             &prefix,
@@ -110,6 +115,68 @@ fn scenes() -> Vec<Case> {
                 frame,
                 pose(800.0),
                 noisy_rig.clone(),
+                noise,
+            ));
+        }
+    }
+    // The blur's other paths, on the docking rig: very turbid water, odd
+    // and small image sizes (odd decimations), a marker beyond the blur's
+    // range table (65 m) and one behind the cameras (open water only), a
+    // close panel (one narrow range), and waters whose forward scattering
+    // is 0 in some channels, equal in all, or whose event is wider or
+    // narrower than the presets' (other levels, the sharp one among them).
+    let dock = StereoRig::paper_scaled(2);
+    plain(
+        &mut out,
+        "blur_dock_",
+        &dock,
+        noise,
+        &["15ftu", "20ftu", "9C"],
+        &[200.0, 700.0, 1800.0],
+    );
+    for divisor in [3, 7] {
+        plain(
+            &mut out,
+            &format!("blur_size{divisor}_"),
+            &StereoRig::paper_scaled(divisor),
+            noise,
+            &["10ftu", "30ftu"],
+            &[500.0, 1500.0],
+        );
+    }
+    plain(
+        &mut out,
+        "blur_dock_far_",
+        &dock,
+        noise,
+        &["10ftu", "3C"],
+        &[70_000.0, -2000.0],
+    );
+    let base = seadock_sim::PhysicalWater::turbid(8.0, seadock_sim::JerlovType::C1);
+    let custom = [
+        ("green_sharp", [4.0, 0.5, 6.0], [0.1, 0.5, 0.1], 1.0),
+        ("red_only", [4.0, 0.5, 0.3], [0.1, 0.5, 0.3], 1.0),
+        ("flat", [6.0; 3], [0.12; 3], 1.0),
+        ("wide", [6.0; 3], [0.12; 3], 3.0),
+        ("narrow", [3.0, 4.0, 5.0], [0.1; 3], 0.3),
+    ];
+    for (name, scattering, backscattering, angle) in custom {
+        let scene = SceneConfig {
+            water: seadock_sim::WaterConfig::Physical(seadock_sim::PhysicalWater {
+                scattering_per_m: scattering,
+                backscattering_per_m: backscattering,
+                forward_angle_deg: angle,
+                ..base
+            }),
+            ..SceneConfig::default()
+        };
+        for x in [300.0, 1200.0] {
+            out.push((
+                format!("blur_dock_{name}_{x}mm"),
+                scene.clone(),
+                FrameScene::plain(&scene),
+                pose(x),
+                dock.clone(),
                 noise,
             ));
         }

@@ -75,13 +75,19 @@ const OPEN: Mix = Mix {
     frac: 1.0,
 };
 
-/// One pixel's mixes in the three channels, side by side for the blend.
+/// One pixel's mixes in the three channels, side by side for the blend,
+/// with the complements the blend weighs the other term by (the same `f32`
+/// differences it would take per pixel, taken once).
 #[derive(Debug, Clone, Copy)]
 struct Mixes {
     /// Each channel's blurred share.
     share: Px,
+    /// Each channel's sharp share, `1 − share`.
+    keep: Px,
     /// Each channel's weight of its upper level.
     frac: Px,
+    /// Each channel's weight of its lower level, `1 − frac`.
+    rest: Px,
     /// The lower level of every blurred channel, or [`SPLIT`] where they
     /// differ.
     lower: u8,
@@ -97,28 +103,18 @@ impl Mixes {
     fn of(each: [Mix; 3], active: [bool; 3]) -> Mixes {
         let lead = active.iter().position(|&a| a).unwrap_or(0);
         let shared = (0..3).all(|ch| !active[ch] || each[ch].lower == each[lead].lower);
+        let share = Px::new([each[0].share, each[1].share, each[2].share, 0.0]);
+        let frac = Px::new([each[0].frac, each[1].frac, each[2].frac, 0.0]);
         Mixes {
-            share: Px::new([each[0].share, each[1].share, each[2].share, 0.0]),
-            frac: Px::new([each[0].frac, each[1].frac, each[2].frac, 0.0]),
+            share,
+            keep: Px::splat(1.0) - share,
+            frac,
+            rest: Px::splat(1.0) - frac,
             lower: if shared { each[lead].lower } else { SPLIT },
             lowers: each.map(|m| m.lower),
         }
     }
-
-    /// Channel `ch`'s mix.
-    fn channel(&self, ch: usize) -> Mix {
-        Mix {
-            share: self.share.lanes()[ch],
-            lower: self.lowers[ch],
-            frac: self.frac.lanes()[ch],
-        }
-    }
 }
-
-/// A pixel's index into its channel's [`MixTable`]: open water.
-const OPEN_INDEX: u32 = u32::MAX;
-/// A pixel's index: farther than the table, its mix computed on its own.
-const FAR_INDEX: u32 = u32::MAX - 1;
 
 /// One channel's mixes by range in steps of a millimetre (a step moves σ by
 /// less than a hundredth of a pixel), for one medium and camera, grown to
@@ -163,22 +159,26 @@ fn mix_at(b_f: f32, theta_px: f32, sigmas: &[f32; LEVELS.len() + 1], d: f32) -> 
 /// allocates nothing once the first has sized them.
 #[derive(Default)]
 struct Scratch {
-    /// Per pixel: its millimetre in the tables, [`OPEN_INDEX`] or [`FAR_INDEX`].
-    index: Vec<u32>,
-    /// The image, sharp, its channels side by side.
+    /// The image, sharp, its channels side by side: made only for a
+    /// full-resolution level (the others decimate the image itself).
     source: Vec<Px>,
     /// The decimations by 2, 4 and 8 (index 0 unused: the source).
     decimated: [Vec<Px>; 4],
     /// Each level's blurred plane (index 0 unused: the source).
     layers: [Vec<Px>; LEVELS.len() + 1],
     /// Each level's row at the current full-resolution row, blended between
-    /// its two decimated rows (index 0 unused: the source's row).
+    /// its two decimated rows (index 0: the sharp row, where a pixel reads
+    /// it as its lower level), and its last value once more, so that a
+    /// read's second sample is always the next one.
     lines: [Vec<Px>; LEVELS.len() + 1],
     /// The box passes' intermediate plane and column sums.
     box_tmp: Vec<Px>,
     box_sums: Vec<Px>,
     /// The bilinear reads per octave along columns and rows, for `reads_for`.
-    reads: [(Vec<Read>, Vec<Read>); 4],
+    reads: [(Vec<Column>, Vec<Read>); 4],
+    /// Per pixel of the current row: its slot in the frame's mixes, or
+    /// [`BEYOND`].
+    slots: Vec<u32>,
     reads_for: (usize, usize),
     tables: [MixTable; 3],
     /// The three channels' mixes side by side, this frame's ranges from
@@ -233,26 +233,25 @@ fn forward_scatter_with(
     for (s, &l) in sigmas[1..].iter_mut().zip(&LEVELS) {
         *s = level_sigma(l);
     }
-    // Each pixel's place in the tables, and the ranges the frame holds.
-    let (mut nearest, mut farthest) = (usize::MAX, None::<usize>);
-    let (mut open, mut far) = (false, None::<f32>);
-    scratch.index.clear();
-    scratch.index.extend(image.distance_mm.iter().map(|&d| {
-        if !d.is_finite() {
-            open = true;
-            OPEN_INDEX
-        } else if d < MIX_TABLE_MM as f32 {
-            let mm = (d.max(0.0) + 0.5) as usize;
-            nearest = nearest.min(mm);
-            farthest = Some(farthest.map_or(mm, |f| f.max(mm)));
-            mm as u32
-        } else {
-            far = Some(far.map_or(d, |f: f32| f.max(d)));
-            FAR_INDEX
-        }
-    }));
+    // The ranges the frame holds: each pixel finds its mix by its own
+    // range in the blend.
+    let Ranges {
+        table,
+        open,
+        beyond: far,
+    } = Ranges::of(&image.distance_mm);
+    let (nearest, farthest) = match table {
+        Some((n, f)) => (n, Some(f)),
+        None => (usize::MAX, None),
+    };
     if scratch.reads_for != (w, h) {
-        scratch.reads = std::array::from_fn(|o| (axis_reads(w, 1 << o), axis_reads(h, 1 << o)));
+        scratch.reads = std::array::from_fn(|o| {
+            let columns = axis_reads(w, 1 << o)
+                .into_iter()
+                .map(|(x0, _, fx)| (x0, Px::splat(fx)))
+                .collect();
+            (columns, axis_reads(h, 1 << o))
+        });
         scratch.reads_for = (w, h);
     }
     let mut tables = std::mem::take(&mut scratch.tables);
@@ -287,7 +286,6 @@ fn forward_scatter_with(
         used[OPEN.lower as usize] = true;
         used[OPEN.lower as usize + 1] = true;
     }
-    used[0] = false;
     let mut mixes = std::mem::take(&mut scratch.mixes);
     mixes.clear();
     if let Some(f) = farthest {
@@ -309,10 +307,88 @@ fn forward_scatter_with(
     scratch.mixes = mixes;
 }
 
+/// The ranges of a frame's pixels.
+#[derive(Debug, PartialEq)]
+struct Ranges {
+    /// The nearest and the farthest pixel's millimetre in the tables (a
+    /// pixel's range rounded as [`pixel_mm`] rounds it), if any pixel has
+    /// a range below [`MIX_TABLE_MM`].
+    table: Option<(usize, usize)>,
+    /// Whether some pixel is open water (its range not finite).
+    open: bool,
+    /// The farthest finite range at or beyond [`MIX_TABLE_MM`], mm.
+    beyond: Option<f32>,
+}
+
+/// A pixel's millimetre in the tables, `(d.max(0) + 0.5) as usize` for a
+/// range below [`MIX_TABLE_MM`] (other ranges give some number): the
+/// clamps first, so that the conversion needs no fix-ups and vectorises.
+#[inline(always)]
+fn pixel_mm(d: f32) -> usize {
+    let v = if d > 0.0 { d } else { 0.0 } + 0.5;
+    let v = if v < MIX_TABLE_MM as f32 {
+        v
+    } else {
+        MIX_TABLE_MM as f32
+    };
+    // SAFETY: `v` lies in [0.5, MIX_TABLE_MM] (NaN fails `d > 0`), which
+    // `i32` holds.
+    unsafe { v.to_int_unchecked::<i32>() as usize }
+}
+
+impl Ranges {
+    /// The ranges of `distance` (mm per pixel): branch-free minima and
+    /// maxima in eight lanes, which the compiler vectorises. [`pixel_mm`]
+    /// does not decrease with the range, so the nearest millimetre is the
+    /// nearest range's.
+    fn of(distance: &[f32]) -> Ranges {
+        const LANES: usize = 8;
+        let limit = MIX_TABLE_MM as f32;
+        let mut lo = [f32::INFINITY; LANES];
+        let mut hi = [f32::NEG_INFINITY; LANES];
+        let mut beyond = [f32::NEG_INFINITY; LANES];
+        let mut open = [0u32; LANES];
+        let mut step = |k: usize, d: f32| {
+            // NaN fails every comparison: open water, as `is_finite` says.
+            let finite = d.abs() < f32::INFINITY;
+            let in_table = finite && d < limit;
+            let t = if in_table { d } else { f32::INFINITY };
+            lo[k] = if t < lo[k] { t } else { lo[k] };
+            let t = if in_table { d } else { f32::NEG_INFINITY };
+            hi[k] = if t > hi[k] { t } else { hi[k] };
+            let t = if finite && d >= limit {
+                d
+            } else {
+                f32::NEG_INFINITY
+            };
+            beyond[k] = if t > beyond[k] { t } else { beyond[k] };
+            open[k] |= u32::from(!finite);
+        };
+        let mut chunks = distance.chunks_exact(LANES);
+        for chunk in &mut chunks {
+            for (k, &d) in chunk.iter().enumerate() {
+                step(k, d);
+            }
+        }
+        for (k, &d) in chunks.remainder().iter().enumerate() {
+            step(k, d);
+        }
+        let lo = lo.iter().fold(f32::INFINITY, |m, &v| m.min(v));
+        let hi = hi.iter().fold(f32::NEG_INFINITY, |m, &v| m.max(v));
+        let beyond = beyond.iter().fold(f32::NEG_INFINITY, |m, &v| m.max(v));
+        Ranges {
+            table: (lo <= hi).then(|| (pixel_mm(lo), pixel_mm(hi))),
+            open: open.iter().any(|&o| o != 0),
+            beyond: (beyond >= limit).then_some(beyond),
+        }
+    }
+}
+
 /// Blurs the `active` channels of `image` in place, all three in one
-/// pass: makes the `used` levels and blends each pixel's two by its mixes
-/// (`mixes.0` by its index from `mixes.1`, `far_mix(range)` for a pixel
-/// beyond the tables). A channel's numbers are those it would get
+/// pass: makes the `used` levels (index 0: some pixel reads the sharp
+/// image as its lower level) and blends each pixel's two by its mixes
+/// (`mixes.0` by its millimetre from `mixes.1`, `far_mix(range)` for a
+/// pixel beyond the tables). A channel's numbers are those it would get
 /// blurred alone: its lane of each plane sees the same operations.
 fn blur_rgb(
     scratch: &mut Scratch,
@@ -324,7 +400,6 @@ fn blur_rgb(
 ) {
     let (w, h) = (image.width as usize, image.height as usize);
     let Scratch {
-        index,
         source,
         decimated,
         layers,
@@ -332,24 +407,35 @@ fn blur_rgb(
         box_tmp,
         box_sums,
         reads,
+        slots,
         ..
     } = scratch;
-    source.clear();
-    source.extend(Px::rgb_plane(&image.radiance));
+    let made = |l: usize| l > 0 && used[l];
+    // The sharp image as a plane only for a full-resolution level's box
+    // passes; the first decimation reads the image itself.
+    if (1..used.len()).any(|l| made(l) && octave(l) == 0) {
+        source.clear();
+        source.extend(Px::rgb_plane(&image.radiance));
+    }
     // The decimations down to the coarsest level used, each from the finer.
     let deepest = (1..used.len())
-        .filter(|&l| used[l])
+        .filter(|&l| made(l))
         .map(octave)
         .max()
         .unwrap_or(0);
     let (mut pw, mut ph) = (w, h);
     for o in 1..=deepest {
         let (finer, coarser) = decimated.split_at_mut(o);
-        let finer = if o == 1 { &*source } else { &finer[o - 1] };
-        halve(finer, pw, ph, &mut coarser[0]);
+        match o {
+            1 => halve(|i| Px::rgb_at(&image.radiance, i), pw, ph, &mut coarser[0]),
+            _ => {
+                let finer = &finer[o - 1];
+                halve(|i| finer[i], pw, ph, &mut coarser[0])
+            }
+        }
         (pw, ph) = (pw.div_ceil(2), ph.div_ceil(2));
     }
-    for level in (1..used.len()).filter(|&l| used[l]) {
+    for level in (1..used.len()).filter(|&l| made(l)) {
         let (d, r) = LEVELS[level - 1];
         let plane = match octave(level) {
             0 => &source[..],
@@ -369,15 +455,24 @@ fn blur_rgb(
         // Levels not made this frame are never weighed, but are read at
         // weight 0: finite.
         line.clear();
-        line.resize(w, Px::default());
+        line.resize(w + 1, Px::default());
     }
-    let columns: [&[Read]; LEVELS.len() + 1] = std::array::from_fn(|l| &reads[OCTAVES[l]].0[..]);
+    let columns: [&[Column]; LEVELS.len() + 1] = std::array::from_fn(|l| &reads[OCTAVES[l]].0[..]);
+    // The slots: the frame's mixes by millimetre, then open water's.
+    let open_slot = mixes.len() as u32;
+    let open = Mixes::of([OPEN; 3], active);
+    let mixes_of = |slot: u32| match slot {
+        s if s == open_slot => Some(&open),
+        s => mixes.get(s as usize),
+    };
+    let all = active == [true; 3];
+    slots.resize(w, 0);
     // Row by row: each level's two rows around the full-resolution row are
     // blended once (a full-resolution level's "two rows" are its row, at
     // weight 0), so that a pixel's read of a level is two loads and a blend
     // along the row, the same for every level: no branch per pixel.
     for y in 0..h {
-        for level in (1..used.len()).filter(|&l| used[l]) {
+        for level in (1..used.len()).filter(|&l| made(l)) {
             let plane = &layers[level];
             let lw = w.div_ceil(LEVELS[level - 1].0);
             let (y0, y1, fy) = reads[octave(level)].1[y];
@@ -385,31 +480,38 @@ fn blur_rgb(
                 &plane[y0 as usize * lw..][..lw],
                 &plane[y1 as usize * lw..][..lw],
             );
-            for (o, (&a, &b)) in lines[level].iter_mut().zip(r0.iter().zip(r1)) {
+            let line = &mut lines[level];
+            for (o, (&a, &b)) in line.iter_mut().zip(r0.iter().zip(r1)) {
                 *o = a + fy * (b - a);
             }
+            line[lw] = line[lw - 1];
         }
-        // Level 0 is the sharp row itself.
-        let sharp_row = &source[y * w..(y + 1) * w];
-        let lines: [&[Px]; LEVELS.len() + 1] =
-            std::array::from_fn(|l| if l == 0 { sharp_row } else { &lines[l][..] });
         let row = y * w..(y + 1) * w;
-        let (out, index, distance) = (
-            &mut image.radiance[row.clone()],
-            &index[row.clone()],
-            &image.distance_mm[row],
-        );
-        let open = Mixes::of([OPEN; 3], active);
-        let mix_of = |x: usize| match index[x] {
-            OPEN_INDEX => open,
-            FAR_INDEX => far_mix(distance[x]),
-            mm => mixes[mm as usize - nearest],
-        };
-        let sharp = lines[0];
+        let (out, distance) = (&mut image.radiance[row.clone()], &image.distance_mm[row]);
+        if used[0] {
+            // Level 0 is the sharp row itself, copied: the blend writes
+            // the row in place.
+            let line = &mut lines[0];
+            for (o, &p) in line.iter_mut().zip(out.iter()) {
+                *o = Px::rgb(p);
+            }
+            line[w] = line[w - 1];
+        }
+        let lines: [&[Px]; LEVELS.len() + 1] = std::array::from_fn(|l| &lines[l][..]);
+        // Each pixel's slot, branch-free.
+        for (slot, &d) in slots.iter_mut().zip(distance) {
+            let finite = d.abs() < f32::INFINITY;
+            let mm = (pixel_mm(d) as u32).wrapping_sub(nearest as u32);
+            *slot = match (finite, d < MIX_TABLE_MM as f32) {
+                (true, true) => mm,
+                (true, false) => BEYOND,
+                (false, _) => open_slot,
+            };
+        }
         // A level's value at `x`: the bilinear read along the row.
         let read = |level: usize, x: usize| {
-            let (x0, x1, fx) = columns[level][x];
-            let (a, b) = (lines[level][x0 as usize], lines[level][x1 as usize]);
+            let (x0, fx) = columns[level][x];
+            let (a, b) = (lines[level][x0 as usize], lines[level][x0 as usize + 1]);
             a + fx * (b - a)
         };
         // In runs of pixels whose channels lie between the same two levels
@@ -418,51 +520,125 @@ fn blur_rgb(
         // once per run, not per pixel, and the three channels share them.
         let mut x = 0;
         while x < w {
-            let first = mix_of(x);
-            if first.lower == SPLIT {
-                // Channels between different levels: each its own reads.
+            let far;
+            let first = match mixes_of(slots[x]) {
+                Some(m) => m,
+                None => {
+                    far = far_mix(distance[x]);
+                    &far
+                }
+            };
+            if first.lower == SPLIT || slots[x] == BEYOND {
+                // Channels between different levels, or a pixel beyond
+                // the tables: each channel its own reads.
+                let sharp = out[x];
+                let (share, keep, frac, rest) = (
+                    first.share.lanes(),
+                    first.keep.lanes(),
+                    first.frac.lanes(),
+                    first.rest.lanes(),
+                );
                 for ch in (0..3).filter(|&ch| active[ch]) {
-                    let m = first.channel(ch);
-                    let lo = read(m.lower as usize, x).lanes()[ch];
-                    let hi = read(m.lower as usize + 1, x).lanes()[ch];
-                    let blurred = (1.0 - m.frac) * lo + m.frac * hi;
-                    out[x][ch] = (1.0 - m.share) * sharp[x].lanes()[ch] + m.share * blurred;
+                    let lower = first.lowers[ch] as usize;
+                    let lo = read(lower, x).lanes()[ch];
+                    let hi = read(lower + 1, x).lanes()[ch];
+                    let blurred = rest[ch] * lo + frac[ch] * hi;
+                    out[x][ch] = keep[ch] * sharp[ch] + share[ch] * blurred;
                 }
                 x += 1;
                 continue;
             }
             let lower = first.lower as usize;
-            let (lo_line, lo_cols) = (lines[lower], columns[lower]);
-            let (hi_line, hi_cols) = (lines[lower + 1], columns[lower + 1]);
-            while x < w {
-                let m = mix_of(x);
-                if m.lower != first.lower {
-                    break;
-                }
-                let (x0, x1, fx) = lo_cols[x];
-                let (a, b) = (lo_line[x0 as usize], lo_line[x1 as usize]);
-                let lo = a + fx * (b - a);
-                let (x0, x1, fx) = hi_cols[x];
-                let (a, b) = (hi_line[x0 as usize], hi_line[x1 as usize]);
-                let hi = a + fx * (b - a);
-                let blurred = (Px::splat(1.0) - m.frac) * lo + m.frac * hi;
-                let value = ((Px::splat(1.0) - m.share) * sharp[x] + m.share * blurred).lanes();
-                if active == [true; 3] {
-                    out[x] = [value[0], value[1], value[2]];
-                } else {
-                    for ch in (0..3).filter(|&ch| active[ch]) {
-                        out[x][ch] = value[ch];
-                    }
-                }
-                x += 1;
-            }
+            let run = Run {
+                lo: (lines[lower], columns[lower]),
+                hi: (lines[lower + 1], columns[lower + 1]),
+                lower: first.lower,
+                mixes,
+                open: &open,
+                open_slot,
+            };
+            x += match all {
+                true => run.blend::<true>(&slots[x..], &mut out[x..], x, active),
+                false => run.blend::<false>(&slots[x..], &mut out[x..], x, active),
+            };
         }
+    }
+}
+
+/// A run of pixels of a row that read the same two levels.
+struct Run<'a> {
+    /// The lower level's line and column reads.
+    lo: (&'a [Px], &'a [Column]),
+    /// The upper level's.
+    hi: (&'a [Px], &'a [Column]),
+    /// The lower level's index: the run ends at a pixel whose mixes have
+    /// another ([`SPLIT`] included).
+    lower: u8,
+    /// The frame's mixes by slot, and open water's at `open_slot`.
+    mixes: &'a [Mixes],
+    open: &'a Mixes,
+    open_slot: u32,
+}
+
+impl Run<'_> {
+    /// Blends the pixels `out` (from column `x0` of the row, their `slots`
+    /// in the frame's mixes) up to the run's end: the `active` channels, or
+    /// all three (`ALL`) in one store. Returns the number blended.
+    #[inline(always)]
+    fn blend<const ALL: bool>(
+        &self,
+        slots: &[u32],
+        out: &mut [[f32; 3]],
+        x0: usize,
+        active: [bool; 3],
+    ) -> usize {
+        let (lo_line, lo_cols) = (self.lo.0, &self.lo.1[x0..]);
+        let (hi_line, hi_cols) = (self.hi.0, &self.hi.1[x0..]);
+        let mut done = 0;
+        for (((o, &slot), &(l0, lfx)), &(h0, hfx)) in
+            out.iter_mut().zip(slots).zip(lo_cols).zip(hi_cols)
+        {
+            let m = if slot == self.open_slot {
+                self.open
+            } else {
+                match self.mixes.get(slot as usize) {
+                    Some(m) => m,
+                    None => break,
+                }
+            };
+            if m.lower != self.lower {
+                break;
+            }
+            let (a, b) = (lo_line[l0 as usize], lo_line[l0 as usize + 1]);
+            let lo = a + lfx * (b - a);
+            let (a, b) = (hi_line[h0 as usize], hi_line[h0 as usize + 1]);
+            let hi = a + hfx * (b - a);
+            let blurred = m.rest * lo + m.frac * hi;
+            let value = (m.keep * Px::rgb(*o) + m.share * blurred).lanes();
+            if ALL {
+                *o = [value[0], value[1], value[2]];
+            } else {
+                for ch in (0..3).filter(|&ch| active[ch]) {
+                    o[ch] = value[ch];
+                }
+            }
+            done += 1;
+        }
+        done
     }
 }
 
 /// A bilinear read along one axis: the two decimated samples and the
 /// second's weight.
 type Read = (u32, u32, f32);
+
+/// A bilinear read along a row: the first sample (the second is the next
+/// one of a line, which repeats its last) and the second's weight in every
+/// lane.
+type Column = (u32, Px);
+
+/// A pixel's slot in [`blur_rgb`]'s row: beyond the tables.
+const BEYOND: u32 = u32::MAX;
 
 /// For each of `n` full-resolution positions, the two samples of the axis
 /// decimated by `d` around it and the second's weight: block `j` covers
@@ -478,9 +654,10 @@ fn axis_reads(n: usize, d: usize) -> Vec<Read> {
         .collect()
 }
 
-/// The plane (`w`×`h`) decimated by two: the mean of each 2×2 block (of
-/// the pixels there are, at an odd edge).
-fn halve(plane: &[Px], w: usize, h: usize, out: &mut Vec<Px>) {
+/// The plane (`w`×`h`, pixel `i` given by `plane(i)`) decimated by two:
+/// the mean of each 2×2 block (of the pixels there are, at an odd edge).
+#[inline(always)]
+fn halve(plane: impl Fn(usize) -> Px, w: usize, h: usize, out: &mut Vec<Px>) {
     let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
     out.clear();
     out.resize(hw * hh, Px::default());
@@ -489,7 +666,7 @@ fn halve(plane: &[Px], w: usize, h: usize, out: &mut Vec<Px>) {
         for x in 0..hw {
             let (l, r) = (2 * x, (2 * x + 1).min(w - 1));
             out[y * hw + x] =
-                0.25 * (plane[a * w + l] + plane[a * w + r] + plane[b * w + l] + plane[b * w + r]);
+                0.25 * (plane(a * w + l) + plane(a * w + r) + plane(b * w + l) + plane(b * w + r));
         }
     }
 }

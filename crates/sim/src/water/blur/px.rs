@@ -55,6 +55,28 @@ impl Px {
         Px::new([rgb[0], rgb[1], rgb[2], 0.0])
     }
 
+    /// Pixel `i` of `plane` as [`Px`], the fourth lane 0: on x86-64 by one
+    /// 16-byte load (its three and the next pixel's first) and a mask, but
+    /// for the last pixel.
+    #[inline(always)]
+    pub(super) fn rgb_at(plane: &[[f32; 3]], i: usize) -> Px {
+        #[cfg(target_arch = "x86_64")]
+        if i + 1 < plane.len() {
+            use std::arch::x86_64::{_mm_and_ps, _mm_castsi128_ps, _mm_loadu_ps, _mm_setr_epi32};
+            // SAFETY: SSE is part of every x86-64 CPU; the 16 bytes from
+            // pixel `i` are its three `f32` and pixel `i + 1`'s first, both
+            // in `plane`.
+            return unsafe {
+                let four = _mm_loadu_ps(plane.as_ptr().add(i).cast::<f32>());
+                Px(_mm_and_ps(
+                    four,
+                    _mm_castsi128_ps(_mm_setr_epi32(-1, -1, -1, 0)),
+                ))
+            };
+        }
+        Px::rgb(plane[i])
+    }
+
     /// A plane of pixels' channels as [`Px`], fourth lanes 0: on x86-64
     /// each pixel by one 16-byte load (its three and the next pixel's
     /// first) and a mask, the last one by its three.
@@ -167,6 +189,12 @@ mod tests {
         }
         assert_eq!(Px::rgb([1.0, 2.0, 3.0]).lanes(), [1.0, 2.0, 3.0, 0.0]);
         let plane = [[1.0, 2.0, 3.0], [4.0, -0.0, f32::NAN], [7.0, 8.0, 9.0]];
+        for (i, p) in plane.iter().enumerate() {
+            assert_eq!(
+                Px::rgb_at(&plane, i).lanes().map(f32::to_bits),
+                [p[0], p[1], p[2], 0.0].map(f32::to_bits)
+            );
+        }
         let lanes: Vec<[f32; 4]> = Px::rgb_plane(&plane).map(Px::lanes).collect();
         assert_eq!(lanes.len(), 3);
         for (l, p) in lanes.iter().zip(&plane) {

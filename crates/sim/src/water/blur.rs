@@ -348,31 +348,26 @@ impl Ranges {
         let mut hi = [f32::NEG_INFINITY; LANES];
         let mut beyond = [f32::NEG_INFINITY; LANES];
         let mut open = [0u32; LANES];
-        let mut step = |k: usize, d: f32| {
-            // NaN fails every comparison: open water, as `is_finite` says.
-            let finite = d.abs() < f32::INFINITY;
-            let in_table = finite && d < limit;
-            let t = if in_table { d } else { f32::INFINITY };
-            lo[k] = if t < lo[k] { t } else { lo[k] };
-            let t = if in_table { d } else { f32::NEG_INFINITY };
-            hi[k] = if t > hi[k] { t } else { hi[k] };
-            let t = if finite && d >= limit {
-                d
-            } else {
-                f32::NEG_INFINITY
-            };
-            beyond[k] = if t > beyond[k] { t } else { beyond[k] };
-            open[k] |= u32::from(!finite);
-        };
         let mut chunks = distance.chunks_exact(LANES);
-        for chunk in &mut chunks {
+        let mut step = |chunk: &[f32]| {
             for (k, &d) in chunk.iter().enumerate() {
-                step(k, d);
+                // NaN fails every comparison: open water, as `is_finite`
+                // says.
+                let finite = d.abs() < f32::INFINITY;
+                let in_table = finite && d < limit;
+                let t = if in_table { d } else { f32::INFINITY };
+                lo[k] = if t < lo[k] { t } else { lo[k] };
+                let t = if in_table { d } else { f32::NEG_INFINITY };
+                hi[k] = if t > hi[k] { t } else { hi[k] };
+                let t = if finite && d >= limit { d } else { f32::NEG_INFINITY };
+                beyond[k] = if t > beyond[k] { t } else { beyond[k] };
+                open[k] |= u32::from(!finite);
             }
+        };
+        for chunk in &mut chunks {
+            step(chunk);
         }
-        for (k, &d) in chunks.remainder().iter().enumerate() {
-            step(k, d);
-        }
+        step(chunks.remainder());
         let lo = lo.iter().fold(f32::INFINITY, |m, &v| m.min(v));
         let hi = hi.iter().fold(f32::NEG_INFINITY, |m, &v| m.max(v));
         let beyond = beyond.iter().fold(f32::NEG_INFINITY, |m, &v| m.max(v));
@@ -427,11 +422,8 @@ fn blur_rgb(
     for o in 1..=deepest {
         let (finer, coarser) = decimated.split_at_mut(o);
         match o {
-            1 => halve(|i| Px::rgb_at(&image.radiance, i), pw, ph, &mut coarser[0]),
-            _ => {
-                let finer = &finer[o - 1];
-                halve(|i| finer[i], pw, ph, &mut coarser[0])
-            }
+            1 => halve(&image.radiance, Px::rgb_at, pw, ph, &mut coarser[0]),
+            _ => halve(&finer[o - 1], |row, x| row[x], pw, ph, &mut coarser[0]),
         }
         (pw, ph) = (pw.div_ceil(2), ph.div_ceil(2));
     }
@@ -654,19 +646,23 @@ fn axis_reads(n: usize, d: usize) -> Vec<Read> {
         .collect()
 }
 
-/// The plane (`w`×`h`, pixel `i` given by `plane(i)`) decimated by two:
-/// the mean of each 2×2 block (of the pixels there are, at an odd edge).
+/// The plane (`w`×`h` pixels `P`, read as [`Px`] by `px(row, x)`)
+/// decimated by two: the mean of each 2×2 block (of the pixels there are,
+/// at an odd edge).
 #[inline(always)]
-fn halve(plane: impl Fn(usize) -> Px, w: usize, h: usize, out: &mut Vec<Px>) {
+fn halve<P>(plane: &[P], px: impl Fn(&[P], usize) -> Px, w: usize, h: usize, out: &mut Vec<Px>) {
     let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
     out.clear();
     out.resize(hw * hh, Px::default());
-    for y in 0..hh {
+    for (y, o) in out.chunks_exact_mut(hw).enumerate() {
         let (a, b) = (2 * y, (2 * y + 1).min(h - 1));
-        for x in 0..hw {
-            let (l, r) = (2 * x, (2 * x + 1).min(w - 1));
-            out[y * hw + x] =
-                0.25 * (plane(a * w + l) + plane(a * w + r) + plane(b * w + l) + plane(b * w + r));
+        let (ra, rb) = (&plane[a * w..][..w], &plane[b * w..][..w]);
+        let mean = |l: usize, r: usize| 0.25 * (px(ra, l) + px(ra, r) + px(rb, l) + px(rb, r));
+        for (x, o) in o[..w / 2].iter_mut().enumerate() {
+            *o = mean(2 * x, 2 * x + 1);
+        }
+        if w % 2 == 1 {
+            o[hw - 1] = mean(w - 1, w - 1);
         }
     }
 }

@@ -19,6 +19,8 @@
 //! usual approximation of a scatter.
 
 mod px;
+#[cfg(target_arch = "x86_64")]
+mod wide;
 
 use super::{RadianceImage, fastexp};
 use px::Px;
@@ -359,7 +361,11 @@ impl Ranges {
                 lo[k] = if t < lo[k] { t } else { lo[k] };
                 let t = if in_table { d } else { f32::NEG_INFINITY };
                 hi[k] = if t > hi[k] { t } else { hi[k] };
-                let t = if finite && d >= limit { d } else { f32::NEG_INFINITY };
+                let t = if finite && d >= limit {
+                    d
+                } else {
+                    f32::NEG_INFINITY
+                };
                 beyond[k] = if t > beyond[k] { t } else { beyond[k] };
                 open[k] |= u32::from(!finite);
             }
@@ -458,6 +464,10 @@ fn blur_rgb(
         s => mixes.get(s as usize),
     };
     let all = active == [true; 3];
+    #[cfg(target_arch = "x86_64")]
+    let wide = std::arch::is_x86_feature_detected!("avx");
+    #[cfg(not(target_arch = "x86_64"))]
+    let wide = false;
     slots.resize(w, 0);
     // Row by row: each level's two rows around the full-resolution row are
     // blended once (a full-resolution level's "two rows" are its row, at
@@ -548,6 +558,7 @@ fn blur_rgb(
                 mixes,
                 open: &open,
                 open_slot,
+                wide,
             };
             x += match all {
                 true => run.blend::<true>(&slots[x..], &mut out[x..], x, active),
@@ -570,12 +581,26 @@ struct Run<'a> {
     mixes: &'a [Mixes],
     open: &'a Mixes,
     open_slot: u32,
+    /// Whether the processor has AVX, for [`wide::blend_pairs`].
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    wide: bool,
 }
 
 impl Run<'_> {
+    /// The mixes of the pixel in `slot` if it lies in the run.
+    #[inline(always)]
+    fn member(&self, slot: u32) -> Option<&Mixes> {
+        let m = match slot == self.open_slot {
+            true => self.open,
+            false => self.mixes.get(slot as usize)?,
+        };
+        (m.lower == self.lower).then_some(m)
+    }
+
     /// Blends the pixels `out` (from column `x0` of the row, their `slots`
     /// in the frame's mixes) up to the run's end: the `active` channels, or
-    /// all three (`ALL`) in one store. Returns the number blended.
+    /// all three (`ALL`) in one store, two at a time where the processor
+    /// has AVX. Returns the number blended.
     #[inline(always)]
     fn blend<const ALL: bool>(
         &self,
@@ -586,21 +611,21 @@ impl Run<'_> {
     ) -> usize {
         let (lo_line, lo_cols) = (self.lo.0, &self.lo.1[x0..]);
         let (hi_line, hi_cols) = (self.hi.0, &self.hi.1[x0..]);
+        #[allow(unused_mut)] // written on x86-64 only
         let mut done = 0;
-        for (((o, &slot), &(l0, lfx)), &(h0, hfx)) in
-            out.iter_mut().zip(slots).zip(lo_cols).zip(hi_cols)
+        #[cfg(target_arch = "x86_64")]
+        if ALL && self.wide {
+            // SAFETY: `wide` says the processor has AVX.
+            done = unsafe { wide::blend_pairs(self, slots, out, lo_cols, hi_cols) };
+        }
+        let mut more = 0;
+        for (((o, &slot), &(l0, lfx)), &(h0, hfx)) in out[done..]
+            .iter_mut()
+            .zip(&slots[done..])
+            .zip(&lo_cols[done..])
+            .zip(&hi_cols[done..])
         {
-            let m = if slot == self.open_slot {
-                self.open
-            } else {
-                match self.mixes.get(slot as usize) {
-                    Some(m) => m,
-                    None => break,
-                }
-            };
-            if m.lower != self.lower {
-                break;
-            }
+            let Some(m) = self.member(slot) else { break };
             let (a, b) = (lo_line[l0 as usize], lo_line[l0 as usize + 1]);
             let lo = a + lfx * (b - a);
             let (a, b) = (hi_line[h0 as usize], hi_line[h0 as usize + 1]);
@@ -614,9 +639,9 @@ impl Run<'_> {
                     o[ch] = value[ch];
                 }
             }
-            done += 1;
+            more += 1;
         }
-        done
+        done + more
     }
 }
 

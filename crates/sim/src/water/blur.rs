@@ -18,6 +18,7 @@
 //! uniform image uniform and conserves its light; near a depth edge it is the
 //! usual approximation of a scatter.
 
+mod lanes;
 mod px;
 #[cfg(target_arch = "x86_64")]
 mod wide;
@@ -412,6 +413,10 @@ fn blur_rgb(
         ..
     } = scratch;
     let made = |l: usize| l > 0 && used[l];
+    #[cfg(target_arch = "x86_64")]
+    let wide = std::arch::is_x86_feature_detected!("avx");
+    #[cfg(not(target_arch = "x86_64"))]
+    let wide = false;
     // The sharp image as a plane only for a full-resolution level's box
     // passes; the first decimation reads the image itself.
     if (1..used.len()).any(|l| made(l) && octave(l) == 0) {
@@ -447,6 +452,7 @@ fn blur_rgb(
             &mut layers[level],
             box_tmp,
             box_sums,
+            wide,
         );
     }
     for line in lines.iter_mut() {
@@ -464,10 +470,6 @@ fn blur_rgb(
         s => mixes.get(s as usize),
     };
     let all = active == [true; 3];
-    #[cfg(target_arch = "x86_64")]
-    let wide = std::arch::is_x86_feature_detected!("avx");
-    #[cfg(not(target_arch = "x86_64"))]
-    let wide = false;
     slots.resize(w, 0);
     // Row by row: each level's two rows around the full-resolution row are
     // blended once (a full-resolution level's "two rows" are its row, at
@@ -483,9 +485,7 @@ fn blur_rgb(
                 &plane[y1 as usize * lw..][..lw],
             );
             let line = &mut lines[level];
-            for (o, (&a, &b)) in line.iter_mut().zip(r0.iter().zip(r1)) {
-                *o = a + fy * (b - a);
-            }
+            lanes::lerp(&mut line[..lw], (r0, r1), fy, wide);
             line[lw] = line[lw - 1];
         }
         let row = y * w..(y + 1) * w;
@@ -615,7 +615,9 @@ impl Run<'_> {
         let mut done = 0;
         #[cfg(target_arch = "x86_64")]
         if ALL && self.wide {
-            // SAFETY: `wide` says the processor has AVX.
+            // SAFETY: `wide` says the processor has AVX; a column read's
+            // first sample is at most the last of its line, which repeats
+            // it once more.
             done = unsafe { wide::blend_pairs(self, slots, out, lo_cols, hi_cols) };
         }
         let mut more = 0;
@@ -698,6 +700,7 @@ fn halve<P>(plane: &[P], px: impl Fn(&[P], usize) -> Px, w: usize, h: usize, out
 /// row at a time (running sums per column), which reads memory in order.
 /// The running sums are `f32`: over a few hundred pixels their drift is a
 /// relative 10⁻⁵, far below a digital number.
+#[allow(clippy::too_many_arguments)] // the plane, its size, the radius, three buffers, AVX
 fn box3(
     plane: &[Px],
     w: usize,
@@ -706,6 +709,7 @@ fn box3(
     a: &mut Vec<Px>,
     b: &mut Vec<Px>,
     sums: &mut Vec<Px>,
+    wide: bool,
 ) {
     a.clear();
     a.extend_from_slice(&plane[..w * h]);
@@ -736,17 +740,12 @@ fn box3(
         sums.iter_mut().for_each(|s| *s = Px::default());
         for y in -ri..=ri {
             let start = row(y);
-            for (s, v) in sums.iter_mut().zip(&b[start..start + w]) {
-                *s = *s + *v;
-            }
+            lanes::accumulate(sums, &b[start..start + w], wide);
         }
         for y in 0..h as isize {
             let (add, sub) = (&b[row(y + ri + 1)..][..w], &b[row(y - ri)..][..w]);
             let out = &mut a[y as usize * w..(y as usize + 1) * w];
-            for (((o, s), p), m) in out.iter_mut().zip(sums.iter_mut()).zip(add).zip(sub) {
-                *o = norm * *s;
-                *s = *s + (*p - *m);
-            }
+            lanes::column_step(out, sums, (add, sub), norm, wide);
         }
     }
 }

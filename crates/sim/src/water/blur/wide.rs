@@ -1,13 +1,15 @@
-//! [`Run::blend`]'s pixels two at a time in the 256-bit registers of
-//! processors with AVX: each 128-bit half holds one pixel's [`Px`] and gets
-//! exactly the operations, in the same order, that [`Run::blend`] gives it
-//! in SSE (IEEE 754 rounds each lane alike; no fused multiply-add), so the
-//! image is the same.
+//! The blur's per-pixel passes two pixels at a time in the 256-bit
+//! registers of processors with AVX ([`Run::blend`]'s row blend and
+//! [`super::lanes`]' row passes): each 128-bit half holds one pixel's
+//! [`Px`] and gets exactly the operations, in the same order, that the
+//! 128-bit code gives it (IEEE 754 rounds each lane alike; no fused
+//! multiply-add), so the image is the same.
 
 use std::arch::x86_64::{
     __m256, _mm_castps_si128, _mm_loadu_ps, _mm_movehl_ps, _mm_store_ss, _mm_storeu_ps,
     _mm_storeu_si64, _mm256_add_ps, _mm256_blend_ps, _mm256_castps256_ps128, _mm256_extractf128_ps,
-    _mm256_mul_ps, _mm256_set_m128, _mm256_sub_ps,
+    _mm256_loadu_ps, _mm256_mul_ps, _mm256_set_m128, _mm256_set1_ps, _mm256_storeu_ps,
+    _mm256_sub_ps,
 };
 
 use super::px::Px;
@@ -22,12 +24,17 @@ fn pair(a: Px, b: Px) -> __m256 {
 
 /// Two pixels' bilinear reads of a level: `line` at the columns `cols`
 /// (a read's second sample the next one).
+///
+/// # Safety
+/// Each column's sample and the next lie in `line`.
 #[inline]
 #[target_feature(enable = "avx")]
-fn read(line: &[Px], cols: [Column; 2]) -> __m256 {
+unsafe fn read(line: &[Px], cols: [Column; 2]) -> __m256 {
     let [(i0, f0), (i1, f1)] = cols.map(|(i, f)| (i as usize, f));
-    let a = pair(line[i0], line[i1]);
-    let b = pair(line[i0 + 1], line[i1 + 1]);
+    // SAFETY: the caller's.
+    let at = |i: usize| unsafe { *line.get_unchecked(i) };
+    let a = pair(at(i0), at(i1));
+    let b = pair(at(i0 + 1), at(i1 + 1));
     _mm256_add_ps(a, _mm256_mul_ps(pair(f0, f1), _mm256_sub_ps(b, a)))
 }
 
@@ -40,7 +47,8 @@ fn read(line: &[Px], cols: [Column; 2]) -> __m256 {
 /// number blended, even; [`Run::blend`] goes on from there.
 ///
 /// # Safety
-/// The processor has AVX.
+/// The processor has AVX, and each column read's sample and the next lie in
+/// the run's lines.
 #[target_feature(enable = "avx")]
 pub(super) unsafe fn blend_pairs(
     run: &Run,
@@ -59,8 +67,13 @@ pub(super) unsafe fn blend_pairs(
         let (Some(m0), Some(m1)) = (run.member(slots[x]), run.member(slots[x + 1])) else {
             break;
         };
-        let lo = read(run.lo.0, [lo_cols[x], lo_cols[x + 1]]);
-        let hi = read(run.hi.0, [hi_cols[x], hi_cols[x + 1]]);
+        // SAFETY: the caller's.
+        let (lo, hi) = unsafe {
+            (
+                read(run.lo.0, [lo_cols[x], lo_cols[x + 1]]),
+                read(run.hi.0, [hi_cols[x], hi_cols[x + 1]]),
+            )
+        };
         let blurred = _mm256_add_ps(
             _mm256_mul_ps(pair(m0.rest, m1.rest), lo),
             _mm256_mul_ps(pair(m0.frac, m1.frac), hi),
@@ -87,4 +100,102 @@ pub(super) unsafe fn blend_pairs(
         x += 2;
     }
     x
+}
+
+/// Two pixels of `v` from pixel `i` (both in `v`).
+///
+/// # Safety
+/// Pixels `i` and `i + 1` lie in `v`; the processor has AVX.
+#[inline]
+#[target_feature(enable = "avx")]
+unsafe fn load2(v: &[Px], i: usize) -> __m256 {
+    debug_assert!(i + 1 < v.len());
+    // SAFETY: the caller's; a `Px` is four `f32`.
+    unsafe { _mm256_loadu_ps(v.as_ptr().add(i).cast::<f32>()) }
+}
+
+/// Two pixels into `v` from pixel `i`.
+///
+/// # Safety
+/// As [`load2`].
+#[inline]
+#[target_feature(enable = "avx")]
+unsafe fn store2(v: &mut [Px], i: usize, value: __m256) {
+    debug_assert!(i + 1 < v.len());
+    // SAFETY: the caller's.
+    unsafe { _mm256_storeu_ps(v.as_mut_ptr().add(i).cast::<f32>(), value) }
+}
+
+/// [`super::lanes::accumulate`] two pixels at a time.
+///
+/// # Safety
+/// The processor has AVX.
+#[target_feature(enable = "avx")]
+pub(super) unsafe fn accumulate(sums: &mut [Px], v: &[Px]) {
+    let n = sums.len().min(v.len());
+    let mut i = 0;
+    while i + 1 < n {
+        // SAFETY: `i + 1 < n`.
+        unsafe { store2(sums, i, _mm256_add_ps(load2(sums, i), load2(v, i))) };
+        i += 2;
+    }
+    if i < n {
+        sums[i] = sums[i] + v[i];
+    }
+}
+
+/// [`super::lanes::column_step`] two pixels at a time.
+///
+/// # Safety
+/// The processor has AVX.
+#[target_feature(enable = "avx")]
+pub(super) unsafe fn column_step(
+    out: &mut [Px],
+    sums: &mut [Px],
+    (add, sub): (&[Px], &[Px]),
+    norm: f32,
+) {
+    let n = out.len().min(sums.len()).min(add.len()).min(sub.len());
+    let k = _mm256_set1_ps(norm);
+    let mut i = 0;
+    while i + 1 < n {
+        // SAFETY: `i + 1 < n`.
+        unsafe {
+            let s = load2(sums, i);
+            store2(out, i, _mm256_mul_ps(k, s));
+            let step = _mm256_sub_ps(load2(add, i), load2(sub, i));
+            store2(sums, i, _mm256_add_ps(s, step));
+        }
+        i += 2;
+    }
+    if i < n {
+        out[i] = norm * sums[i];
+        sums[i] = sums[i] + (add[i] - sub[i]);
+    }
+}
+
+/// [`super::lanes::lerp`] two pixels at a time.
+///
+/// # Safety
+/// The processor has AVX.
+#[target_feature(enable = "avx")]
+pub(super) unsafe fn lerp(out: &mut [Px], (a, b): (&[Px], &[Px]), f: f32) {
+    let n = out.len().min(a.len()).min(b.len());
+    let k = _mm256_set1_ps(f);
+    let mut i = 0;
+    while i + 1 < n {
+        // SAFETY: `i + 1 < n`.
+        unsafe {
+            let (a, b) = (load2(a, i), load2(b, i));
+            store2(
+                out,
+                i,
+                _mm256_add_ps(a, _mm256_mul_ps(k, _mm256_sub_ps(b, a))),
+            );
+        }
+        i += 2;
+    }
+    if i < n {
+        out[i] = a[i] + f * (b[i] - a[i]);
+    }
 }

@@ -456,9 +456,8 @@ fn blur_rgb(
         );
     }
     for line in lines.iter_mut() {
-        // Levels not made this frame are never weighed, but are read at
-        // weight 0: finite.
-        line.clear();
+        // Levels not made this frame are never read; those made are
+        // written before they are.
         line.resize(w + 1, Px::default());
     }
     let columns: [&[Column]; LEVELS.len() + 1] = std::array::from_fn(|l| &reads[OCTAVES[l]].0[..]);
@@ -711,17 +710,20 @@ fn box3(
     sums: &mut Vec<Px>,
     wide: bool,
 ) {
-    a.clear();
-    a.extend_from_slice(&plane[..w * h]);
-    b.clear();
+    // Every pass writes all of `b` and `a`: no need to clear them.
+    a.resize(w * h, Px::default());
     b.resize(w * h, Px::default());
-    sums.clear();
     sums.resize(w, Px::default());
     let norm = 1.0 / (2 * r + 1) as f32;
     let row = |y: isize| y.clamp(0, h as isize - 1) as usize * w;
     let ri = r as isize;
-    for _ in 0..3 {
-        let mut quads_in = a.chunks_exact(4 * w);
+    for pass in 0..3 {
+        // The first pass reads the plane itself, the others its output.
+        let input = match pass {
+            0 => &plane[..w * h],
+            _ => &a[..],
+        };
+        let mut quads_in = input.chunks_exact(4 * w);
         let mut quads_out = b.chunks_exact_mut(4 * w);
         for (input, out) in (&mut quads_in).zip(&mut quads_out) {
             let [i0, i1, i2, i3] = std::array::from_fn(|k| &input[k * w..(k + 1) * w]);

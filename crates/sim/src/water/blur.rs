@@ -221,15 +221,22 @@ pub(crate) fn forward_scatter(image: &mut RadianceImage, b_f: [f32; 3], theta_px
     if w == 0 || h == 0 || b_f.iter().all(|&b| b <= 0.0) || theta_px <= 0.0 {
         return;
     }
-    SCRATCH.with(|scratch| forward_scatter_with(&mut scratch.borrow_mut(), image, b_f, theta_px));
+    #[cfg(target_arch = "x86_64")]
+    let wide = std::arch::is_x86_feature_detected!("avx");
+    #[cfg(not(target_arch = "x86_64"))]
+    let wide = false;
+    SCRATCH.with(|scratch| {
+        forward_scatter_with(&mut scratch.borrow_mut(), image, (b_f, theta_px), wide)
+    });
 }
 
-/// [`forward_scatter`] in the buffers of `scratch`.
+/// [`forward_scatter`] in the buffers of `scratch`, two pixels at a time
+/// in AVX registers if `wide` (the processor has AVX; the same image).
 fn forward_scatter_with(
     scratch: &mut Scratch,
     image: &mut RadianceImage,
-    b_f: [f32; 3],
-    theta_px: f32,
+    (b_f, theta_px): ([f32; 3], f32),
+    wide: bool,
 ) {
     let (w, h) = (image.width as usize, image.height as usize);
     let mut sigmas = [0.0f32; LEVELS.len() + 1];
@@ -305,7 +312,14 @@ fn forward_scatter_with(
         let each = std::array::from_fn(|ch| mix_at(b_f[ch], theta_px, &sigmas, d));
         Mixes::of(each, active)
     };
-    blur_rgb(scratch, image, active, &used, (&mixes, nearest), far_mix);
+    blur_rgb(
+        scratch,
+        image,
+        (active, wide),
+        &used,
+        (&mixes, nearest),
+        far_mix,
+    );
     scratch.tables = tables;
     scratch.mixes = mixes;
 }
@@ -387,7 +401,7 @@ impl Ranges {
 }
 
 /// Blurs the `active` channels of `image` in place, all three in one
-/// pass: makes the `used` levels (index 0: some pixel reads the sharp
+/// pass (two pixels at a time in AVX registers if `wide`): makes the `used` levels (index 0: some pixel reads the sharp
 /// image as its lower level) and blends each pixel's two by its mixes
 /// (`mixes.0` by its millimetre from `mixes.1`, `far_mix(range)` for a
 /// pixel beyond the tables). A channel's numbers are those it would get
@@ -395,7 +409,7 @@ impl Ranges {
 fn blur_rgb(
     scratch: &mut Scratch,
     image: &mut RadianceImage,
-    active: [bool; 3],
+    (active, wide): ([bool; 3], bool),
     used: &[bool; LEVELS.len() + 1],
     (mixes, nearest): (&[Mixes], usize),
     far_mix: impl Fn(f32) -> Mixes,
@@ -413,10 +427,6 @@ fn blur_rgb(
         ..
     } = scratch;
     let made = |l: usize| l > 0 && used[l];
-    #[cfg(target_arch = "x86_64")]
-    let wide = std::arch::is_x86_feature_detected!("avx");
-    #[cfg(not(target_arch = "x86_64"))]
-    let wide = false;
     // The sharp image as a plane only for a full-resolution level's box
     // passes; the first decimation reads the image itself.
     if (1..used.len()).any(|l| made(l) && octave(l) == 0) {
@@ -874,6 +884,100 @@ mod tests {
                 (sigma - target).abs() < 0.06 * target,
                 "σ {target}: blurred by {sigma}"
             );
+        }
+    }
+
+    #[test]
+    fn the_ranges_are_those_of_each_pixel() {
+        let limit = MIX_TABLE_MM as f32;
+        let cases: [&[f32]; 5] = [
+            &[],
+            &[f32::INFINITY, f32::NAN],
+            &[
+                700.4,
+                -3.0,
+                f32::NAN,
+                70_000.0,
+                limit,
+                limit - 0.1,
+                2.0,
+                f32::NEG_INFINITY,
+                9e9,
+                1234.5,
+            ],
+            &[limit * 2.0; 9],
+            &[350.6; 17],
+        ];
+        for distance in cases {
+            let finite: Vec<f32> = distance.iter().copied().filter(|d| d.is_finite()).collect();
+            let table: Vec<usize> = finite
+                .iter()
+                .filter(|&&d| d < limit)
+                .map(|&d| (d.max(0.0) + 0.5) as usize)
+                .collect();
+            let beyond = finite
+                .iter()
+                .copied()
+                .filter(|&d| d >= limit)
+                .reduce(f32::max);
+            assert_eq!(
+                Ranges::of(distance),
+                Ranges {
+                    table: table
+                        .iter()
+                        .min()
+                        .map(|&n| (n, *table.iter().max().unwrap())),
+                    open: finite.len() < distance.len(),
+                    beyond,
+                },
+                "{distance:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn two_pixels_at_a_time_give_the_same_image() {
+        #[cfg(target_arch = "x86_64")]
+        if !std::arch::is_x86_feature_detected!("avx") {
+            return;
+        }
+        // Ranges from 0.2 to 70 m, open water and odd widths; each channel
+        // blurring or not.
+        for (w, h) in [(97, 41), (64, 30), (3, 5)] {
+            let scene = image(w, h, |x, y| {
+                let v = ((x * 7 + y * 13) % 17) as f32 / 17.0;
+                // Runs of nine pixels, so that pairs of pixels blend
+                // together.
+                let d = match (x / 9 + y) % 7 {
+                    0 => f32::INFINITY,
+                    1 => 70_000.0,
+                    k => 200.0 + 400.0 * k as f32 + 3.0 * x as f32,
+                };
+                ([v, 1.0 - v, 0.5 * v], d)
+            });
+            for b_f in [[9.7, 10.0, 10.4], [5.0, 0.0, 5.0], [0.4; 3]] {
+                for theta_px in [0.8, 5.2, 21.0] {
+                    let mut blurred = [false, true].map(|wide| {
+                        let mut one = scene.clone();
+                        forward_scatter_with(
+                            &mut Scratch::default(),
+                            &mut one,
+                            (b_f, theta_px),
+                            wide,
+                        );
+                        one.radiance
+                    });
+                    let bits = |r: &mut Vec<[f32; 3]>| {
+                        std::mem::take(r)
+                            .into_iter()
+                            .flatten()
+                            .map(f32::to_bits)
+                            .collect::<Vec<_>>()
+                    };
+                    let (narrow, wide) = (bits(&mut blurred[0]), bits(&mut blurred[1]));
+                    assert!(narrow == wide, "{w}×{h}, b_f {b_f:?}, θ {theta_px} px");
+                }
+            }
         }
     }
 

@@ -749,15 +749,29 @@ fn box3(
         {
             box_lines([input], [out], r);
         }
-        sums.iter_mut().for_each(|s| *s = Px::default());
-        for y in -ri..=ri {
-            let start = row(y);
-            lanes::accumulate(sums, &b[start..start + w], wide);
+        // Down the columns: strips of them with their sums in registers
+        // where the processor has AVX, the rest a row at a time.
+        #[allow(unused_mut)] // written on x86-64 only
+        let mut done = 0;
+        #[cfg(target_arch = "x86_64")]
+        if wide {
+            // SAFETY: `wide` says the processor has AVX; `a` and `b` hold
+            // w × h pixels.
+            done = unsafe { wide::box_columns(a, b, (w, h), r, norm) };
         }
-        for y in 0..h as isize {
-            let (add, sub) = (&b[row(y + ri + 1)..][..w], &b[row(y - ri)..][..w]);
-            let out = &mut a[y as usize * w..(y as usize + 1) * w];
-            lanes::column_step(out, sums, (add, sub), norm, wide);
+        if done < w {
+            let sums = &mut sums[done..];
+            sums.iter_mut().for_each(|s| *s = Px::default());
+            for y in -ri..=ri {
+                let start = row(y);
+                lanes::accumulate(sums, &b[start + done..start + w], wide);
+            }
+            for y in 0..h as isize {
+                let (add, sub) = (row(y + ri + 1), row(y - ri));
+                let (add, sub) = (&b[add + done..add + w], &b[sub + done..sub + w]);
+                let out = &mut a[y as usize * w + done..(y as usize + 1) * w];
+                lanes::column_step(out, sums, (add, sub), norm, wide);
+            }
         }
     }
 }

@@ -8,8 +8,8 @@
 use std::arch::x86_64::{
     __m256, _mm_castps_si128, _mm_loadu_ps, _mm_movehl_ps, _mm_store_ss, _mm_storeu_ps,
     _mm_storeu_si64, _mm256_add_ps, _mm256_blend_ps, _mm256_castps256_ps128, _mm256_extractf128_ps,
-    _mm256_loadu_ps, _mm256_mul_ps, _mm256_set_m128, _mm256_set1_ps, _mm256_storeu_ps,
-    _mm256_sub_ps,
+    _mm256_loadu_ps, _mm256_mul_ps, _mm256_set_m128, _mm256_set1_ps, _mm256_setzero_ps,
+    _mm256_storeu_ps, _mm256_sub_ps,
 };
 
 use super::px::Px;
@@ -198,4 +198,53 @@ pub(super) unsafe fn lerp(out: &mut [Px], (a, b): (&[Px], &[Px]), f: f32) {
     if i < n {
         out[i] = a[i] + f * (b[i] - a[i]);
     }
+}
+
+/// A box pass of radius `r` down the columns of the `w`×`h` plane `b`
+/// (rows clamped at its edges) into `out`, `norm` times each running sum,
+/// for strips of sixteen columns from the left, their sums held in
+/// registers: each column gets [`super::lanes::column_step`]'s operations
+/// in the same order. Returns the number of columns done; the rest are
+/// left to [`super::lanes::column_step`].
+///
+/// # Safety
+/// The processor has AVX; `b` and `out` hold `w`×`h` pixels.
+#[target_feature(enable = "avx")]
+pub(super) unsafe fn box_columns(
+    out: &mut [Px],
+    b: &[Px],
+    (w, h): (usize, usize),
+    r: usize,
+    norm: f32,
+) -> usize {
+    /// Registers per strip, two pixels each.
+    const S: usize = 8;
+    assert!(out.len() >= w * h && b.len() >= w * h && h > 0);
+    let k = _mm256_set1_ps(norm);
+    let row = |y: isize| y.clamp(0, h as isize - 1) as usize * w;
+    let ri = r as isize;
+    let mut x = 0;
+    while x + 2 * S <= w {
+        let mut sums = [_mm256_setzero_ps(); S];
+        for y in -ri..=ri {
+            let at = row(y) + x;
+            for (j, s) in sums.iter_mut().enumerate() {
+                // SAFETY: `at + 2 j + 1` lies in row `y`'s strip.
+                *s = _mm256_add_ps(*s, unsafe { load2(b, at + 2 * j) });
+            }
+        }
+        for y in 0..h as isize {
+            let (add, sub, to) = (row(y + ri + 1) + x, row(y - ri) + x, y as usize * w + x);
+            for (j, s) in sums.iter_mut().enumerate() {
+                // SAFETY: as above, in rows `y + r + 1`, `y − r` and `y`.
+                unsafe {
+                    store2(out, to + 2 * j, _mm256_mul_ps(k, *s));
+                    let step = _mm256_sub_ps(load2(b, add + 2 * j), load2(b, sub + 2 * j));
+                    *s = _mm256_add_ps(*s, step);
+                }
+            }
+        }
+        x += 2 * S;
+    }
+    x
 }

@@ -81,14 +81,17 @@ const OPEN: Mix = Mix {
 /// One pixel's mixes in the three channels, side by side for the blend,
 /// with the complements the blend weighs the other term by (the same `f32`
 /// differences it would take per pixel, taken once).
+/// `share` and `frac` lead, side by side, for [`wide::blend_pairs`]'
+/// 32-byte load.
 #[derive(Debug, Clone, Copy)]
+#[repr(C)]
 struct Mixes {
     /// Each channel's blurred share.
     share: Px,
-    /// Each channel's sharp share, `1 − share`.
-    keep: Px,
     /// Each channel's weight of its upper level.
     frac: Px,
+    /// Each channel's sharp share, `1 − share`.
+    keep: Px,
     /// Each channel's weight of its lower level, `1 − frac`.
     rest: Px,
     /// The lower level of every blurred channel, or [`SPLIT`] where they
@@ -179,6 +182,8 @@ struct Scratch {
     box_sums: Vec<Px>,
     /// The bilinear reads per octave along columns and rows, for `reads_for`.
     reads: [(Vec<Column>, Vec<Read>); 4],
+    /// [`pair_columns`] of each octave's column reads.
+    pairs: [Vec<PairColumn>; 4],
     /// Per pixel of the current row: its slot in the frame's mixes, or
     /// [`BEYOND`].
     slots: Vec<u32>,
@@ -262,6 +267,7 @@ fn forward_scatter_with(
                 .collect();
             (columns, axis_reads(h, 1 << o))
         });
+        scratch.pairs = std::array::from_fn(|o| pair_columns(&scratch.reads[o].0));
         scratch.reads_for = (w, h);
     }
     let mut tables = std::mem::take(&mut scratch.tables);
@@ -423,6 +429,7 @@ fn blur_rgb(
         box_tmp,
         box_sums,
         reads,
+        pairs,
         slots,
         ..
     } = scratch;
@@ -471,6 +478,7 @@ fn blur_rgb(
         line.resize(w + 1, Px::default());
     }
     let columns: [&[Column]; LEVELS.len() + 1] = std::array::from_fn(|l| &reads[OCTAVES[l]].0[..]);
+    let pairs: [&[PairColumn]; LEVELS.len() + 1] = std::array::from_fn(|l| &pairs[OCTAVES[l]][..]);
     // The slots: the frame's mixes by millimetre, then open water's.
     let open_slot = mixes.len() as u32;
     let open = Mixes::of([OPEN; 3], active);
@@ -561,8 +569,8 @@ fn blur_rgb(
             }
             let lower = first.lower as usize;
             let run = Run {
-                lo: (lines[lower], columns[lower]),
-                hi: (lines[lower + 1], columns[lower + 1]),
+                lo: (lines[lower], columns[lower], pairs[lower]),
+                hi: (lines[lower + 1], columns[lower + 1], pairs[lower + 1]),
                 lower: first.lower,
                 mixes,
                 open: &open,
@@ -579,10 +587,10 @@ fn blur_rgb(
 
 /// A run of pixels of a row that read the same two levels.
 struct Run<'a> {
-    /// The lower level's line and column reads.
-    lo: (&'a [Px], &'a [Column]),
+    /// The lower level's line, column reads and pair reads.
+    lo: (&'a [Px], &'a [Column], &'a [PairColumn]),
     /// The upper level's.
-    hi: (&'a [Px], &'a [Column]),
+    hi: (&'a [Px], &'a [Column], &'a [PairColumn]),
     /// The lower level's index: the run ends at a pixel whose mixes have
     /// another ([`SPLIT`] included).
     lower: u8,
@@ -627,7 +635,8 @@ impl Run<'_> {
             // SAFETY: `wide` says the processor has AVX; a column read's
             // first sample is at most the last of its line, which repeats
             // it once more.
-            done = unsafe { wide::blend_pairs(self, slots, out, lo_cols, hi_cols) };
+            let pairs = (&self.lo.2[x0..], &self.hi.2[x0..]);
+            done = unsafe { wide::blend_pairs(self, slots, out, pairs) };
         }
         let mut more = 0;
         for (((o, &slot), &(l0, lfx)), &(h0, hfx)) in out[done..]
@@ -665,6 +674,29 @@ type Read = (u32, u32, f32);
 /// lane.
 type Column = (u32, Px);
 
+/// Two neighbouring pixels' [`Column`]s for [`wide::blend_pairs`]: their
+/// weights side by side (one 32-byte load) and their first samples.
+#[derive(Debug, Clone, Copy)]
+#[repr(C)]
+struct PairColumn {
+    fx: [Px; 2],
+    at: [u32; 2],
+}
+
+/// Each pixel's and its right neighbour's [`Column`]s (the last pixel's
+/// twice).
+fn pair_columns(columns: &[Column]) -> Vec<PairColumn> {
+    (0..columns.len())
+        .map(|x| {
+            let (a, b) = (columns[x], columns[(x + 1).min(columns.len() - 1)]);
+            PairColumn {
+                fx: [a.1, b.1],
+                at: [a.0, b.0],
+            }
+        })
+        .collect()
+}
+
 /// A pixel's slot in [`blur_rgb`]'s row: beyond the tables.
 const BEYOND: u32 = u32::MAX;
 
@@ -688,7 +720,7 @@ fn axis_reads(n: usize, d: usize) -> Vec<Read> {
 #[inline(always)]
 fn halve<P>(plane: &[P], px: impl Fn(&[P], usize) -> Px, w: usize, h: usize, out: &mut Vec<Px>) {
     let (hw, hh) = (w.div_ceil(2), h.div_ceil(2));
-    out.clear();
+    // Every output is written: no need to clear.
     out.resize(hw * hh, Px::default());
     for (y, o) in out.chunks_exact_mut(hw).enumerate() {
         let (a, b) = (2 * y, (2 * y + 1).min(h - 1));

@@ -101,13 +101,6 @@ impl Px {
         body.chain(last.iter().map(|&p| Px::rgb(p)))
     }
 
-    /// The register.
-    #[cfg(target_arch = "x86_64")]
-    #[inline(always)]
-    pub(super) fn raw(self) -> __m128 {
-        self.0
-    }
-
     /// The lanes.
     #[inline(always)]
     pub(super) fn lanes(self) -> [f32; 4] {

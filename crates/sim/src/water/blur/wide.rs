@@ -8,34 +8,55 @@
 use std::arch::x86_64::{
     __m256, _mm_castps_si128, _mm_loadu_ps, _mm_movehl_ps, _mm_store_ss, _mm_storeu_ps,
     _mm_storeu_si64, _mm256_add_ps, _mm256_blend_ps, _mm256_castps256_ps128, _mm256_extractf128_ps,
-    _mm256_loadu_ps, _mm256_mul_ps, _mm256_set_m128, _mm256_set1_ps, _mm256_setzero_ps,
-    _mm256_storeu_ps, _mm256_sub_ps,
+    _mm256_loadu_ps, _mm256_mul_ps, _mm256_permute2f128_ps, _mm256_set_m128, _mm256_set1_ps,
+    _mm256_setzero_ps, _mm256_storeu_ps, _mm256_sub_ps,
 };
 
 use super::px::Px;
-use super::{Column, Run};
-
-/// Two pixels' [`Px`] side by side, `a` in the low half.
-#[inline]
-#[target_feature(enable = "avx")]
-fn pair(a: Px, b: Px) -> __m256 {
-    _mm256_set_m128(b.raw(), a.raw())
-}
+use super::{Mixes, PairColumn, Run};
 
 /// Two pixels' bilinear reads of a level: `line` at the columns `cols`
-/// (a read's second sample the next one).
+/// (a read's second sample the next one), each pixel's two samples by one
+/// 32-byte load.
 ///
 /// # Safety
 /// Each column's sample and the next lie in `line`.
 #[inline]
 #[target_feature(enable = "avx")]
-unsafe fn read(line: &[Px], cols: [Column; 2]) -> __m256 {
-    let [(i0, f0), (i1, f1)] = cols.map(|(i, f)| (i as usize, f));
-    // SAFETY: the caller's.
-    let at = |i: usize| unsafe { *line.get_unchecked(i) };
-    let a = pair(at(i0), at(i1));
-    let b = pair(at(i0 + 1), at(i1 + 1));
-    _mm256_add_ps(a, _mm256_mul_ps(pair(f0, f1), _mm256_sub_ps(b, a)))
+unsafe fn read(line: &[Px], cols: &PairColumn) -> __m256 {
+    let [i0, i1] = cols.at.map(|i| i as usize);
+    let at = line.as_ptr().cast::<f32>();
+    // SAFETY: the caller's; a `Px` is four `f32`.
+    let (l0, l1) = unsafe {
+        (
+            _mm256_loadu_ps(at.add(4 * i0)),
+            _mm256_loadu_ps(at.add(4 * i1)),
+        )
+    };
+    let a = _mm256_permute2f128_ps::<0x20>(l0, l1);
+    let b = _mm256_permute2f128_ps::<0x31>(l0, l1);
+    // SAFETY: `fx` is two `Px`, eight `f32`.
+    let fx = unsafe { _mm256_loadu_ps(cols.fx.as_ptr().cast::<f32>()) };
+    _mm256_add_ps(a, _mm256_mul_ps(fx, _mm256_sub_ps(b, a)))
+}
+
+/// Two pixels' blurred shares and upper weights, `[share₀ | share₁]` and
+/// `[frac₀ | frac₁]`, by one 32-byte load each.
+#[inline]
+#[target_feature(enable = "avx")]
+fn shares(m0: &Mixes, m1: &Mixes) -> (__m256, __m256) {
+    // SAFETY: `Mixes` is `repr(C)` with `share` and `frac`, eight `f32`,
+    // first.
+    let (q0, q1) = unsafe {
+        (
+            _mm256_loadu_ps(std::ptr::from_ref(m0).cast::<f32>()),
+            _mm256_loadu_ps(std::ptr::from_ref(m1).cast::<f32>()),
+        )
+    };
+    (
+        _mm256_permute2f128_ps::<0x20>(q0, q1),
+        _mm256_permute2f128_ps::<0x31>(q0, q1),
+    )
 }
 
 /// Blends the pixels of `out` from its start, two at a time, while both lie
@@ -43,8 +64,10 @@ unsafe fn read(line: &[Px], cols: [Column; 2]) -> __m256 {
 /// three channels and the next pixel's first; the first of a pair is stored
 /// so too, that first channel put back as it was read, the second as its
 /// 12, so that no load of the next pair straddles a store); `slots` and the
-/// column reads `lo_cols`, `hi_cols` start at the same pixel. Returns the
-/// number blended, even; [`Run::blend`] goes on from there.
+/// pair reads `pairs` (lower and upper level) start at the same pixel.
+/// Returns the number blended, even; [`Run::blend`] goes on from there.
+/// The complements `1 − share` and `1 − frac` are taken here as
+/// [`Mixes::of`] takes them.
 ///
 /// # Safety
 /// The processor has AVX, and each column read's sample and the next lie in
@@ -54,39 +77,30 @@ pub(super) unsafe fn blend_pairs(
     run: &Run,
     slots: &[u32],
     out: &mut [[f32; 3]],
-    lo_cols: &[Column],
-    hi_cols: &[Column],
+    (lo_pairs, hi_pairs): (&[PairColumn], &[PairColumn]),
 ) -> usize {
     let n = out
         .len()
         .min(slots.len())
-        .min(lo_cols.len())
-        .min(hi_cols.len());
+        .min(lo_pairs.len())
+        .min(hi_pairs.len());
+    let one = _mm256_set1_ps(1.0);
     let mut x = 0;
     while x + 2 < n {
         let (Some(m0), Some(m1)) = (run.member(slots[x]), run.member(slots[x + 1])) else {
             break;
         };
         // SAFETY: the caller's.
-        let (lo, hi) = unsafe {
-            (
-                read(run.lo.0, [lo_cols[x], lo_cols[x + 1]]),
-                read(run.hi.0, [hi_cols[x], hi_cols[x + 1]]),
-            )
-        };
-        let blurred = _mm256_add_ps(
-            _mm256_mul_ps(pair(m0.rest, m1.rest), lo),
-            _mm256_mul_ps(pair(m0.frac, m1.frac), hi),
-        );
+        let (lo, hi) = unsafe { (read(run.lo.0, &lo_pairs[x]), read(run.hi.0, &hi_pairs[x])) };
+        let (share, frac) = shares(m0, m1);
+        let (keep, rest) = (_mm256_sub_ps(one, share), _mm256_sub_ps(one, frac));
+        let blurred = _mm256_add_ps(_mm256_mul_ps(rest, lo), _mm256_mul_ps(frac, hi));
         let at = out[x..x + 3].as_mut_ptr().cast::<f32>();
         // SAFETY: the 16 bytes from pixel x are its channels and pixel
         // x + 1's first; from pixel x + 1, its channels and pixel x + 2's
         // first: all in `out[x..x + 3]`.
         let sharp = unsafe { _mm256_set_m128(_mm_loadu_ps(at.add(3)), _mm_loadu_ps(at)) };
-        let value = _mm256_add_ps(
-            _mm256_mul_ps(pair(m0.keep, m1.keep), sharp),
-            _mm256_mul_ps(pair(m0.share, m1.share), blurred),
-        );
+        let value = _mm256_add_ps(_mm256_mul_ps(keep, sharp), _mm256_mul_ps(share, blurred));
         // The low half's fourth lane: pixel x + 1's first channel as read.
         let value = _mm256_blend_ps::<0b0000_1000>(value, sharp);
         let second = _mm256_extractf128_ps::<1>(value);

@@ -55,12 +55,17 @@
 //! lies 80° from blue, and a window wide enough for that vetoes nothing the
 //! relative colour gets wrong.)
 
+use std::ops::Range;
+
 use image::RgbImage;
 
 use super::classify::{hue_deg, within};
 use super::flat::{FlatMeans, box_side, noise_levels};
 use super::{HueClassMap, Labeller, PixelWindow};
 use crate::marker::MarkerModel;
+
+#[cfg(target_arch = "x86_64")]
+mod avx2;
 
 /// The smallest difference from the background, in 8-bit levels of the
 /// channel that differs most, that is not sensor noise.
@@ -177,120 +182,35 @@ impl BackgroundClassifier {
     /// background and the noise are the whole image's; the frame's
     /// saturation statistics are the window's.
     pub fn classify_within(&self, image: &RgbImage, out: &mut HueClassMap, window: &PixelWindow) {
+        self.classify_within_by(image, out, window, cpu_has_avx2());
+    }
+
+    /// [`Self::classify_within`], its first pass eight pixels at a time with
+    /// AVX2 if `avx2` (set only where the CPU has it), else pixel by pixel
+    /// (the reference): the same map either way.
+    fn classify_within_by(
+        &self,
+        image: &RgbImage,
+        out: &mut HueClassMap,
+        window: &PixelWindow,
+        avx2: bool,
+    ) {
         debug_assert_eq!((image.width(), image.height()), (out.width, out.height));
-        let background = Background::of(image);
         let (w, h) = (image.width() as usize, image.height() as usize);
         let xs = window.columns.start as usize..(window.columns.end as usize).min(w);
         let ys = window.rows.start as usize..(window.rows.end as usize).min(h);
-        let pixels = image.as_raw();
-        let noise = noise_levels(image);
-        let side = box_side(image.width(), image.height());
-        let mut flat = FlatMeans::new(image, side, noise, xs.clone());
-        let mut box_row: Vec<Option<Relative>> = vec![None; w];
-        // A box's mean is `side` times less noisy than a pixel: so much less
-        // contrast and saturation stand out from the noise there.
-        let flat_difference: [f32; 3] =
-            std::array::from_fn(|k| (FLAT_DIFFERENCE_SIGMAS * noise[k] / side as f32).max(1.0));
-        let darkest = background.darkest();
-        let flat_floor = (0..3)
-            .map(|k| noise[k] / side as f32 / (darkest[k] + DARK_OFFSET_LEVELS))
-            .fold(0.0, f32::max)
-            * FLAT_SATURATION_SIGMAS
-            * std::f32::consts::SQRT_2;
-        let flat_floor = flat_floor.max(MIN_FLAT_SATURATION);
-        // No threshold below falls under these: a colour less saturated has
-        // no class whatever the frame's statistics, and its hue is not read.
-        let least = |floor: f32| {
-            self.windows
-                .iter()
-                .map(|w| floor.min(w.min_saturation))
-                .fold(f32::INFINITY, f32::min)
-        };
-        let least_flat = least(flat_floor);
-        let pixel = Cutoff::new(least(MIN_RELATIVE_SATURATION));
-        let boxed = Cutoff::new(least_flat);
         if xs.is_empty() || ys.is_empty() {
             out.data.fill(0);
             return;
         }
-        // Scratch the window's size, indexed from its corner: a tracking
-        // window is a small part of the image.
         let (ww, wh) = (xs.len(), ys.len());
-        // First pass: every pixel's own corrected colour and, where its box
-        // is flat, its box's; the frame's histograms of both saturations.
-        let mut corrected = vec![[Relative::NONE; 2]; ww * wh];
-        let mut flat_box = vec![false; ww * wh];
-        let mut own_hue = vec![0u8; ww * wh];
-        let mut histograms = [[0u32; 256]; 2];
-        let mut row_background = vec![[0.0f32; 3]; w];
-        let columns = background.columns(w);
-        for y in ys.clone() {
-            let own = &pixels[(y * w + xs.start) * 3..(y * w + xs.end) * 3];
-            background.row(
-                y,
-                &columns[xs.clone()],
-                own,
-                &mut row_background[xs.clone()],
-            );
-            let means = &flat.row(y)[xs.clone()];
-            let bgs = &row_background[xs.clone()];
-            for ((b, mean), bg) in box_row[xs.clone()].iter_mut().zip(means).zip(bgs) {
-                *b = mean.map(|m| Relative::of(m, *bg, flat_difference, boxed));
-            }
-            let src = &pixels[(y * w + xs.start) * 3..(y * w + xs.end) * 3];
-            let local = (y - ys.start) * ww..(y - ys.start + 1) * ww;
-            // The marker's own windows on the pixel's own colour, where it
-            // stands out from its background in brightness and in hue.
-            for ((o, px), bg) in own_hue[local.clone()]
-                .iter_mut()
-                .zip(src.chunks_exact(3))
-                .zip(bgs)
-            {
-                let classes = self.absolute.classify_rgb(px[0], px[1], px[2]);
-                if classes != 0 {
-                    let c = [px[0], px[1], px[2]].map(f32::from);
-                    let differs = (0..3).any(|k| (c[k] - bg[k]).abs() >= MIN_DIFFERENCE_LEVELS);
-                    if differs && hue_apart(c, *bg) {
-                        *o = classes;
-                    }
-                }
-            }
-            let dst = &mut corrected[local.clone()];
-            let flats = &mut flat_box[local];
-            for (x, ((((d, px), bg), boxed), is_flat)) in dst
-                .iter_mut()
-                .zip(src.chunks_exact(3))
-                .zip(bgs)
-                .zip(&box_row[xs.clone()])
-                .zip(flats)
-                .enumerate()
-                .map(|(i, rest)| (xs.start + i, rest))
-            {
-                *is_flat = boxed.is_some();
-                let own = || Relative::of([px[0], px[1], px[2]].map(f32::from), *bg, PIXEL, pixel);
-                match boxed {
-                    None => {
-                        d[0] = own();
-                        histograms[0][d[0].histogram_bin()] += 1;
-                    }
-                    // In a flat box the pixel's own colour matters only
-                    // where the box's could be a ball's (for the halo
-                    // trimming), and for the frame's histogram, which one
-                    // pixel in four fills as well as all.
-                    Some(b) => {
-                        d[1] = *b;
-                        histograms[1][d[1].histogram_bin()] += 1;
-                        let sampled = x % 2 == 0 && y % 2 == 0;
-                        if sampled || self.could_match(d[1], least_flat) {
-                            d[0] = own();
-                        }
-                        if sampled {
-                            histograms[0][d[0].histogram_bin()] += 4;
-                        }
-                    }
-                }
-            }
-        }
+        let FirstPassOut {
+            corrected,
+            flat_box,
+            own_hue,
+            histograms,
+            flat_floor,
+        } = self.first_pass(image, xs.clone(), ys.clone(), avx2);
         let thresholds = |histogram: &[u32; 256], least: f32| -> [u8; 256] {
             let median = median_level(histogram) as f32 / 254.0;
             let floor = (NOISE_FACTOR * median).max(least);
@@ -342,6 +262,90 @@ impl BackgroundClassifier {
         }
     }
 
+    /// The first pass over the pixels of `image` in columns `xs` and rows
+    /// `ys` (both non-empty, inside the image): every pixel's own corrected
+    /// colour and, where its box is flat, its box's; the frame's histograms
+    /// of both saturations. Eight pixels at a time with AVX2 if `avx2` (set
+    /// only where the CPU has it), else pixel by pixel: the same either way.
+    fn first_pass(
+        &self,
+        image: &RgbImage,
+        xs: Range<usize>,
+        ys: Range<usize>,
+        avx2: bool,
+    ) -> FirstPassOut {
+        let background = Background::of(image);
+        let w = image.width() as usize;
+        let pixels = image.as_raw();
+        let noise = noise_levels(image);
+        let side = box_side(image.width(), image.height());
+        let mut flat = FlatMeans::new(image, side, noise, xs.clone());
+        // A box's mean is `side` times less noisy than a pixel: so much less
+        // contrast and saturation stand out from the noise there.
+        let flat_difference: [f32; 3] =
+            std::array::from_fn(|k| (FLAT_DIFFERENCE_SIGMAS * noise[k] / side as f32).max(1.0));
+        let darkest = background.darkest();
+        let flat_floor = (0..3)
+            .map(|k| noise[k] / side as f32 / (darkest[k] + DARK_OFFSET_LEVELS))
+            .fold(0.0, f32::max)
+            * FLAT_SATURATION_SIGMAS
+            * std::f32::consts::SQRT_2;
+        let flat_floor = flat_floor.max(MIN_FLAT_SATURATION);
+        // No threshold below falls under these: a colour less saturated has
+        // no class whatever the frame's statistics, and its hue is not read.
+        let least = |floor: f32| {
+            self.windows
+                .iter()
+                .map(|w| floor.min(w.min_saturation))
+                .fold(f32::INFINITY, f32::min)
+        };
+        let least_flat = least(flat_floor);
+        let pass = FirstPass {
+            classifier: self,
+            flat_difference,
+            pixel: Cutoff::new(least(MIN_RELATIVE_SATURATION)),
+            boxed: Cutoff::new(least_flat),
+            least_flat,
+        };
+        // Scratch the window's size, indexed from its corner: a tracking
+        // window is a small part of the image.
+        let (ww, wh) = (xs.len(), ys.len());
+        let mut corrected = vec![[Relative::NONE; 2]; ww * wh];
+        let mut flat_box = vec![false; ww * wh];
+        let mut own_hue = vec![0u8; ww * wh];
+        let mut histograms = [[0u32; 256]; 2];
+        let mut row_background = BackgroundRow::new(ww);
+        let columns = background.columns(w);
+        for y in ys.clone() {
+            let own = &pixels[(y * w + xs.start) * 3..(y * w + xs.end) * 3];
+            background.row(y, &columns[xs.clone()], own, &mut row_background);
+            let means = flat.row(y);
+            let local = (y - ys.start) * ww..(y - ys.start + 1) * ww;
+            let row = Row {
+                y,
+                x0: xs.start,
+                own,
+                background: row_background.colours(),
+                means: means.means.map(|m| &m[xs.clone()]),
+                flat: &means.flat[xs.clone()],
+            };
+            let mut row_out = RowOut {
+                corrected: &mut corrected[local.clone()],
+                flat_box: &mut flat_box[local.clone()],
+                own_hue: &mut own_hue[local],
+                histograms: &mut histograms,
+            };
+            pass.row(&row, &mut row_out, avx2);
+        }
+        FirstPassOut {
+            corrected,
+            flat_box,
+            own_hue,
+            histograms,
+            flat_floor,
+        }
+    }
+
     /// Whether a corrected colour lies in some ball's hue window at
     /// saturation `least` or more.
     #[inline]
@@ -356,6 +360,142 @@ impl BackgroundClassifier {
     #[inline]
     fn bits(&self, c: Relative, enough: &[u8; 256]) -> u8 {
         self.hue_bits[c.hue2 as usize] & enough[c.saturation as usize]
+    }
+}
+
+/// Whether this CPU has AVX2, for the first pass of
+/// [`BackgroundClassifier::classify_within`].
+fn cpu_has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// What the first pass finds, indexed from the window's corner.
+struct FirstPassOut {
+    /// Per pixel, its own corrected colour (where it counts) and its box's
+    /// (where the box is flat).
+    corrected: Vec<[Relative; 2]>,
+    /// Whether each pixel's box is flat.
+    flat_box: Vec<bool>,
+    /// The marker's own windows' classes of each pixel's own colour.
+    own_hue: Vec<u8>,
+    /// The frame's saturation histograms, of the own colours and of the
+    /// flat boxes'.
+    histograms: [[u32; 256]; 2],
+    /// The lowest corrected saturation of a flat box that is a colour.
+    flat_floor: f32,
+}
+
+/// The first pass's thresholds, the same for every row of a frame.
+struct FirstPass<'a> {
+    classifier: &'a BackgroundClassifier,
+    /// The least difference from the background of a flat box's mean, per
+    /// channel, 8-bit levels.
+    flat_difference: [f32; 3],
+    /// Below these saturations a pixel's own and a box's hue are not read.
+    pixel: Cutoff,
+    boxed: Cutoff,
+    /// The least saturation a box's mean could match at.
+    least_flat: f32,
+}
+
+/// One row of the first pass's inputs, the window's columns of image row
+/// `y`, indexed from the window's first column.
+struct Row<'a> {
+    y: usize,
+    /// The image column of the window's first.
+    x0: usize,
+    /// The pixels' own colours, RGB.
+    own: &'a [u8],
+    /// Their background, channel by channel.
+    background: [&'a [f32]; 3],
+    /// Their boxes' means, channel by channel, where `flat`.
+    means: [&'a [f32]; 3],
+    flat: &'a [bool],
+}
+
+/// Where the first pass writes a [`Row`]'s results, indexed as it.
+struct RowOut<'a> {
+    corrected: &'a mut [[Relative; 2]],
+    flat_box: &'a mut [bool],
+    own_hue: &'a mut [u8],
+    /// The frame's saturation histograms, of the pixels' own corrected
+    /// colours and of the flat boxes'.
+    histograms: &'a mut [[u32; 256]; 2],
+}
+
+impl FirstPass<'_> {
+    /// The first pass over one row: its whole 8-pixel blocks with AVX2 if
+    /// `avx2` (set only where the CPU has it), the rest pixel by pixel.
+    fn row(&self, row: &Row, out: &mut RowOut, avx2: bool) {
+        #[cfg(target_arch = "x86_64")]
+        let done = if avx2 {
+            // SAFETY: `avx2` is set only where the CPU has AVX2.
+            unsafe { avx2::first_pass(self, row, out) }
+        } else {
+            0
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let done = {
+            let _ = avx2;
+            0
+        };
+        for i in done..row.flat.len() {
+            self.pixel(row, out, i);
+        }
+    }
+
+    /// The first pass at pixel `i` of a row: the reference the AVX2 blocks
+    /// reproduce.
+    fn pixel(&self, row: &Row, out: &mut RowOut, i: usize) {
+        let px = &row.own[3 * i..3 * i + 3];
+        let c = [px[0], px[1], px[2]].map(f32::from);
+        let bg = row.background.map(|b| b[i]);
+        let classes = self.classifier.absolute.classify_rgb(px[0], px[1], px[2]);
+        out.own_hue[i] = own_classes(classes, c, bg);
+        let own = || Relative::of(c, bg, PIXEL, self.pixel);
+        let d = &mut out.corrected[i];
+        out.flat_box[i] = row.flat[i];
+        if !row.flat[i] {
+            d[0] = own();
+            out.histograms[0][d[0].histogram_bin()] += 1;
+        } else {
+            // In a flat box the pixel's own colour matters only where the
+            // box's could be a ball's (for the halo trimming), and for the
+            // frame's histogram, which one pixel in four fills as well as
+            // all.
+            let mean = row.means.map(|m| m[i]);
+            d[1] = Relative::of(mean, bg, self.flat_difference, self.boxed);
+            out.histograms[1][d[1].histogram_bin()] += 1;
+            let sampled = (row.x0 + i).is_multiple_of(2) && row.y.is_multiple_of(2);
+            if sampled || self.classifier.could_match(d[1], self.least_flat) {
+                d[0] = own();
+            }
+            if sampled {
+                out.histograms[0][d[0].histogram_bin()] += 4;
+            }
+        }
+    }
+}
+
+/// The marker's own windows' `classes` of a pixel's own colour `c`, kept
+/// where it stands out from its background `bg` in brightness and in hue.
+#[inline]
+fn own_classes(classes: u8, c: [f32; 3], bg: [f32; 3]) -> u8 {
+    if classes == 0 {
+        return 0;
+    }
+    let differs = (0..3).any(|k| (c[k] - bg[k]).abs() >= MIN_DIFFERENCE_LEVELS);
+    if differs && hue_apart(c, bg) {
+        classes
+    } else {
+        0
     }
 }
 
@@ -398,8 +538,11 @@ fn trim_halos(out: &mut HueClassMap, corrected: &[[Relative; 2]], added: &[bool]
     }
 }
 
-/// A colour relative to the background, quantised.
-#[derive(Debug, Clone, Copy)]
+/// A colour relative to the background, quantised. `repr(C)`: the AVX2
+/// first pass writes a pixel's pair as the four bytes `[hue2, saturation]`
+/// twice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(C)]
 struct Relative {
     /// Hue in 2° steps.
     hue2: u8,
@@ -662,40 +805,94 @@ impl Background {
     }
 
     /// The background colour of every pixel of row `y` (its colours
-    /// `pixels`, RGB), the columns' grid positions being `columns`.
-    fn row(&self, y: usize, columns: &[(usize, f32)], pixels: &[u8], out: &mut [[f32; 3]]) {
+    /// `pixels`, RGB) into `out`, the columns' grid positions being
+    /// `columns`. Between cell centres the medians are interpolated across
+    /// first, once per band of rows between the same two centres, then down.
+    fn row(&self, y: usize, columns: &[(usize, f32)], pixels: &[u8], out: &mut BackgroundRow) {
         let (cx, cy) = self.cells;
         let (j, fy) = self.grid(y, cy);
         let j1 = (j + 1).min(cy - 1);
-        for ((bg, &(i, fx)), px) in out.iter_mut().zip(columns).zip(pixels.chunks_exact(3)) {
-            let i1 = (i + 1).min(cx - 1);
-            let at = |i: usize, j: usize| self.medians[j * cx + i];
-            let (a, b, c, d) = (at(i, j), at(i1, j), at(i, j1), at(i1, j1));
-            if self.edges[j * cx + i] {
-                let own = [px[0], px[1], px[2]].map(f32::from);
-                // Each cell's distance once; the first nearest wins ties.
-                let (nearest, distance) =
-                    [b, c, d]
-                        .into_iter()
-                        .fold((a, unlike(&a, &own)), |best, m| {
-                            let u = unlike(&m, &own);
-                            if u.total_cmp(&best.1).is_lt() {
-                                (m, u)
-                            } else {
-                                best
-                            }
-                        });
-                if distance <= EDGE_LEVELS {
-                    *bg = nearest;
-                    continue;
+        let at = |i: usize, j: usize| self.medians[j * cx + i];
+        if out.band != Some(j) {
+            for (x, &(i, fx)) in columns.iter().enumerate() {
+                let i1 = (i + 1).min(cx - 1);
+                let (a, b, c, d) = (at(i, j), at(i1, j), at(i, j1), at(i1, j1));
+                for k in 0..3 {
+                    out.top[k][x] = a[k] + (b[k] - a[k]) * fx;
+                    out.bottom[k][x] = c[k] + (d[k] - c[k]) * fx;
                 }
             }
-            *bg = std::array::from_fn(|k| {
-                let top = a[k] + (b[k] - a[k]) * fx;
-                let bottom = c[k] + (d[k] - c[k]) * fx;
-                top + (bottom - top) * fy
-            });
+            out.band = Some(j);
         }
+        for k in 0..3 {
+            for ((bg, &top), &bottom) in out.colour[k]
+                .iter_mut()
+                .zip(&out.top[k])
+                .zip(&out.bottom[k])
+            {
+                *bg = top + (bottom - top) * fy;
+            }
+        }
+        if !self.edges[j * cx..(j + 1) * cx].contains(&true) {
+            return;
+        }
+        for (x, (&(i, _), px)) in columns.iter().zip(pixels.chunks_exact(3)).enumerate() {
+            if !self.edges[j * cx + i] {
+                continue;
+            }
+            let i1 = (i + 1).min(cx - 1);
+            let (a, b, c, d) = (at(i, j), at(i1, j), at(i, j1), at(i1, j1));
+            let own = [px[0], px[1], px[2]].map(f32::from);
+            // Each cell's distance once; the first nearest wins ties.
+            let (nearest, distance) =
+                [b, c, d]
+                    .into_iter()
+                    .fold((a, unlike(&a, &own)), |best, m| {
+                        let u = unlike(&m, &own);
+                        if u.total_cmp(&best.1).is_lt() {
+                            (m, u)
+                        } else {
+                            best
+                        }
+                    });
+            if distance <= EDGE_LEVELS {
+                for (colour, v) in out.colour.iter_mut().zip(nearest) {
+                    colour[x] = v;
+                }
+            }
+        }
+    }
+}
+
+/// One row's background colours, channel by channel, and the medians
+/// interpolated across along the band of rows the row lies in, which the
+/// band's rows share.
+struct BackgroundRow {
+    /// The cell row whose centres the band starts at, once interpolated.
+    band: Option<usize>,
+    /// Per channel and column, the medians interpolated across along the
+    /// band's upper centres and along its lower.
+    top: [Vec<f32>; 3],
+    bottom: [Vec<f32>; 3],
+    /// Per channel and column, the row's background.
+    colour: [Vec<f32>; 3],
+}
+
+impl BackgroundRow {
+    /// Room for rows of `width` columns.
+    fn new(width: usize) -> Self {
+        let row = || std::array::from_fn(|_| vec![0.0; width]);
+        BackgroundRow {
+            band: None,
+            top: row(),
+            bottom: row(),
+            colour: row(),
+        }
+    }
+
+    /// The row's background, channel by channel.
+    fn colours(&self) -> [&[f32]; 3] {
+        [&self.colour[0], &self.colour[1], &self.colour[2]]
     }
 }
 
@@ -714,13 +911,14 @@ mod tests {
             }
         }
         let background = Background::of(&image);
-        let mut row = vec![[0.0; 3]; 320];
+        let mut row = BackgroundRow::new(320);
         let pixels = &image.as_raw()[110 * 320 * 3..111 * 320 * 3];
         background.row(110, &background.columns(320), pixels, &mut row);
+        let [_, g, b] = row.colours();
         for x in [40usize, 160, 280] {
             let want = 60.0 + (x / 4) as f32;
-            assert!((row[x][1] - want).abs() < 6.0, "x {x}: {:?}", row[x]);
-            assert_eq!(row[x][2], 90.0);
+            assert!((g[x] - want).abs() < 6.0, "x {x}: {}", g[x]);
+            assert_eq!(b[x], 90.0);
         }
     }
 
@@ -817,6 +1015,133 @@ mod tests {
         assert_eq!(map.get(160, 120) & 1, 1, "the centre");
         assert_eq!(map.get(160, 120 + 23) & 1, 0, "the halo");
         assert_eq!(map.count(1) + map.count(2), 0, "no other ball");
+    }
+
+    /// Images that reach every branch of the first pass: uniform noise
+    /// over all 256 levels, flat water with faint and with pure ball colours
+    /// and a few 0 and 255 pixels, a panel beside water (the background's
+    /// edges), saturated patches on black and white; at sizes that are no
+    /// multiple of 8.
+    fn varied_images() -> Vec<RgbImage> {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(9);
+        let mut images = Vec::new();
+        for (w, h) in [(37, 23), (64, 48), (101, 77), (171, 130)] {
+            images.push(RgbImage::from_fn(w, h, |_, _| Rgb(rng.random())));
+            let water: [u8; 3] = [rng.random_range(20..120), rng.random_range(60..160), 90];
+            let sigma: f32 = rng.random_range(0.5..4.0);
+            let mut image = RgbImage::from_fn(w, h, |_, _| {
+                Rgb(water.map(|v| {
+                    let n: f32 = (0..4).map(|_| rng.random_range(-1.0..1.0)).sum::<f32>() * sigma;
+                    (f32::from(v) + n).round().clamp(0.0, 255.0) as u8
+                }))
+            });
+            for (k, colour) in [[200, 30, 30], [30, 190, 40], [30, 40, 200]]
+                .into_iter()
+                .enumerate()
+            {
+                let (cx, cy) = (rng.random_range(0..w as i64), rng.random_range(0..h as i64));
+                let faint: [u8; 3] =
+                    std::array::from_fn(|c| water[c].saturating_add(if c == k { 14 } else { 0 }));
+                let r = (h as i64 / 6).max(3);
+                disc(
+                    &mut image,
+                    (cx.clamp(r, w as i64 - r - 1), cy.clamp(r, h as i64 - r - 1)),
+                    r,
+                    faint,
+                );
+                let (cx, cy) = (rng.random_range(0..w as i64), rng.random_range(0..h as i64));
+                let r = (h as i64 / 10).max(2);
+                disc(
+                    &mut image,
+                    (cx.clamp(r, w as i64 - r - 1), cy.clamp(r, h as i64 - r - 1)),
+                    r,
+                    colour,
+                );
+            }
+            for _ in 0..w * h / 50 {
+                let v = if rng.random::<bool>() { 255 } else { 0 };
+                image.put_pixel(
+                    rng.random_range(0..w),
+                    rng.random_range(0..h),
+                    Rgb([v, rng.random(), v]),
+                );
+            }
+            images.push(image);
+            images.push(RgbImage::from_fn(w, h, |x, y| {
+                let base = if x * 3 < w {
+                    [49, 109, 117]
+                } else {
+                    [117, 116, 51]
+                };
+                let n = rng.random_range(0..6);
+                if (x / 5 + y / 7) % 9 == 0 {
+                    Rgb([150, 35, 30])
+                } else {
+                    Rgb(base.map(|v: u8| v + n))
+                }
+            }));
+            images.push(RgbImage::from_fn(w, h, |x, y| {
+                let patches = [
+                    [255, 0, 0],
+                    [0, 255, 0],
+                    [0, 0, 255],
+                    [0, 0, 0],
+                    [255, 255, 255],
+                    [255, 255, 0],
+                ];
+                Rgb(patches[((x / 4 + y / 3) % 6) as usize])
+            }));
+        }
+        images
+    }
+
+    #[test]
+    fn the_avx2_first_pass_is_the_scalar_one() {
+        if !cpu_has_avx2() {
+            eprintln!("no AVX2 on this CPU: only the scalar pass runs");
+            return;
+        }
+        let marker = MarkerModel::default();
+        let classifier = BackgroundClassifier::new(&marker);
+        let mut coloured = 0;
+        for (n, image) in varied_images().iter().enumerate() {
+            let (w, h) = (image.width() as usize, image.height() as usize);
+            for (xs, ys) in [
+                (0..w, 0..h),
+                (1..w - 1, 2..h),
+                (w / 3..w / 3 + 13, h / 4..h / 2),
+                (w - 9..w, 0..3),
+                (5..6, 1..h - 1),
+            ] {
+                let scalar = classifier.first_pass(image, xs.clone(), ys.clone(), false);
+                let simd = classifier.first_pass(image, xs.clone(), ys.clone(), true);
+                let at = format!("image {n}, columns {xs:?}, rows {ys:?}");
+                for (i, (a, b)) in scalar.corrected.iter().zip(&simd.corrected).enumerate() {
+                    assert_eq!(a, b, "{at}: pixel {i}'s corrected colours");
+                }
+                assert_eq!(scalar.flat_box, simd.flat_box, "{at}: flat boxes");
+                assert_eq!(scalar.own_hue, simd.own_hue, "{at}: own classes");
+                assert_eq!(scalar.histograms, simd.histograms, "{at}: histograms");
+                coloured += scalar
+                    .corrected
+                    .iter()
+                    .filter(|c| c[0].saturation != 255)
+                    .count();
+                let window = PixelWindow {
+                    columns: xs.start as u32..xs.end as u32,
+                    rows: ys.start as u32..ys.end as u32,
+                };
+                let (mut a, mut b) = (
+                    HueClassMap::new(w as u32, h as u32),
+                    HueClassMap::new(w as u32, h as u32),
+                );
+                classifier.classify_within_by(image, &mut a, &window, false);
+                classifier.classify_within_by(image, &mut b, &window, true);
+                assert_eq!(a.data, b.data, "{at}: class maps");
+            }
+        }
+        assert!(coloured > 10_000, "the images have colours: {coloured}");
     }
 
     #[test]

@@ -92,7 +92,27 @@ pub(super) struct FlatMeans<'a> {
     first: Option<usize>,
     /// The largest variance, summed over channels, of a flat box.
     limit: f32,
-    row: Vec<Option<[f32; 3]>>,
+    /// The current row's means per channel, by column (meaningful where
+    /// `flat`), and whether each column's box is flat.
+    means: [Vec<f32>; 3],
+    flat: Vec<bool>,
+}
+
+/// One row of [`FlatMeans`], channel by channel: the mean colour of each
+/// column's box where `flat` says the box is flat (elsewhere `means` holds
+/// nothing of meaning), indexed by image column.
+pub(super) struct FlatRow<'a> {
+    pub(super) means: [&'a [f32]; 3],
+    pub(super) flat: &'a [bool],
+}
+
+impl FlatRow<'_> {
+    /// Column `x`'s mean, `None` where its box is not flat or does not fit
+    /// in the image.
+    #[cfg(test)]
+    pub(super) fn get(&self, x: usize) -> Option<[f32; 3]> {
+        self.flat[x].then(|| std::array::from_fn(|k| self.means[k][x]))
+    }
 }
 
 impl<'a> FlatMeans<'a> {
@@ -125,19 +145,29 @@ impl<'a> FlatMeans<'a> {
             columns: vec![[0; 6]; width],
             first: None,
             limit: FLAT_VARIANCE_FACTOR * noise.iter().map(|s| s * s).sum::<f32>(),
-            row: vec![None; width],
+            means: std::array::from_fn(|_| vec![0.0; width]),
+            flat: vec![false; width],
         }
     }
 
-    /// Row `y`'s flat means (`None` where the box is not flat or does not
+    /// Row `y`'s flat means (none where the box is not flat or does not
     /// fit in the image). Rows must be asked for in increasing order.
-    pub(super) fn row(&mut self, y: usize) -> &[Option<[f32; 3]>] {
+    pub(super) fn row(&mut self, y: usize) -> FlatRow<'_> {
         let half = self.side / 2;
         // Only the wanted columns are ever written.
-        self.row[self.wanted.clone()].fill(None);
-        if y < half || y + half >= self.height || self.wanted.is_empty() {
-            return &self.row;
+        self.flat[self.wanted.clone()].fill(false);
+        if !(y < half || y + half >= self.height || self.wanted.is_empty()) {
+            self.compute(y);
         }
+        FlatRow {
+            means: [&self.means[0], &self.means[1], &self.means[2]],
+            flat: &self.flat,
+        }
+    }
+
+    /// Fills in row `y`'s flat means, its box fitting in the image.
+    fn compute(&mut self, y: usize) {
+        let half = self.side / 2;
         let top = y - half;
         match self.first {
             // A few rows on: slide the box down row by row.
@@ -177,10 +207,12 @@ impl<'a> FlatMeans<'a> {
                 .map(|k| n * u64::from(sums[k + 3]) - u64::from(sums[k]).pow(2))
                 .sum();
             if spread <= limit {
-                self.row[x] = Some(std::array::from_fn(|k| sums[k] as f32 * inverse_n));
+                self.flat[x] = true;
+                for (mean, &sum) in self.means.iter_mut().zip(&sums) {
+                    mean[x] = sum as f32 * inverse_n;
+                }
             }
         }
-        &self.row
     }
 
     /// The pixels of row `r` in the summed columns.
@@ -229,6 +261,11 @@ mod tests {
     use rand::{RngExt, SeedableRng};
     use rand_pcg::Pcg64Mcg;
 
+    /// A row's means as options, column by column.
+    fn options(row: FlatRow<'_>) -> Vec<Option<[f32; 3]>> {
+        (0..row.flat.len()).map(|x| row.get(x)).collect()
+    }
+
     fn noisy(w: u32, h: u32, sigma: f32, colour: impl Fn(u32, u32) -> [f32; 3]) -> RgbImage {
         let mut rng = Pcg64Mcg::seed_from_u64(3);
         // Box–Muller: one normal deviate from two uniforms.
@@ -269,7 +306,7 @@ mod tests {
         });
         let noise = noise_levels(&image);
         let mut flat = FlatMeans::new(&image, 7, noise, 0..200);
-        let row = flat.row(50).to_vec();
+        let row = options(flat.row(50));
         let centre = row[50].expect("the blob's centre is flat");
         assert!((centre[0] - 86.0).abs() < 1.5 && (centre[1] - 80.0).abs() < 1.5);
         assert!(
@@ -279,17 +316,17 @@ mod tests {
         assert!(row[150].is_some(), "the square's inside");
         assert!(row[1].is_none(), "the box does not fit");
         // Rows out of step still give the same answer.
-        let again = FlatMeans::new(&image, 7, noise, 0..200).row(50).to_vec();
+        let again = options(FlatMeans::new(&image, 7, noise, 0..200).row(50));
         assert_eq!(row, again);
         let mut stepping = FlatMeans::new(&image, 7, noise, 0..200);
-        let stepped = (0..=50).map(|y| stepping.row(y).to_vec()).last().unwrap();
+        let stepped = (0..=50).map(|y| options(stepping.row(y))).last().unwrap();
         assert_eq!(row, stepped);
         let mut skipping = FlatMeans::new(&image, 7, noise, 0..200);
         skipping.row(46);
-        assert_eq!(row, skipping.row(50), "four rows on");
+        assert_eq!(row, options(skipping.row(50)), "four rows on");
         // A window of columns: the same means inside it, none outside.
         let mut windowed = FlatMeans::new(&image, 7, noise, 120..180);
-        let inside = (0..=50).map(|y| windowed.row(y).to_vec()).last().unwrap();
+        let inside = (0..=50).map(|y| options(windowed.row(y))).last().unwrap();
         assert_eq!(inside[120..180], row[120..180]);
         assert!(
             inside[..120]

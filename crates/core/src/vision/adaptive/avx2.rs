@@ -1,0 +1,495 @@
+//! The AVX2 build of the first pass of
+//! [`BackgroundClassifier::classify_within`](super::BackgroundClassifier):
+//! eight pixels per step, every branch of the scalar pass
+//! ([`FirstPass::pixel`]) computed on both sides and blended. The same `f32`
+//! operations in the same order as the scalar pass (no fused multiply-add,
+//! divisions as divisions, the same rounding), so the same class maps; the
+//! rare pixels whose own colour lies in a marker window are finished by the
+//! scalar [`own_classes`].
+
+use std::arch::x86_64::*;
+
+use super::{
+    DARK_OFFSET_LEVELS, DARK_SATURATION, DARK_VALUE, FirstPass, PIXEL, Relative, Row, RowOut,
+    own_classes,
+};
+use crate::vision::HueClassifier;
+
+/// [`FirstPass::row`] for the whole 8-pixel blocks of `row`: writes their
+/// results into `out` and counts them into its histograms; returns how many
+/// pixels it did (the rest, under 8, are the caller's).
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn first_pass(pass: &FirstPass, row: &Row, out: &mut RowOut) -> usize {
+    let len = row.flat.len();
+    let n = len / 8 * 8;
+    assert!(row.own.len() >= 3 * len);
+    assert!(
+        row.background
+            .iter()
+            .chain(&row.means)
+            .all(|c| c.len() >= len)
+    );
+    assert!(out.corrected.len() >= len && out.flat_box.len() >= len && out.own_hue.len() >= len);
+    // Four bytes a pixel, `[own, box]` each `[hue2, saturation]` (repr(C)).
+    const _: () = assert!(std::mem::size_of::<[Relative; 2]>() == 4);
+    let pixel = Thresholds {
+        difference: PIXEL.map(|d| _mm256_set1_ps(d)),
+        cutoff: _mm256_set1_ps(pass.pixel.0),
+    };
+    let boxed = Thresholds {
+        difference: pass.flat_difference.map(|d| _mm256_set1_ps(d)),
+        cutoff: _mm256_set1_ps(pass.boxed.0),
+    };
+    // The pixels of a row that fill the frame's own-colour histogram in a
+    // flat box: even columns of even rows.
+    let sampled = if row.y.is_multiple_of(2) {
+        let even = (row.x0 % 2) as i32;
+        _mm256_cmpeq_epi32(
+            _mm256_and_si256(
+                _mm256_add_epi32(
+                    _mm256_set1_epi32(even),
+                    _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+                ),
+                _mm256_set1_epi32(1),
+            ),
+            _mm256_setzero_si256(),
+        )
+    } else {
+        _mm256_setzero_si256()
+    };
+    let none = _mm256_set1_epi32(255);
+    let zero = _mm256_setzero_si256();
+    let mut i = 0;
+    while i < n {
+        // SAFETY (loads): i + 8 <= n <= every input's length (asserted).
+        let c = unsafe { rgb(row.own, i) };
+        let bg = row
+            .background
+            .map(|b| unsafe { _mm256_loadu_ps(b.as_ptr().add(i)) });
+        // The marker's own windows on the pixel's own colour; the few
+        // pixels they take are finished one by one.
+        let classes = classify_rgb(&pass.classifier.absolute, c);
+        out.own_hue[i..i + 8].fill(0);
+        let mut taken = !_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(classes, zero)))
+            as u32
+            & 0xff;
+        if taken != 0 {
+            let mut lanes = [0i32; 8];
+            // SAFETY: `lanes` holds eight i32.
+            unsafe { _mm256_storeu_si256(lanes.as_mut_ptr() as *mut __m256i, classes) };
+            while taken != 0 {
+                let l = taken.trailing_zeros() as usize;
+                let px = &row.own[3 * (i + l)..3 * (i + l) + 3];
+                let own = [px[0], px[1], px[2]].map(f32::from);
+                let bg = row.background.map(|b| b[i + l]);
+                out.own_hue[i + l] = own_classes(lanes[l] as u8, own, bg);
+                taken &= taken - 1;
+            }
+        }
+        // SAFETY: eight bools, bytes of 0 or 1, at i + 8 <= len.
+        let flat_bytes = unsafe { _mm_loadl_epi64(row.flat.as_ptr().add(i) as *const __m128i) };
+        let flat = _mm256_cmpgt_epi32(_mm256_cvtepu8_epi32(flat_bytes), zero);
+        let flat_bits = _mm256_movemask_ps(_mm256_castsi256_ps(flat)) as u32;
+        let (own_hue2, own_saturation) = relative(c, bg, &pixel);
+        // The box's colour where the box is flat, else none.
+        let (box_hue2, box_saturation) = if flat_bits != 0 {
+            let means = row
+                .means
+                .map(|m| unsafe { _mm256_loadu_ps(m.as_ptr().add(i)) });
+            let (h, s) = relative(means, bg, &boxed);
+            (_mm256_and_si256(h, flat), _mm256_blendv_epi8(none, s, flat))
+        } else {
+            (zero, none)
+        };
+        // The own colour is kept where the box is not flat, where the pixel
+        // is sampled, and where the box's colour could match
+        // (`could_match`: its saturation first, then its hue's balls).
+        let sampled_bits = _mm256_movemask_ps(_mm256_castsi256_ps(sampled)) as u32 & flat_bits;
+        let saturated = _mm256_andnot_si256(
+            _mm256_cmpeq_epi32(box_saturation, none),
+            _mm256_castps_si256(_mm256_cmp_ps::<_CMP_GE_OQ>(
+                _mm256_cvtepi32_ps(box_saturation),
+                boxed.cutoff,
+            )),
+        );
+        let mut maybe =
+            _mm256_movemask_ps(_mm256_castsi256_ps(saturated)) as u32 & flat_bits & !sampled_bits;
+        let mut kept = !flat_bits & 0xff | sampled_bits;
+        if maybe != 0 {
+            let mut hues = [0i32; 8];
+            // SAFETY: `hues` holds eight i32.
+            unsafe { _mm256_storeu_si256(hues.as_mut_ptr() as *mut __m256i, box_hue2) };
+            while maybe != 0 {
+                let l = maybe.trailing_zeros();
+                if pass.classifier.hue_bits[hues[l as usize] as usize] != 0 {
+                    kept |= 1 << l;
+                }
+                maybe &= maybe - 1;
+            }
+        }
+        let keep = _mm256_cmpeq_epi32(
+            _mm256_and_si256(
+                _mm256_set1_epi32(kept as i32),
+                _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128),
+            ),
+            _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128),
+        );
+        let own_hue2 = _mm256_and_si256(own_hue2, keep);
+        let own_saturation = _mm256_blendv_epi8(none, own_saturation, keep);
+        // The histograms: bin 0 (no colour, or none at all) by counting,
+        // the others lane by lane.
+        let bin0 = |s: __m256i| {
+            _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_or_si256(
+                _mm256_cmpeq_epi32(s, none),
+                _mm256_cmpeq_epi32(s, zero),
+            ))) as u32
+        };
+        let (own_zero, box_zero) = (bin0(own_saturation), bin0(box_saturation));
+        let ones = !flat_bits & 0xff;
+        let [own_hist, box_hist] = &mut *out.histograms;
+        own_hist[0] += (ones & own_zero).count_ones() + 4 * (sampled_bits & own_zero).count_ones();
+        box_hist[0] += (flat_bits & box_zero).count_ones();
+        let (mut own_rest, mut box_rest) =
+            ((ones | sampled_bits) & !own_zero, flat_bits & !box_zero);
+        if own_rest | box_rest != 0 {
+            let (mut own_s, mut box_s) = ([0i32; 8], [0i32; 8]);
+            // SAFETY: both hold eight i32.
+            unsafe {
+                _mm256_storeu_si256(own_s.as_mut_ptr() as *mut __m256i, own_saturation);
+                _mm256_storeu_si256(box_s.as_mut_ptr() as *mut __m256i, box_saturation);
+            }
+            while own_rest != 0 {
+                let l = own_rest.trailing_zeros();
+                own_hist[own_s[l as usize] as usize] += if ones >> l & 1 == 1 { 1 } else { 4 };
+                own_rest &= own_rest - 1;
+            }
+            while box_rest != 0 {
+                let l = box_rest.trailing_zeros() as usize;
+                box_hist[box_s[l] as usize] += 1;
+                box_rest &= box_rest - 1;
+            }
+        }
+        let pairs = _mm256_or_si256(
+            _mm256_or_si256(own_hue2, _mm256_slli_epi32::<8>(own_saturation)),
+            _mm256_or_si256(
+                _mm256_slli_epi32::<16>(box_hue2),
+                _mm256_slli_epi32::<24>(box_saturation),
+            ),
+        );
+        // SAFETY: i + 8 <= len <= corrected.len(), four bytes each, in the
+        // order of `Relative`'s repr(C) fields on little-endian x86-64.
+        unsafe { _mm256_storeu_si256(out.corrected.as_mut_ptr().add(i) as *mut __m256i, pairs) };
+        out.flat_box[i..i + 8].copy_from_slice(&row.flat[i..i + 8]);
+        i += 8;
+    }
+    n
+}
+
+/// The tests of [`Relative::of`]: the least difference from the background
+/// per channel, and the saturation below which the hue is not read.
+struct Thresholds {
+    difference: [__m256; 3],
+    cutoff: __m256,
+}
+
+/// Eight pixels' own colours from their RGB bytes at pixel `i`, channel by
+/// channel.
+///
+/// # Safety
+/// `own` must hold pixels `i .. i + 8`.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn rgb(own: &[u8], i: usize) -> [__m256; 3] {
+    debug_assert!(own.len() >= 3 * (i + 8));
+    // SAFETY: bytes 3i .. 3i + 24 lie in `own`: 16 of them, then 8.
+    let (lo, hi) = unsafe {
+        let p = own.as_ptr().add(3 * i);
+        (
+            _mm_loadu_si128(p as *const __m128i),
+            _mm_loadl_epi64(p.add(16) as *const __m128i),
+        )
+    };
+    let channel = |from_lo: __m128i, from_hi: __m128i| {
+        let bytes = _mm_or_si128(_mm_shuffle_epi8(lo, from_lo), _mm_shuffle_epi8(hi, from_hi));
+        _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(bytes))
+    };
+    // Byte k of channel c is byte 3k + c of the 24: the first 16 from `lo`,
+    // the rest from `hi` (−1 selects a zero).
+    [
+        channel(
+            _mm_setr_epi8(0, 3, 6, 9, 12, 15, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1),
+            _mm_setr_epi8(-1, -1, -1, -1, -1, -1, 2, 5, -1, -1, -1, -1, -1, -1, -1, -1),
+        ),
+        channel(
+            _mm_setr_epi8(1, 4, 7, 10, 13, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1),
+            _mm_setr_epi8(-1, -1, -1, -1, -1, 0, 3, 6, -1, -1, -1, -1, -1, -1, -1, -1),
+        ),
+        channel(
+            _mm_setr_epi8(2, 5, 8, 11, 14, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1),
+            _mm_setr_epi8(-1, -1, -1, -1, -1, 1, 4, 7, -1, -1, -1, -1, -1, -1, -1, -1),
+        ),
+    ]
+}
+
+/// The largest and the smallest channel of eight colours, as
+/// `r.max(g).max(b)` and `r.min(g).min(b)` (no NaN occurs).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn extremes([r, g, b]: [__m256; 3]) -> (__m256, __m256) {
+    (
+        _mm256_max_ps(_mm256_max_ps(r, g), b),
+        _mm256_min_ps(_mm256_min_ps(r, g), b),
+    )
+}
+
+/// [`super::hue_deg`] of eight colours; lanes with `delta` 0 hold garbage.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn hue_deg([r, g, b]: [__m256; 3], max: __m256, delta: __m256) -> __m256 {
+    let is_r = _mm256_cmp_ps::<_CMP_EQ_OQ>(max, r);
+    let is_g = _mm256_andnot_ps(is_r, _mm256_cmp_ps::<_CMP_EQ_OQ>(max, g));
+    let numerator = _mm256_blendv_ps(
+        _mm256_blendv_ps(_mm256_sub_ps(r, g), _mm256_sub_ps(b, r), is_g),
+        _mm256_sub_ps(g, b),
+        is_r,
+    );
+    let q = _mm256_div_ps(numerator, delta);
+    let sector = _mm256_blendv_ps(
+        _mm256_blendv_ps(
+            _mm256_add_ps(q, _mm256_set1_ps(4.0)),
+            _mm256_add_ps(q, _mm256_set1_ps(2.0)),
+            is_g,
+        ),
+        q,
+        is_r,
+    );
+    let hue = _mm256_mul_ps(_mm256_set1_ps(60.0), sector);
+    let negative = _mm256_cmp_ps::<_CMP_LT_OQ>(hue, _mm256_setzero_ps());
+    _mm256_blendv_ps(hue, _mm256_add_ps(hue, _mm256_set1_ps(360.0)), negative)
+}
+
+/// `|a − b|`.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn abs_difference(a: __m256, b: __m256) -> __m256 {
+    _mm256_andnot_ps(_mm256_set1_ps(-0.0), _mm256_sub_ps(a, b))
+}
+
+/// [`HueClassifier::classify_rgb`] of eight colours, one class byte a lane.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn classify_rgb(classifier: &HueClassifier, c: [__m256; 3]) -> __m256i {
+    let (max, min) = extremes(c);
+    let delta = _mm256_sub_ps(max, min);
+    let gate = _mm256_and_ps(
+        _mm256_and_ps(
+            _mm256_cmp_ps::<_CMP_GE_OQ>(max, _mm256_set1_ps(classifier.gate_value)),
+            _mm256_cmp_ps::<_CMP_GT_OQ>(delta, _mm256_setzero_ps()),
+        ),
+        _mm256_cmp_ps::<_CMP_GE_OQ>(
+            delta,
+            _mm256_mul_ps(_mm256_set1_ps(classifier.gate_saturation), max),
+        ),
+    );
+    if _mm256_movemask_ps(gate) == 0 {
+        return _mm256_setzero_si256();
+    }
+    let saturation = _mm256_div_ps(delta, max);
+    let hue = hue_deg(c, max, delta);
+    let mut classes = _mm256_setzero_ps();
+    for (bit, w) in classifier.windows.iter().enumerate() {
+        let d = abs_difference(hue, _mm256_set1_ps(w.hue_deg));
+        let around = _mm256_min_ps(d, _mm256_sub_ps(_mm256_set1_ps(360.0), d));
+        let matched = _mm256_and_ps(
+            _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_LE_OQ>(around, _mm256_set1_ps(w.tolerance_deg)),
+                _mm256_cmp_ps::<_CMP_GE_OQ>(saturation, _mm256_set1_ps(w.min_saturation)),
+            ),
+            _mm256_cmp_ps::<_CMP_GE_OQ>(max, _mm256_set1_ps(w.min_value)),
+        );
+        classes = _mm256_or_ps(
+            classes,
+            _mm256_and_ps(matched, _mm256_castsi256_ps(_mm256_set1_epi32(1 << bit))),
+        );
+    }
+    _mm256_castps_si256(_mm256_and_ps(classes, gate))
+}
+
+/// [`Relative::of`] of eight colours `c` against their backgrounds `bg`:
+/// their `hue2` and `saturation`, one a lane.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn relative(c: [__m256; 3], bg: [__m256; 3], thresholds: &Thresholds) -> (__m256i, __m256i) {
+    let none = _mm256_set1_epi32(255);
+    // Within noise of the background in every channel, or dark and grey.
+    let near = (0..3)
+        .map(|k| _mm256_cmp_ps::<_CMP_LT_OQ>(abs_difference(c[k], bg[k]), thresholds.difference[k]))
+        .fold(_mm256_castsi256_ps(_mm256_set1_epi32(-1)), |all, m| {
+            _mm256_and_ps(all, m)
+        });
+    let (max, min) = extremes(c);
+    let dark = _mm256_and_ps(
+        _mm256_cmp_ps::<_CMP_LT_OQ>(
+            _mm256_div_ps(max, _mm256_set1_ps(255.0)),
+            _mm256_set1_ps(DARK_VALUE),
+        ),
+        _mm256_cmp_ps::<_CMP_LT_OQ>(
+            _mm256_sub_ps(max, min),
+            _mm256_mul_ps(_mm256_set1_ps(DARK_SATURATION), max),
+        ),
+    );
+    let nothing = _mm256_or_ps(near, dark);
+    if _mm256_movemask_ps(nothing) == 0xff {
+        return (_mm256_setzero_si256(), none);
+    }
+    let offset = _mm256_set1_ps(DARK_OFFSET_LEVELS);
+    let ratio: [__m256; 3] = std::array::from_fn(|k| {
+        _mm256_div_ps(_mm256_add_ps(c[k], offset), _mm256_add_ps(bg[k], offset))
+    });
+    let (max, min) = extremes(ratio);
+    let delta = _mm256_sub_ps(max, min);
+    // Not `delta > 0`: grey.
+    let grey = _mm256_cmp_ps::<_CMP_NGT_UQ>(delta, _mm256_setzero_ps());
+    // `round_unit(delta / max · 254)`.
+    let x = _mm256_mul_ps(_mm256_div_ps(delta, max), _mm256_set1_ps(254.0));
+    let whole = _mm256_cvttps_epi32(x);
+    let half_up = _mm256_cmp_ps::<_CMP_GE_OQ>(
+        _mm256_sub_ps(x, _mm256_cvtepi32_ps(whole)),
+        _mm256_set1_ps(0.5),
+    );
+    let saturation = _mm256_sub_epi32(whole, _mm256_castps_si256(half_up));
+    let low = _mm256_cmp_ps::<_CMP_LT_OQ>(_mm256_cvtepi32_ps(saturation), thresholds.cutoff);
+    let hue = hue_deg(ratio, max, delta);
+    let bin = _mm256_cvttps_epi32(_mm256_mul_ps(hue, _mm256_set1_ps(0.5)));
+    // `hue` is in [0, 360]: 360 is 0 again.
+    let bin = _mm256_andnot_si256(_mm256_cmpeq_epi32(bin, _mm256_set1_epi32(180)), bin);
+    let absent = _mm256_castps_si256(_mm256_or_ps(nothing, grey));
+    let unread = _mm256_or_si256(absent, _mm256_castps_si256(low));
+    (
+        _mm256_andnot_si256(unread, bin),
+        _mm256_blendv_epi8(saturation, none, absent),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{Cutoff, MIN_RELATIVE_SATURATION};
+    use super::*;
+    use crate::marker::MarkerModel;
+
+    /// The eight lanes of a vector.
+    fn lanes(v: __m256i) -> [i32; 8] {
+        // SAFETY: both are 32 bytes of plain integers.
+        unsafe { std::mem::transmute(v) }
+    }
+
+    /// Eight lanes from eight values.
+    #[target_feature(enable = "avx2")]
+    fn vector(v: [f32; 8]) -> __m256 {
+        // SAFETY: `v` holds eight f32.
+        unsafe { _mm256_loadu_ps(v.as_ptr()) }
+    }
+
+    /// Every 8-bit colour, eight blues at a time, against the scalar
+    /// classifier.
+    #[target_feature(enable = "avx2")]
+    fn every_colour(classifier: &HueClassifier) {
+        for r in 0..=255u8 {
+            for g in 0..=255u8 {
+                for b0 in (0..256).step_by(8) {
+                    let blues: [u8; 8] = std::array::from_fn(|l| (b0 + l) as u8);
+                    let c = [
+                        vector([f32::from(r); 8]),
+                        vector([f32::from(g); 8]),
+                        vector(blues.map(f32::from)),
+                    ];
+                    let got = lanes(classify_rgb(classifier, c));
+                    for (l, &b) in blues.iter().enumerate() {
+                        let want = classifier.classify_rgb(r, g, b);
+                        assert_eq!(got[l], i32::from(want), "rgb {r} {g} {b}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn eight_lanes_classify_every_colour_as_the_scalar_classifier() {
+        if !is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU");
+            return;
+        }
+        // SAFETY: the CPU has AVX2.
+        unsafe { every_colour(&HueClassifier::new(&MarkerModel::default())) }
+    }
+
+    /// Colours on a grid of every second level (and 255) against each
+    /// background and thresholds, eight blues at a time, against
+    /// [`Relative::of`].
+    #[target_feature(enable = "avx2")]
+    fn every_relative(backgrounds: &[[f32; 3]], thresholds: &[([f32; 3], f32)]) -> usize {
+        let levels: Vec<u8> = (0..=255u8).step_by(2).chain([255]).collect();
+        let mut coloured = 0;
+        for &bg in backgrounds {
+            for &(difference, least) in thresholds {
+                let cutoff = Cutoff::new(least);
+                let t = Thresholds {
+                    difference: difference.map(|d| _mm256_set1_ps(d)),
+                    cutoff: _mm256_set1_ps(cutoff.0),
+                };
+                let bgs = bg.map(|v| _mm256_set1_ps(v));
+                for &r in &levels {
+                    for &g in &levels {
+                        for blues in levels.chunks_exact(8) {
+                            let c = [
+                                vector([f32::from(r); 8]),
+                                vector([f32::from(g); 8]),
+                                vector(std::array::from_fn(|l| f32::from(blues[l]))),
+                            ];
+                            let (hue2, saturation) = relative(c, bgs, &t);
+                            let (hue2, saturation) = (lanes(hue2), lanes(saturation));
+                            for (l, &b) in blues.iter().enumerate() {
+                                let colour = [r, g, b].map(f32::from);
+                                let want = Relative::of(colour, bg, difference, cutoff);
+                                let got = (hue2[l], saturation[l]);
+                                let want = (i32::from(want.hue2), i32::from(want.saturation));
+                                assert_eq!(got, want, "rgb {r} {g} {b} on {bg:?}");
+                                coloured += usize::from(want.1 != 255 && want.0 != 0);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        coloured
+    }
+
+    #[test]
+    fn eight_lanes_correct_colours_as_the_scalar_pass() {
+        if !is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU");
+            return;
+        }
+        // Black, white, water, interpolated (not whole) levels, and a grey
+        // of 10 against which (26, 18, 18) has a saturation of exactly
+        // 63.5 / 254 (the rounding's half).
+        let backgrounds = [
+            [0.0, 0.0, 0.0],
+            [255.0, 255.0, 255.0],
+            [40.0, 120.0, 150.0],
+            [87.3, 92.6, 80.1],
+            [10.0, 10.0, 10.0],
+        ];
+        let thresholds = [
+            ([8.0; 3], MIN_RELATIVE_SATURATION),
+            ([1.0, 1.3, 2.0], 0.07),
+            ([8.0; 3], 0.0),
+        ];
+        // SAFETY: the CPU has AVX2.
+        let coloured = unsafe { every_relative(&backgrounds, &thresholds) };
+        assert!(coloured > 100_000, "{coloured} colours with a hue");
+    }
+}

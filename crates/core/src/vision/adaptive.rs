@@ -236,20 +236,24 @@ impl BackgroundClassifier {
         // marked as added, for the halo trimming.
         let mut added = vec![false; ww * wh];
         let mut classes = HueClassMap::new(ww as u32, wh as u32);
-        for ((((d, c), add), &is_flat), &absolute) in classes
-            .data
-            .iter_mut()
-            .zip(&corrected)
-            .zip(&mut added)
-            .zip(&flat_box)
-            .zip(&own_hue)
-        {
-            let own = self.bits(c[0], &minima[0]) | absolute;
-            *d = own;
-            if is_flat {
-                *d = self.bits(c[1], &minima[1]) | absolute;
-                *add = *d & !own != 0;
-            }
+        let second = SecondPass {
+            classifier: self,
+            minima: &minima,
+            corrected: &corrected,
+            flat_box: &flat_box,
+            own_hue: &own_hue,
+        };
+        #[cfg(target_arch = "x86_64")]
+        let done = if avx2 {
+            // SAFETY: `avx2` is set only where the CPU has AVX2.
+            unsafe { avx2::second_pass(&second, &mut classes.data, &mut added) }
+        } else {
+            0
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let done = 0;
+        for i in done..ww * wh {
+            (classes.data[i], added[i]) = second.pixel(i);
         }
         // Outside the window every pixel is 0, so no blob reaches past it:
         // the window's map alone holds every blob whole.
@@ -318,7 +322,7 @@ impl BackgroundClassifier {
         let columns = background.columns(w);
         for y in ys.clone() {
             let own = &pixels[(y * w + xs.start) * 3..(y * w + xs.end) * 3];
-            background.row(y, &columns[xs.clone()], own, &mut row_background);
+            background.row(y, &columns[xs.clone()], own, &mut row_background, avx2);
             let means = flat.row(y);
             let local = (y - ys.start) * ww..(y - ys.start + 1) * ww;
             let row = Row {
@@ -356,7 +360,7 @@ impl BackgroundClassifier {
     }
 
     /// The class bits of a corrected colour, `enough` being per saturation
-    /// the balls whose minimum it reaches.
+    /// the balls whose minimum it reaches (none at 255, no colour).
     #[inline]
     fn bits(&self, c: Relative, enough: &[u8; 256]) -> u8 {
         self.hue_bits[c.hue2 as usize] & enough[c.saturation as usize]
@@ -480,6 +484,34 @@ impl FirstPass<'_> {
             if sampled {
                 out.histograms[0][d[0].histogram_bin()] += 4;
             }
+        }
+    }
+}
+
+/// The second pass's inputs: the first pass's results and the frame's
+/// thresholds.
+struct SecondPass<'a> {
+    classifier: &'a BackgroundClassifier,
+    /// Per saturation, the balls it is enough for: of a pixel's own colour,
+    /// of a flat box's.
+    minima: &'a [[u8; 256]; 2],
+    corrected: &'a [[Relative; 2]],
+    flat_box: &'a [bool],
+    own_hue: &'a [u8],
+}
+
+impl SecondPass<'_> {
+    /// Pixel `i`'s classes, and whether its box's colour gave it one that
+    /// its own would not have: the reference the AVX2 blocks reproduce.
+    #[inline]
+    fn pixel(&self, i: usize) -> (u8, bool) {
+        let (c, absolute) = (self.corrected[i], self.own_hue[i]);
+        let own = self.classifier.bits(c[0], &self.minima[0]) | absolute;
+        if self.flat_box[i] {
+            let d = self.classifier.bits(c[1], &self.minima[1]) | absolute;
+            (d, d & !own != 0)
+        } else {
+            (own, false)
         }
     }
 }
@@ -807,22 +839,37 @@ impl Background {
     /// The background colour of every pixel of row `y` (its colours
     /// `pixels`, RGB) into `out`, the columns' grid positions being
     /// `columns`. Between cell centres the medians are interpolated across
-    /// first, once per band of rows between the same two centres, then down.
-    fn row(&self, y: usize, columns: &[(usize, f32)], pixels: &[u8], out: &mut BackgroundRow) {
+    /// first, once per band of rows between the same two centres, then down;
+    /// the pixels between cells of two surfaces then take the nearest
+    /// cell's, eight at a time with AVX2 if `avx2` (set only where the CPU
+    /// has it).
+    fn row(
+        &self,
+        y: usize,
+        columns: &[(usize, f32)],
+        pixels: &[u8],
+        out: &mut BackgroundRow,
+        avx2: bool,
+    ) {
         let (cx, cy) = self.cells;
         let (j, fy) = self.grid(y, cy);
-        let j1 = (j + 1).min(cy - 1);
-        let at = |i: usize, j: usize| self.medians[j * cx + i];
         if out.band != Some(j) {
+            let j1 = (j + 1).min(cy - 1);
+            let at = |i: usize, j: usize| self.medians[j * cx + i];
             for (x, &(i, fx)) in columns.iter().enumerate() {
                 let i1 = (i + 1).min(cx - 1);
                 let (a, b, c, d) = (at(i, j), at(i1, j), at(i, j1), at(i1, j1));
                 for k in 0..3 {
                     out.top[k][x] = a[k] + (b[k] - a[k]) * fx;
                     out.bottom[k][x] = c[k] + (d[k] - c[k]) * fx;
+                    for (corner, m) in out.corners.iter_mut().zip([a, b, c, d]) {
+                        corner[k][x] = m[k];
+                    }
                 }
+                out.edge[x] = self.edges[j * cx + i];
             }
             out.band = Some(j);
+            out.any_edge = out.edge.contains(&true);
         }
         for k in 0..3 {
             for ((bg, &top), &bottom) in out.colour[k]
@@ -833,33 +880,23 @@ impl Background {
                 *bg = top + (bottom - top) * fy;
             }
         }
-        if !self.edges[j * cx..(j + 1) * cx].contains(&true) {
+        if !out.any_edge {
             return;
         }
-        for (x, (&(i, _), px)) in columns.iter().zip(pixels.chunks_exact(3)).enumerate() {
-            if !self.edges[j * cx + i] {
-                continue;
-            }
-            let i1 = (i + 1).min(cx - 1);
-            let (a, b, c, d) = (at(i, j), at(i1, j), at(i, j1), at(i1, j1));
-            let own = [px[0], px[1], px[2]].map(f32::from);
-            // Each cell's distance once; the first nearest wins ties.
-            let (nearest, distance) =
-                [b, c, d]
-                    .into_iter()
-                    .fold((a, unlike(&a, &own)), |best, m| {
-                        let u = unlike(&m, &own);
-                        if u.total_cmp(&best.1).is_lt() {
-                            (m, u)
-                        } else {
-                            best
-                        }
-                    });
-            if distance <= EDGE_LEVELS {
-                for (colour, v) in out.colour.iter_mut().zip(nearest) {
-                    colour[x] = v;
-                }
-            }
+        #[cfg(target_arch = "x86_64")]
+        let done = if avx2 {
+            // SAFETY: `avx2` is set only where the CPU has AVX2.
+            unsafe { avx2::nearest_cells(out, pixels) }
+        } else {
+            0
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let done = {
+            let _ = avx2;
+            0
+        };
+        for x in done..columns.len() {
+            out.nearest_cell(x, &pixels[3 * x..3 * x + 3]);
         }
     }
 }
@@ -874,6 +911,13 @@ struct BackgroundRow {
     /// band's upper centres and along its lower.
     top: [Vec<f32>; 3],
     bottom: [Vec<f32>; 3],
+    /// Per corner (the cell before and after across, on the band's upper
+    /// centres then its lower), channel and column, the corner cell's median.
+    corners: [[Vec<f32>; 3]; 4],
+    /// Per column, whether its four cells differ (see [`Background`]), and
+    /// whether any column's do.
+    edge: Vec<bool>,
+    any_edge: bool,
     /// Per channel and column, the row's background.
     colour: [Vec<f32>; 3],
 }
@@ -886,7 +930,37 @@ impl BackgroundRow {
             band: None,
             top: row(),
             bottom: row(),
+            corners: std::array::from_fn(|_| row()),
+            edge: vec![false; width],
+            any_edge: false,
             colour: row(),
+        }
+    }
+
+    /// At column `x`, whose own colour is `px` (RGB), between cells of two
+    /// surfaces: the background is the nearest cell's median if the colour
+    /// is within [`EDGE_LEVELS`] of it. The reference of the AVX2 build.
+    fn nearest_cell(&mut self, x: usize, px: &[u8]) {
+        if !self.edge[x] {
+            return;
+        }
+        let own = [px[0], px[1], px[2]].map(f32::from);
+        let [a, b, c, d] = self.corners.each_ref().map(|m| m.each_ref().map(|m| m[x]));
+        // Each cell's distance once; the first nearest wins ties.
+        let (nearest, distance) = [b, c, d]
+            .into_iter()
+            .fold((a, unlike(&a, &own)), |best, m| {
+                let u = unlike(&m, &own);
+                if u.total_cmp(&best.1).is_lt() {
+                    (m, u)
+                } else {
+                    best
+                }
+            });
+        if distance <= EDGE_LEVELS {
+            for (colour, v) in self.colour.iter_mut().zip(nearest) {
+                colour[x] = v;
+            }
         }
     }
 
@@ -913,7 +987,7 @@ mod tests {
         let background = Background::of(&image);
         let mut row = BackgroundRow::new(320);
         let pixels = &image.as_raw()[110 * 320 * 3..111 * 320 * 3];
-        background.row(110, &background.columns(320), pixels, &mut row);
+        background.row(110, &background.columns(320), pixels, &mut row, false);
         let [_, g, b] = row.colours();
         for x in [40usize, 160, 280] {
             let want = 60.0 + (x / 4) as f32;
@@ -1105,8 +1179,21 @@ mod tests {
         let marker = MarkerModel::default();
         let classifier = BackgroundClassifier::new(&marker);
         let mut coloured = 0;
+        let mut edges = 0;
         for (n, image) in varied_images().iter().enumerate() {
             let (w, h) = (image.width() as usize, image.height() as usize);
+            let background = Background::of(image);
+            let columns = background.columns(w);
+            let (mut scalar, mut simd) = (BackgroundRow::new(w), BackgroundRow::new(w));
+            for (y, pixels) in image.as_raw().chunks_exact(3 * w).enumerate() {
+                background.row(y, &columns, pixels, &mut scalar, false);
+                background.row(y, &columns, pixels, &mut simd, true);
+                assert_eq!(
+                    scalar.colour, simd.colour,
+                    "image {n}, row {y}'s background"
+                );
+                edges += scalar.edge.iter().filter(|&&e| e).count();
+            }
             for (xs, ys) in [
                 (0..w, 0..h),
                 (1..w - 1, 2..h),
@@ -1142,6 +1229,7 @@ mod tests {
             }
         }
         assert!(coloured > 10_000, "the images have colours: {coloured}");
+        assert!(edges > 10_000, "the images have surfaces' edges: {edges}");
     }
 
     #[test]

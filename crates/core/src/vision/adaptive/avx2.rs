@@ -10,8 +10,8 @@
 use std::arch::x86_64::*;
 
 use super::{
-    DARK_OFFSET_LEVELS, DARK_SATURATION, DARK_VALUE, FirstPass, PIXEL, Relative, Row, RowOut,
-    own_classes,
+    BackgroundRow, DARK_OFFSET_LEVELS, DARK_SATURATION, DARK_VALUE, EDGE_LEVELS, FirstPass, PIXEL,
+    Relative, Row, RowOut, SecondPass, own_classes,
 };
 use crate::vision::HueClassifier;
 
@@ -186,6 +186,111 @@ pub(super) unsafe fn first_pass(pass: &FirstPass, row: &Row, out: &mut RowOut) -
         i += 8;
     }
     n
+}
+
+/// [`SecondPass::pixel`] for the whole 8-pixel blocks of the window into
+/// `classes` and `added` (the latter all `false` on entry); returns how many
+/// pixels it did (the rest, under 8, are the caller's). A block without any
+/// corrected colour (most of a frame) takes its own classes as they are: no
+/// saturation of 255 is enough for a ball.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn second_pass(
+    pass: &SecondPass,
+    classes: &mut [u8],
+    added: &mut [bool],
+) -> usize {
+    let len = pass.corrected.len();
+    let n = len / 8 * 8;
+    assert!(pass.flat_box.len() >= len && pass.own_hue.len() >= len);
+    assert!(classes.len() >= len && added.len() >= len);
+    // Both saturations' bytes of each pixel's pair (see `first_pass`).
+    let saturations = _mm256_set1_epi32(0xff00_ff00_u32 as i32);
+    let mut i = 0;
+    while i < n {
+        // SAFETY: i + 8 <= n <= corrected.len(), four bytes a pixel.
+        let pairs = unsafe { _mm256_loadu_si256(pass.corrected.as_ptr().add(i) as *const __m256i) };
+        let uncoloured = _mm256_cmpeq_epi32(_mm256_and_si256(pairs, saturations), saturations);
+        if _mm256_movemask_ps(_mm256_castsi256_ps(uncoloured)) == 0xff {
+            classes[i..i + 8].copy_from_slice(&pass.own_hue[i..i + 8]);
+        } else {
+            for k in i..i + 8 {
+                (classes[k], added[k]) = pass.pixel(k);
+            }
+        }
+        i += 8;
+    }
+    n
+}
+
+/// [`BackgroundRow::nearest_cell`] for the whole 8-column blocks of a row
+/// whose own colours are `pixels` (RGB); returns how many columns it did
+/// (the rest, under 8, are the caller's).
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn nearest_cells(row: &mut BackgroundRow, pixels: &[u8]) -> usize {
+    let len = row.edge.len();
+    let n = len / 8 * 8;
+    assert!(pixels.len() >= 3 * len);
+    assert!(
+        row.colour
+            .iter()
+            .chain(row.corners.iter().flatten())
+            .all(|c| c.len() >= len)
+    );
+    let limit = _mm256_set1_ps(EDGE_LEVELS);
+    let mut x = 0;
+    while x < n {
+        // SAFETY (loads and stores): x + 8 <= n <= every slice's length
+        // (asserted); the edges are bools, bytes of 0 or 1.
+        let edge_bytes = unsafe { _mm_loadl_epi64(row.edge.as_ptr().add(x) as *const __m128i) };
+        if _mm_cvtsi128_si64(edge_bytes) == 0 {
+            x += 8;
+            continue;
+        }
+        let edge = _mm256_cmpgt_epi32(_mm256_cvtepu8_epi32(edge_bytes), _mm256_setzero_si256());
+        let own = unsafe { rgb(pixels, x) };
+        let corner = |m: usize| {
+            row.corners[m]
+                .each_ref()
+                .map(|c| unsafe { _mm256_loadu_ps(c.as_ptr().add(x)) })
+        };
+        // Each cell's distance once; the first nearest wins ties (the
+        // distances are sums of magnitudes: no NaN, no −0).
+        let mut nearest = corner(0);
+        let mut distance = unlike(nearest, own);
+        for m in 1..4 {
+            let cell = corner(m);
+            let u = unlike(cell, own);
+            let nearer = _mm256_cmp_ps::<_CMP_LT_OQ>(u, distance);
+            distance = _mm256_blendv_ps(distance, u, nearer);
+            nearest = std::array::from_fn(|k| _mm256_blendv_ps(nearest[k], cell[k], nearer));
+        }
+        let take = _mm256_and_ps(
+            _mm256_castsi256_ps(edge),
+            _mm256_cmp_ps::<_CMP_LE_OQ>(distance, limit),
+        );
+        for (colour, nearest) in row.colour.iter_mut().zip(nearest) {
+            let p = unsafe { colour.as_mut_ptr().add(x) };
+            unsafe { _mm256_storeu_ps(p, _mm256_blendv_ps(_mm256_loadu_ps(p), nearest, take)) };
+        }
+        x += 8;
+    }
+    n
+}
+
+/// [`super::unlike`] of eight pairs of colours.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn unlike(a: [__m256; 3], b: [__m256; 3]) -> __m256 {
+    _mm256_add_ps(
+        _mm256_add_ps(abs_difference(a[0], b[0]), abs_difference(a[1], b[1])),
+        abs_difference(a[2], b[2]),
+    )
 }
 
 /// The tests of [`Relative::of`]: the least difference from the background

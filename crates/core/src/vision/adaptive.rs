@@ -252,8 +252,13 @@ impl BackgroundClassifier {
         };
         #[cfg(not(target_arch = "x86_64"))]
         let done = 0;
-        for i in done..ww * wh {
-            (classes.data[i], added[i]) = second.pixel(i);
+        for (i, (d, add)) in classes.data[..ww * wh]
+            .iter_mut()
+            .zip(&mut added)
+            .enumerate()
+            .skip(done)
+        {
+            (*d, *add) = second.pixel(i);
         }
         // Outside the window every pixel is 0, so no blob reaches past it:
         // the window's map alone holds every blob whole.
@@ -283,7 +288,7 @@ impl BackgroundClassifier {
         let pixels = image.as_raw();
         let noise = noise_levels(image);
         let side = box_side(image.width(), image.height());
-        let mut flat = FlatMeans::new(image, side, noise, xs.clone());
+        let mut flat = FlatMeans::new(image, side, noise, xs.clone(), avx2);
         // A box's mean is `side` times less noisy than a pixel: so much less
         // contrast and saturation stand out from the noise there.
         let flat_difference: [f32; 3] =
@@ -1199,6 +1204,8 @@ mod tests {
                 (1..w - 1, 2..h),
                 (w / 3..w / 3 + 13, h / 4..h / 2),
                 (w - 9..w, 0..3),
+                // Within half a box of the right edge: no box fits.
+                (w - 1..w, 0..h),
                 (5..6, 1..h - 1),
             ] {
                 let scalar = classifier.first_pass(image, xs.clone(), ys.clone(), false);

@@ -16,10 +16,18 @@ use std::ops::Range;
 
 use image::RgbImage;
 
+#[cfg(target_arch = "x86_64")]
+pub(super) mod avx2;
+
 /// How much more than the sensor's own variance a box may vary and still
 /// count as flat: room for the gentle gradient of a blurred ball, none for
 /// an edge of ten noise levels.
 const FLAT_VARIANCE_FACTOR: f32 = 3.0;
+/// The largest box the AVX2 sums serve: for `n = side²` pixels the spread
+/// `n · Σ v² − (Σ v)²` of each channel is at most `n² · 255²`, and the three
+/// channels' together stay below 2³² up to 11 × 11 (3 · 121² · 255² ≈
+/// 2.9 · 10⁹).
+const MAX_AVX2_SIDE: usize = 11;
 /// The least sensor noise assumed, in 8-bit levels: quantisation alone
 /// leaves 0.29, and a clean render must not make every box an edge.
 const MIN_NOISE_LEVELS: f32 = 1.0;
@@ -85,9 +93,9 @@ pub(super) struct FlatMeans<'a> {
     /// reach (where the column sums are kept).
     wanted: Range<usize>,
     summed: Range<usize>,
-    /// Per column, the sums of each channel and of its square over the
+    /// Per channel then per channel's square, by column, the sums over the
     /// rows of the current box.
-    columns: Vec<[u32; 6]>,
+    columns: [Vec<u32>; 6],
     /// The rows summed into `columns`: `first .. first + side`.
     first: Option<usize>,
     /// The largest variance, summed over channels, of a flat box.
@@ -96,6 +104,9 @@ pub(super) struct FlatMeans<'a> {
     /// `flat`), and whether each column's box is flat.
     means: [Vec<f32>; 3],
     flat: Vec<bool>,
+    /// Whether to sum eight columns at a time with AVX2 (set only where the
+    /// CPU has it and the box is small enough for its 32-bit sums).
+    avx2: bool,
 }
 
 /// One row of [`FlatMeans`], channel by channel: the mean colour of each
@@ -120,16 +131,21 @@ impl<'a> FlatMeans<'a> {
     /// noise being `noise` levels per channel.
     /// The means of `image`'s boxes of `side` (odd) pixels in `columns`,
     /// flat to within `noise` (per channel, levels).
+    /// With AVX2 if `avx2` (set only where the CPU has it), where the box is
+    /// small enough: the same means either way.
     pub(super) fn new(
         image: &'a RgbImage,
         side: usize,
         noise: [f32; 3],
         columns: Range<usize>,
+        avx2: bool,
     ) -> Self {
         let width = image.width() as usize;
         let half = side / 2;
-        // Only boxes that fit in the image have a mean.
-        let wanted = columns.start.max(half)..columns.end.min(width.saturating_sub(half));
+        // Only boxes that fit in the image have a mean (none, not a reversed
+        // range, for columns all within half a box of the image's edge).
+        let start = columns.start.max(half);
+        let wanted = start..columns.end.min(width.saturating_sub(half)).max(start);
         let summed = if wanted.is_empty() {
             0..0
         } else {
@@ -142,11 +158,12 @@ impl<'a> FlatMeans<'a> {
             side,
             wanted,
             summed,
-            columns: vec![[0; 6]; width],
+            columns: std::array::from_fn(|_| vec![0; width]),
             first: None,
             limit: FLAT_VARIANCE_FACTOR * noise.iter().map(|s| s * s).sum::<f32>(),
             means: std::array::from_fn(|_| vec![0.0; width]),
             flat: vec![false; width],
+            avx2: avx2 && side <= MAX_AVX2_SIDE,
         }
     }
 
@@ -177,7 +194,7 @@ impl<'a> FlatMeans<'a> {
                 }
             }
             _ => {
-                self.columns.fill([0; 6]);
+                self.columns.iter_mut().for_each(|c| c.fill(0));
                 for r in top..top + self.side {
                     self.add_row(r);
                 }
@@ -188,18 +205,42 @@ impl<'a> FlatMeans<'a> {
         let inverse_n = 1.0 / n as f32;
         // n² · (the variance limit): the test below stays in integers.
         let limit = (self.limit * (n * n) as f32) as u64;
+        #[cfg(target_arch = "x86_64")]
+        let done = if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU has AVX2, and only for
+            // boxes of at most MAX_AVX2_SIDE.
+            unsafe { avx2::box_means(self, n as u32, limit, inverse_n) }
+        } else {
+            0
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let done = 0;
+        self.box_means(
+            self.wanted.start + done..self.wanted.end,
+            n,
+            limit,
+            inverse_n,
+        );
+    }
+
+    /// The boxes' means and flatness in `columns` (inside the wanted ones),
+    /// their boxes having `n` pixels, flat up to `limit` (n² times the
+    /// variance summed over the channels): the reference of the AVX2 build.
+    fn box_means(&mut self, columns: Range<usize>, n: u64, limit: u64, inverse_n: f32) {
+        let half = self.side / 2;
+        let Some(first_x) = columns.clone().next() else {
+            return;
+        };
         let mut sums = [0u32; 6];
-        let first_x = self.wanted.start;
-        for column in &self.columns[first_x - half..first_x + half + 1] {
-            for k in 0..6 {
-                sums[k] += column[k];
+        for x in first_x - half..first_x + half + 1 {
+            for (sum, column) in sums.iter_mut().zip(&self.columns) {
+                *sum += column[x];
             }
         }
-        for x in self.wanted.clone() {
+        for x in columns {
             if x > first_x {
-                let (old, new) = (&self.columns[x - half - 1], &self.columns[x + half]);
-                for k in 0..6 {
-                    sums[k] = sums[k] + new[k] - old[k];
+                for (sum, column) in sums.iter_mut().zip(&self.columns) {
+                    *sum = *sum + column[x + half] - column[x - half - 1];
                 }
             }
             // n² · variance, summed over the channels.
@@ -223,32 +264,38 @@ impl<'a> FlatMeans<'a> {
 
     /// Adds row `r` to the column sums.
     fn add_row(&mut self, r: usize) {
-        let line = self.line(r);
-        let columns = &mut self.columns[self.summed.clone()];
-        for (column, px) in columns.iter_mut().zip(line.chunks_exact(3)) {
-            for k in 0..3 {
-                let v = u32::from(px[k]);
-                column[k] += v;
-                column[k + 3] += v * v;
-            }
-        }
+        self.update(None, r);
     }
 
     /// Moves the box down a row: takes row `out` out of the column sums and
     /// adds row `into`, in one pass over the columns.
     fn slide(&mut self, out: usize, into: usize) {
-        let (old, new) = (self.line(out), self.line(into));
-        let columns = &mut self.columns[self.summed.clone()];
-        for ((column, o), n) in columns
-            .iter_mut()
-            .zip(old.chunks_exact(3))
-            .zip(new.chunks_exact(3))
-        {
+        self.update(Some(out), into);
+    }
+
+    /// Takes row `out` (if any) out of the column sums and adds row `into`,
+    /// eight columns at a time with AVX2 where enabled.
+    fn update(&mut self, out: Option<usize>, into: usize) {
+        let (old, new) = (out.map(|r| self.line(r)), self.line(into));
+        let x0 = self.summed.start;
+        #[cfg(target_arch = "x86_64")]
+        let done = if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU has AVX2.
+            unsafe { avx2::update(&mut self.columns, x0, old, new) }
+        } else {
+            0
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let done = 0;
+        for i in done..new.len() / 3 {
             for k in 0..3 {
-                let (o, n) = (u32::from(o[k]), u32::from(n[k]));
+                let n = u32::from(new[3 * i + k]);
+                let o = old.map_or(0, |old| u32::from(old[3 * i + k]));
                 // The sums hold `o` already: adding first never wraps.
-                column[k] = column[k] + n - o;
-                column[k + 3] = column[k + 3] + n * n - o * o;
+                let sum = &mut self.columns[k][x0 + i];
+                *sum = *sum + n - o;
+                let squares = &mut self.columns[k + 3][x0 + i];
+                *squares = *squares + n * n - o * o;
             }
         }
     }
@@ -305,7 +352,7 @@ mod tests {
             }
         });
         let noise = noise_levels(&image);
-        let mut flat = FlatMeans::new(&image, 7, noise, 0..200);
+        let mut flat = FlatMeans::new(&image, 7, noise, 0..200, false);
         let row = options(flat.row(50));
         let centre = row[50].expect("the blob's centre is flat");
         assert!((centre[0] - 86.0).abs() < 1.5 && (centre[1] - 80.0).abs() < 1.5);
@@ -316,16 +363,16 @@ mod tests {
         assert!(row[150].is_some(), "the square's inside");
         assert!(row[1].is_none(), "the box does not fit");
         // Rows out of step still give the same answer.
-        let again = options(FlatMeans::new(&image, 7, noise, 0..200).row(50));
+        let again = options(FlatMeans::new(&image, 7, noise, 0..200, false).row(50));
         assert_eq!(row, again);
-        let mut stepping = FlatMeans::new(&image, 7, noise, 0..200);
+        let mut stepping = FlatMeans::new(&image, 7, noise, 0..200, false);
         let stepped = (0..=50).map(|y| options(stepping.row(y))).last().unwrap();
         assert_eq!(row, stepped);
-        let mut skipping = FlatMeans::new(&image, 7, noise, 0..200);
+        let mut skipping = FlatMeans::new(&image, 7, noise, 0..200, false);
         skipping.row(46);
         assert_eq!(row, options(skipping.row(50)), "four rows on");
         // A window of columns: the same means inside it, none outside.
-        let mut windowed = FlatMeans::new(&image, 7, noise, 120..180);
+        let mut windowed = FlatMeans::new(&image, 7, noise, 120..180, false);
         let inside = (0..=50).map(|y| options(windowed.row(y))).last().unwrap();
         assert_eq!(inside[120..180], row[120..180]);
         assert!(
@@ -334,6 +381,47 @@ mod tests {
                 .chain(&inside[180..])
                 .all(Option::is_none)
         );
+    }
+
+    #[test]
+    fn the_avx2_sums_are_the_scalar_ones() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this CPU: only the scalar sums run");
+            return;
+        }
+        let mut rng = Pcg64Mcg::seed_from_u64(11);
+        let mut flats = 0;
+        // Sizes no multiple of 8; noise from none to all 256 levels, and
+        // sprinkled 0 and 255; boxes up to the largest the AVX2 sums serve.
+        for (w, h, side) in [
+            (37, 23, 3),
+            (101, 77, 5),
+            (171, 130, 7),
+            (64, 48, MAX_AVX2_SIDE),
+        ] {
+            for sigma in [0.0, 2.0, 200.0] {
+                let mut image = noisy(w, h, sigma, |x, y| {
+                    [90.0, 100.0 + (x + y) as f32 / 8.0, 110.0]
+                });
+                for _ in 0..w * h / 40 {
+                    let v = if rng.random::<bool>() { 255 } else { 0 };
+                    image.put_pixel(rng.random_range(0..w), rng.random_range(0..h), Rgb([v; 3]));
+                }
+                let noise = noise_levels(&image);
+                let (w, h) = (w as usize, h as usize);
+                for columns in [0..w, 1..w - 2, w / 2..w / 2 + 9, w - 4..w] {
+                    let mut scalar = FlatMeans::new(&image, side, noise, columns.clone(), false);
+                    let mut simd = FlatMeans::new(&image, side, noise, columns.clone(), true);
+                    // Rows one by one and, further down, skipping a few.
+                    for y in (0..h / 2).chain((h / 2..h).step_by(3)) {
+                        let (a, b) = (options(scalar.row(y)), options(simd.row(y)));
+                        assert_eq!(a, b, "{w} x {h}, σ {sigma}, columns {columns:?}, row {y}");
+                        flats += a.iter().flatten().count();
+                    }
+                }
+            }
+        }
+        assert!(flats > 1_000, "{flats} flat boxes");
     }
 
     #[test]

@@ -14,6 +14,7 @@ use super::{
     Relative, Row, RowOut, SecondPass, own_classes,
 };
 use crate::vision::HueClassifier;
+use crate::vision::flat::avx2::rgb_words;
 
 /// [`FirstPass::row`] for the whole 8-pixel blocks of `row`: writes their
 /// results into `out` and counts them into its histograms; returns how many
@@ -308,35 +309,8 @@ struct Thresholds {
 #[inline]
 #[target_feature(enable = "avx2")]
 unsafe fn rgb(own: &[u8], i: usize) -> [__m256; 3] {
-    debug_assert!(own.len() >= 3 * (i + 8));
-    // SAFETY: bytes 3i .. 3i + 24 lie in `own`: 16 of them, then 8.
-    let (lo, hi) = unsafe {
-        let p = own.as_ptr().add(3 * i);
-        (
-            _mm_loadu_si128(p as *const __m128i),
-            _mm_loadl_epi64(p.add(16) as *const __m128i),
-        )
-    };
-    let channel = |from_lo: __m128i, from_hi: __m128i| {
-        let bytes = _mm_or_si128(_mm_shuffle_epi8(lo, from_lo), _mm_shuffle_epi8(hi, from_hi));
-        _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(bytes))
-    };
-    // Byte k of channel c is byte 3k + c of the 24: the first 16 from `lo`,
-    // the rest from `hi` (−1 selects a zero).
-    [
-        channel(
-            _mm_setr_epi8(0, 3, 6, 9, 12, 15, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1),
-            _mm_setr_epi8(-1, -1, -1, -1, -1, -1, 2, 5, -1, -1, -1, -1, -1, -1, -1, -1),
-        ),
-        channel(
-            _mm_setr_epi8(1, 4, 7, 10, 13, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1),
-            _mm_setr_epi8(-1, -1, -1, -1, -1, 0, 3, 6, -1, -1, -1, -1, -1, -1, -1, -1),
-        ),
-        channel(
-            _mm_setr_epi8(2, 5, 8, 11, 14, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1),
-            _mm_setr_epi8(-1, -1, -1, -1, -1, 1, 4, 7, -1, -1, -1, -1, -1, -1, -1, -1),
-        ),
-    ]
+    // SAFETY: `own` holds pixels i .. i + 8 (the caller's promise).
+    unsafe { rgb_words(own, i) }.map(|c| _mm256_cvtepi32_ps(c))
 }
 
 /// The largest and the smallest channel of eight colours, as

@@ -117,14 +117,16 @@ pub(super) unsafe fn box_means(flat: &mut FlatMeans, n: u32, limit: u64, inverse
     let (pixels, inverse_n) = (_mm256_set1_epi32(n as i32), _mm256_set1_ps(inverse_n));
     let mut x = wanted.start;
     while x < wanted.start + count {
-        let sums: [__m256i; 6] = std::array::from_fn(|k| {
-            let column = flat.columns[k].as_ptr();
-            (0..side).fold(_mm256_setzero_si256(), |sum, d| {
+        let mut sums = [_mm256_setzero_si256(); 6];
+        for d in 0..side {
+            for (sum, column) in sums.iter_mut().zip(&flat.columns) {
                 // SAFETY: columns x − half .. x + 8 + half lie in the image.
-                let v = unsafe { _mm256_loadu_si256(column.add(x - half + d) as *const __m256i) };
-                _mm256_add_epi32(sum, v)
-            })
-        });
+                let v = unsafe {
+                    _mm256_loadu_si256(column.as_ptr().add(x - half + d) as *const __m256i)
+                };
+                *sum = _mm256_add_epi32(*sum, v);
+            }
+        }
         // n² · variance, summed over the channels (each term ≥ 0).
         let spread = (0..3).fold(_mm256_setzero_si256(), |spread, k| {
             let term = _mm256_sub_epi32(
@@ -140,10 +142,19 @@ pub(super) unsafe fn box_means(flat: &mut FlatMeans, n: u32, limit: u64, inverse
             // SAFETY: x + 8 <= wanted.end <= the width.
             unsafe { _mm256_storeu_ps(mean.as_mut_ptr().add(x), m) };
         }
-        let bits = _mm256_movemask_ps(_mm256_castsi256_ps(within));
-        for (l, f) in flat.flat[x..x + 8].iter_mut().enumerate() {
-            *f = bits >> l & 1 == 1;
-        }
+        // Eight 0-or-1 words to eight bytes, each a bool: each 128-bit half
+        // packs its four into its low four bytes.
+        let ones = _mm256_and_si256(within, _mm256_set1_epi32(1));
+        let bytes = _mm256_packus_epi16(_mm256_packus_epi32(ones, ones), _mm256_setzero_si256());
+        let lo = _mm_cvtsi128_si32(_mm256_castsi256_si128(bytes)) as u32;
+        let hi = _mm_cvtsi128_si32(_mm256_extracti128_si256::<1>(bytes)) as u32;
+        // SAFETY: x + 8 <= the width <= flat.len(); bytes of 0 or 1 are bools.
+        unsafe {
+            std::ptr::write_unaligned(
+                flat.flat.as_mut_ptr().add(x) as *mut u64,
+                u64::from(lo) | u64::from(hi) << 32,
+            )
+        };
         x += 8;
     }
     count

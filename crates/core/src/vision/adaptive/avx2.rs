@@ -94,7 +94,6 @@ pub(super) unsafe fn first_pass(pass: &FirstPass, row: &Row, out: &mut RowOut) -
         let flat_bytes = unsafe { _mm_loadl_epi64(row.flat.as_ptr().add(i) as *const __m128i) };
         let flat = _mm256_cmpgt_epi32(_mm256_cvtepu8_epi32(flat_bytes), zero);
         let flat_bits = _mm256_movemask_ps(_mm256_castsi256_ps(flat)) as u32;
-        let (own_hue2, own_saturation) = relative(c, bg, &pixel);
         // The box's colour where the box is flat, else none.
         let (box_hue2, box_saturation) = if flat_bits != 0 {
             let means = row
@@ -138,8 +137,13 @@ pub(super) unsafe fn first_pass(pass: &FirstPass, row: &Row, out: &mut RowOut) -
             ),
             _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128),
         );
-        let own_hue2 = _mm256_and_si256(own_hue2, keep);
-        let own_saturation = _mm256_blendv_epi8(none, own_saturation, keep);
+        // Most flat boxes of a frame keep no own colour: it is not read.
+        let (own_hue2, own_saturation) = if kept != 0 {
+            let (h, s) = relative(c, bg, &pixel);
+            (_mm256_and_si256(h, keep), _mm256_blendv_epi8(none, s, keep))
+        } else {
+            (zero, none)
+        };
         // The histograms: bin 0 (no colour, or none at all) by counting,
         // the others lane by lane.
         let bin0 = |s: __m256i| {

@@ -239,6 +239,7 @@ impl BackgroundClassifier {
         let second = SecondPass {
             classifier: self,
             minima: &minima,
+            least: minima.map(|m| m.iter().position(|&b| b != 0).unwrap_or(255) as u8),
             corrected: &corrected,
             flat_box: &flat_box,
             own_hue: &own_hue,
@@ -500,6 +501,9 @@ struct SecondPass<'a> {
     /// Per saturation, the balls it is enough for: of a pixel's own colour,
     /// of a flat box's.
     minima: &'a [[u8; 256]; 2],
+    /// The least saturation in each of `minima` that is enough for some
+    /// ball (255, no colour, if none is).
+    least: [u8; 2],
     corrected: &'a [[Relative; 2]],
     flat_box: &'a [bool],
     own_hue: &'a [u8],

@@ -195,9 +195,9 @@ pub(super) unsafe fn first_pass(pass: &FirstPass, row: &Row, out: &mut RowOut) -
 
 /// [`SecondPass::pixel`] for the whole 8-pixel blocks of the window into
 /// `classes` and `added` (the latter all `false` on entry); returns how many
-/// pixels it did (the rest, under 8, are the caller's). A block without any
-/// corrected colour (most of a frame) takes its own classes as they are: no
-/// saturation of 255 is enough for a ball.
+/// pixels it did (the rest, under 8, are the caller's). A block whose
+/// corrected colours are all none or less saturated than any ball asks for
+/// (most of a frame) takes its own classes as they are.
 ///
 /// # Safety
 /// The CPU must have AVX2.
@@ -211,14 +211,26 @@ pub(super) unsafe fn second_pass(
     let n = len / 8 * 8;
     assert!(pass.flat_box.len() >= len && pass.own_hue.len() >= len);
     assert!(classes.len() >= len && added.len() >= len);
-    // Both saturations' bytes of each pixel's pair (see `first_pass`).
-    let saturations = _mm256_set1_epi32(0xff00_ff00_u32 as i32);
+    let [own_least, box_least] = pass.least.map(|l| _mm256_set1_epi32(i32::from(l)));
+    let (byte, none) = (_mm256_set1_epi32(0xff), _mm256_set1_epi32(255));
     let mut i = 0;
     while i < n {
-        // SAFETY: i + 8 <= n <= corrected.len(), four bytes a pixel.
+        // SAFETY: i + 8 <= n <= corrected.len(), four bytes a pixel (see
+        // `first_pass`).
         let pairs = unsafe { _mm256_loadu_si256(pass.corrected.as_ptr().add(i) as *const __m256i) };
-        let uncoloured = _mm256_cmpeq_epi32(_mm256_and_si256(pairs, saturations), saturations);
-        if _mm256_movemask_ps(_mm256_castsi256_ps(uncoloured)) == 0xff {
+        let own = _mm256_and_si256(_mm256_srli_epi32::<8>(pairs), byte);
+        let boxed = _mm256_srli_epi32::<24>(pairs);
+        let classless = _mm256_and_si256(
+            _mm256_or_si256(
+                _mm256_cmpgt_epi32(own_least, own),
+                _mm256_cmpeq_epi32(own, none),
+            ),
+            _mm256_or_si256(
+                _mm256_cmpgt_epi32(box_least, boxed),
+                _mm256_cmpeq_epi32(boxed, none),
+            ),
+        );
+        if _mm256_movemask_ps(_mm256_castsi256_ps(classless)) == 0xff {
             classes[i..i + 8].copy_from_slice(&pass.own_hue[i..i + 8]);
         } else {
             for k in i..i + 8 {

@@ -54,6 +54,11 @@
 //! measured too and dropped: through harbour water the blue ball's own hue
 //! lies 80° from blue, and a window wide enough for that vetoes nothing the
 //! relative colour gets wrong.)
+//!
+//! The per-pixel work (the background at surfaces' edges, both passes) runs
+//! eight pixels at a time with AVX2 where the CPU has it (`avx2.rs`, with
+//! the same `f32` operations in the same order), the pixel-by-pixel code
+//! here being the fallback and the reference: the same class maps either way.
 
 use std::ops::Range;
 
@@ -185,9 +190,9 @@ impl BackgroundClassifier {
         self.classify_within_by(image, out, window, cpu_has_avx2());
     }
 
-    /// [`Self::classify_within`], its first pass eight pixels at a time with
-    /// AVX2 if `avx2` (set only where the CPU has it), else pixel by pixel
-    /// (the reference): the same map either way.
+    /// [`Self::classify_within`], its per-pixel work eight pixels at a time
+    /// with AVX2 if `avx2` (set only where the CPU has it), else pixel by
+    /// pixel (the reference): the same map either way.
     fn classify_within_by(
         &self,
         image: &RgbImage,
@@ -373,7 +378,7 @@ impl BackgroundClassifier {
     }
 }
 
-/// Whether this CPU has AVX2, for the first pass of
+/// Whether this CPU has AVX2, for the per-pixel work of
 /// [`BackgroundClassifier::classify_within`].
 fn cpu_has_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]

@@ -11,6 +11,10 @@
 //! would drag the ball's colour outward; there the box is not flat and the
 //! pixel keeps its own colour. Which regime holds is decided per pixel by
 //! the box's variance against the frame's measured noise, not per water.
+//!
+//! The box sums run eight columns at a time with AVX2 where the CPU has it
+//! (`avx2.rs`, exact integer sums), the code here being the fallback and
+//! the reference.
 
 use std::ops::Range;
 
@@ -106,6 +110,7 @@ pub(super) struct FlatMeans<'a> {
     flat: Vec<bool>,
     /// Whether to sum eight columns at a time with AVX2 (set only where the
     /// CPU has it and the box is small enough for its 32-bit sums).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     avx2: bool,
 }
 

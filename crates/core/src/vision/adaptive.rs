@@ -1248,6 +1248,37 @@ mod tests {
         assert!(edges > 10_000, "the images have surfaces' edges: {edges}");
     }
 
+    /// Images narrower than a vector or a box, and every window of them:
+    /// both passes give the same map, and neither reads out of bounds.
+    #[test]
+    fn tiny_images_in_every_window_classify_alike_in_both_passes() {
+        use rand::{RngExt, SeedableRng};
+        if !cpu_has_avx2() {
+            return;
+        }
+        let classifier = BackgroundClassifier::new(&MarkerModel::default());
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
+        for w in [1u32, 2, 3, 7, 8, 9, 15, 16, 17, 25] {
+            for h in [1u32, 2, 3, 8, 13] {
+                let image = RgbImage::from_fn(w, h, |_, _| Rgb(rng.random()));
+                for x0 in 0..w {
+                    for x1 in x0 + 1..=w {
+                        for rows in [0..h, h / 2..h] {
+                            let window = PixelWindow {
+                                columns: x0..x1,
+                                rows,
+                            };
+                            let (mut a, mut b) = (HueClassMap::new(w, h), HueClassMap::new(w, h));
+                            classifier.classify_within_by(&image, &mut a, &window, false);
+                            classifier.classify_within_by(&image, &mut b, &window, true);
+                            assert_eq!(a.data, b.data, "{w}x{h}, {window:?}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn water_and_grey_have_no_relative_colour_and_each_ball_colour_its_own_hue() {
         let water = [40.0, 120.0, 150.0];

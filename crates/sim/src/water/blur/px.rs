@@ -13,7 +13,12 @@ use std::arch::x86_64::{__m128, _mm_add_ps, _mm_mul_ps, _mm_set1_ps, _mm_setr_ps
 /// Four `f32` lanes: red, green, blue and an unused one.
 #[cfg(target_arch = "x86_64")]
 #[derive(Clone, Copy)]
+#[repr(transparent)]
 pub(super) struct Px(__m128);
+
+// The AVX passes (`wide.rs`) read and write two `Px` as one 32-byte register.
+#[cfg(target_arch = "x86_64")]
+const _: () = assert!(std::mem::size_of::<Px>() == 16);
 
 /// Four `f32` lanes: red, green, blue and an unused one.
 #[cfg(not(target_arch = "x86_64"))]

@@ -425,13 +425,18 @@ fn solver_selected(population: usize) -> usize {
 
 impl PoseSensor for RenderedSensor {
     fn observe(&mut self, period: u64, truth: &MarkerPose, view: &View) -> Result<Observation> {
-        let start = Instant::now();
-        let pair = self.render(period, truth, view)?;
-        let rendered = Instant::now();
-        let observation = self.estimate(period, &pair)?;
-        self.render_time += rendered - start;
-        self.estimate_time += rendered.elapsed();
-        Ok(observation)
+        // On a worker of the pool the frame's parallel loops run inline; from
+        // any other thread each would be handed to the pool and waited for
+        // (17 thread switches a period on one core, 2 this way).
+        rayon::scope(|_| {
+            let start = Instant::now();
+            let pair = self.render(period, truth, view)?;
+            let rendered = Instant::now();
+            let observation = self.estimate(period, &pair)?;
+            self.render_time += rendered - start;
+            self.estimate_time += rendered.elapsed();
+            Ok(observation)
+        })
     }
 }
 

@@ -27,6 +27,7 @@
 pub mod acquisition;
 pub mod baseline;
 pub mod camera;
+pub mod cpu;
 pub mod error;
 pub mod estimator;
 pub mod fitness;

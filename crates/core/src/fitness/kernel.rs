@@ -193,17 +193,3 @@ fn hits_scalar<const CHECKED: bool>(
     }
     hits >> bit
 }
-
-/// Whether this CPU has what the AVX2 build of the hot path needs.
-pub(super) fn cpu_has_avx2_fma() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma")
-            && std::arch::is_x86_feature_detected!("popcnt")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}

@@ -45,7 +45,6 @@ use crate::geometry::PoseParams;
 use crate::marker::MarkerModel;
 use crate::optim::Objective;
 use crate::vision::StereoFrame;
-use kernel::cpu_has_avx2_fma;
 use silhouette::CameraModel;
 
 #[derive(Debug, Clone, Copy)]
@@ -139,8 +138,8 @@ impl FitnessModel {
             balls,
             pattern,
             points_per_image,
-            avx2_pattern: cpu_has_avx2_fma() && pattern_blocks_of_8,
-            avx2: cpu_has_avx2_fma(),
+            avx2_pattern: crate::cpu::has_avx2_fma() && pattern_blocks_of_8,
+            avx2: crate::cpu::has_avx2_fma(),
         }
     }
 

@@ -187,7 +187,7 @@ impl BackgroundClassifier {
     /// background and the noise are the whole image's; the frame's
     /// saturation statistics are the window's.
     pub fn classify_within(&self, image: &RgbImage, out: &mut HueClassMap, window: &PixelWindow) {
-        self.classify_within_by(image, out, window, cpu_has_avx2());
+        self.classify_within_by(image, out, window, crate::cpu::has_avx2());
     }
 
     /// [`Self::classify_within`], its per-pixel work eight pixels at a time
@@ -378,18 +378,6 @@ impl BackgroundClassifier {
     }
 }
 
-/// Whether this CPU has AVX2, for the per-pixel work of
-/// [`BackgroundClassifier::classify_within`].
-fn cpu_has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
 
 /// What the first pass finds, indexed from the window's corner.
 struct FirstPassOut {
@@ -1186,7 +1174,7 @@ mod tests {
 
     #[test]
     fn the_avx2_first_pass_is_the_scalar_one() {
-        if !cpu_has_avx2() {
+        if !crate::cpu::has_avx2() {
             eprintln!("no AVX2 on this CPU: only the scalar pass runs");
             return;
         }
@@ -1253,7 +1241,7 @@ mod tests {
     #[test]
     fn tiny_images_in_every_window_classify_alike_in_both_passes() {
         use rand::{RngExt, SeedableRng};
-        if !cpu_has_avx2() {
+        if !crate::cpu::has_avx2() {
             return;
         }
         let classifier = BackgroundClassifier::new(&MarkerModel::default());

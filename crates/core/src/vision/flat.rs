@@ -391,7 +391,7 @@ mod tests {
     #[test]
     #[cfg(target_arch = "x86_64")]
     fn the_avx2_sums_are_the_scalar_ones() {
-        if !std::arch::is_x86_feature_detected!("avx2") {
+        if !crate::cpu::has_avx2() {
             eprintln!("no AVX2 on this CPU: only the scalar sums run");
             return;
         }

@@ -197,7 +197,7 @@ pub(super) fn sensor(
 ) -> RgbImage {
     let (w, h) = (image.width, image.height);
     let mut out = RgbImage::new(w, h);
-    let avx2 = cpu_has_avx2();
+    let avx2 = seadock_core::cpu::has_avx2();
     out.par_chunks_mut(w as usize * 3)
         .zip(image.radiance.par_chunks(w as usize))
         .enumerate()
@@ -224,18 +224,6 @@ struct RowScratch {
     noise: Vec<f32>,
     /// The values whose table digital number may be wrong, by index.
     doubtful: Vec<u32>,
-}
-
-/// Whether this CPU has AVX2, for [`Transfer::quantise_row`].
-fn cpu_has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
 }
 
 /// One row without shot noise: its values' normal draws first (one per
@@ -401,7 +389,7 @@ mod tests {
                 .zip(&noise)
                 .map(|(r, z)| transfer.quantise((r * exposure).clamp(0.0, 1.0), z * sigma))
                 .collect();
-            for avx2 in [false, cpu_has_avx2()] {
+            for avx2 in [false, seadock_core::cpu::has_avx2()] {
                 let (mut out, mut doubtful) = (vec![0u8; n], Vec::new());
                 transfer.quantise_row(
                     &radiance,

@@ -226,10 +226,7 @@ pub(crate) fn forward_scatter(image: &mut RadianceImage, b_f: [f32; 3], theta_px
     if w == 0 || h == 0 || b_f.iter().all(|&b| b <= 0.0) || theta_px <= 0.0 {
         return;
     }
-    #[cfg(target_arch = "x86_64")]
-    let wide = std::arch::is_x86_feature_detected!("avx");
-    #[cfg(not(target_arch = "x86_64"))]
-    let wide = false;
+    let wide = seadock_core::cpu::has_avx();
     SCRATCH.with(|scratch| {
         forward_scatter_with(&mut scratch.borrow_mut(), image, (b_f, theta_px), wide)
     });
@@ -983,8 +980,7 @@ mod tests {
 
     #[test]
     fn two_pixels_at_a_time_give_the_same_image() {
-        #[cfg(target_arch = "x86_64")]
-        if !std::arch::is_x86_feature_detected!("avx") {
+        if !seadock_core::cpu::has_avx() {
             return;
         }
         // Ranges from 0.2 to 70 m, open water and odd widths; each channel

@@ -513,7 +513,7 @@ mod tests {
 
     #[test]
     fn eight_lanes_classify_every_colour_as_the_scalar_classifier() {
-        if !is_x86_feature_detected!("avx2") {
+        if !crate::cpu::has_avx2() {
             eprintln!("no AVX2 on this CPU");
             return;
         }
@@ -564,7 +564,7 @@ mod tests {
 
     #[test]
     fn eight_lanes_correct_colours_as_the_scalar_pass() {
-        if !is_x86_feature_detected!("avx2") {
+        if !crate::cpu::has_avx2() {
             eprintln!("no AVX2 on this CPU");
             return;
         }

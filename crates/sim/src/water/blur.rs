@@ -78,9 +78,7 @@ const OPEN: Mix = Mix {
     frac: 1.0,
 };
 
-/// One pixel's mixes in the three channels, side by side for the blend,
-/// with the complements the blend weighs the other term by (the same `f32`
-/// differences it would take per pixel, taken once).
+/// One pixel's mixes in the three channels, side by side for the blend.
 /// `share` and `frac` lead, side by side, for [`wide::blend_pairs`]'
 /// 32-byte load.
 #[derive(Debug, Clone, Copy)]
@@ -90,10 +88,6 @@ struct Mixes {
     share: Px,
     /// Each channel's weight of its upper level.
     frac: Px,
-    /// Each channel's sharp share, `1 − share`.
-    keep: Px,
-    /// Each channel's weight of its lower level, `1 − frac`.
-    rest: Px,
     /// The lower level of every blurred channel, or [`SPLIT`] where they
     /// differ.
     lower: u8,
@@ -113,12 +107,22 @@ impl Mixes {
         let frac = Px::new([each[0].frac, each[1].frac, each[2].frac, 0.0]);
         Mixes {
             share,
-            keep: Px::splat(1.0) - share,
             frac,
-            rest: Px::splat(1.0) - frac,
             lower: if shared { each[lead].lower } else { SPLIT },
             lowers: each.map(|m| m.lower),
         }
+    }
+
+    /// Each channel's sharp share, `1 − share`.
+    #[inline]
+    fn keep(&self) -> Px {
+        Px::splat(1.0) - self.share
+    }
+
+    /// Each channel's weight of its lower level, `1 − frac`.
+    #[inline]
+    fn rest(&self) -> Px {
+        Px::splat(1.0) - self.frac
     }
 }
 
@@ -550,9 +554,9 @@ fn blur_rgb(
                 let sharp = out[x];
                 let (share, keep, frac, rest) = (
                     first.share.lanes(),
-                    first.keep.lanes(),
+                    first.keep().lanes(),
                     first.frac.lanes(),
-                    first.rest.lanes(),
+                    first.rest().lanes(),
                 );
                 for ch in (0..3).filter(|&ch| active[ch]) {
                     let lower = first.lowers[ch] as usize;
@@ -647,8 +651,8 @@ impl Run<'_> {
             let lo = a + lfx * (b - a);
             let (a, b) = (hi_line[h0 as usize], hi_line[h0 as usize + 1]);
             let hi = a + hfx * (b - a);
-            let blurred = m.rest * lo + m.frac * hi;
-            let value = (m.keep * Px::rgb(*o) + m.share * blurred).lanes();
+            let blurred = m.rest() * lo + m.frac * hi;
+            let value = (m.keep() * Px::rgb(*o) + m.share * blurred).lanes();
             if ALL {
                 *o = [value[0], value[1], value[2]];
             } else {
@@ -733,9 +737,11 @@ fn halve<P>(plane: &[P], px: impl Fn(&[P], usize) -> Px, w: usize, h: usize, out
 }
 
 /// Three passes of a box of radius `r` along rows and along columns, edges
-/// repeated, into `a` (`b` and `sums` are its scratch). Rows are filtered four at a time (their running sums are
-/// independent, so the processor overlaps them); columns are summed a whole
-/// row at a time (running sums per column), which reads memory in order.
+/// repeated, into `a` (`b` and `sums` are its scratch). Rows are filtered
+/// four at a time (their running sums are independent, so the processor
+/// overlaps them); columns by running sums per column, in strips of sixteen
+/// held in AVX registers where the processor has them, the rest a row at a
+/// time, which reads memory in order.
 /// The running sums are `f32`: over a few hundred pixels their drift is a
 /// relative 10⁻⁵, far below a digital number.
 #[allow(clippy::too_many_arguments)] // the plane, its size, the radius, three buffers, AVX
@@ -793,13 +799,18 @@ fn box3(
             sums.iter_mut().for_each(|s| *s = Px::default());
             for y in -ri..=ri {
                 let start = row(y);
-                lanes::accumulate(sums, &b[start + done..start + w], wide);
+                for (s, v) in sums.iter_mut().zip(&b[start + done..start + w]) {
+                    *s = *s + *v;
+                }
             }
             for y in 0..h as isize {
                 let (add, sub) = (row(y + ri + 1), row(y - ri));
                 let (add, sub) = (&b[add + done..add + w], &b[sub + done..sub + w]);
                 let out = &mut a[y as usize * w + done..(y as usize + 1) * w];
-                lanes::column_step(out, sums, (add, sub), norm, wide);
+                for (((o, s), p), m) in out.iter_mut().zip(sums.iter_mut()).zip(add).zip(sub) {
+                    *o = norm * *s;
+                    *s = *s + (*p - *m);
+                }
             }
         }
     }

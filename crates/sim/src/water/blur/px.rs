@@ -82,28 +82,10 @@ impl Px {
         Px::rgb(plane[i])
     }
 
-    /// A plane of pixels' channels as [`Px`], fourth lanes 0: on x86-64
-    /// each pixel by one 16-byte load (its three and the next pixel's
-    /// first) and a mask, the last one by its three.
+    /// A plane of pixels' channels as [`Px`], fourth lanes 0, each as
+    /// [`Px::rgb_at`] reads it.
     pub(super) fn rgb_plane(plane: &[[f32; 3]]) -> impl Iterator<Item = Px> + '_ {
-        let (body, last) = plane.split_at(plane.len().saturating_sub(1));
-        #[cfg(target_arch = "x86_64")]
-        let body = body.iter().map(|p| {
-            use std::arch::x86_64::{_mm_and_ps, _mm_castsi128_ps, _mm_loadu_ps, _mm_setr_epi32};
-            // SAFETY: SSE is part of every x86-64 CPU; the 16 bytes from
-            // `p` are its three `f32` and the next pixel's first, which
-            // `body` (all but the last pixel) guarantees.
-            unsafe {
-                let four = _mm_loadu_ps(p.as_ptr());
-                Px(_mm_and_ps(
-                    four,
-                    _mm_castsi128_ps(_mm_setr_epi32(-1, -1, -1, 0)),
-                ))
-            }
-        });
-        #[cfg(not(target_arch = "x86_64"))]
-        let body = body.iter().map(|&p| Px::rgb(p));
-        body.chain(last.iter().map(|&p| Px::rgb(p)))
+        (0..plane.len()).map(move |i| Px::rgb_at(plane, i))
     }
 
     /// The lanes.

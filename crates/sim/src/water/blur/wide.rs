@@ -67,7 +67,7 @@ fn shares(m0: &Mixes, m1: &Mixes) -> (__m256, __m256) {
 /// pair reads `pairs` (lower and upper level) start at the same pixel.
 /// Returns the number blended, even; [`Run::blend`] goes on from there.
 /// The complements `1 − share` and `1 − frac` are taken here as
-/// [`Mixes::of`] takes them.
+/// [`Mixes::keep`] and [`Mixes::rest`] take them.
 ///
 /// # Safety
 /// The processor has AVX, and each column read's sample and the next lie in
@@ -138,54 +138,6 @@ unsafe fn store2(v: &mut [Px], i: usize, value: __m256) {
     debug_assert!(i + 1 < v.len());
     // SAFETY: the caller's.
     unsafe { _mm256_storeu_ps(v.as_mut_ptr().add(i).cast::<f32>(), value) }
-}
-
-/// [`super::lanes::accumulate`] two pixels at a time.
-///
-/// # Safety
-/// The processor has AVX.
-#[target_feature(enable = "avx")]
-pub(super) unsafe fn accumulate(sums: &mut [Px], v: &[Px]) {
-    let n = sums.len().min(v.len());
-    let mut i = 0;
-    while i + 1 < n {
-        // SAFETY: `i + 1 < n`.
-        unsafe { store2(sums, i, _mm256_add_ps(load2(sums, i), load2(v, i))) };
-        i += 2;
-    }
-    if i < n {
-        sums[i] = sums[i] + v[i];
-    }
-}
-
-/// [`super::lanes::column_step`] two pixels at a time.
-///
-/// # Safety
-/// The processor has AVX.
-#[target_feature(enable = "avx")]
-pub(super) unsafe fn column_step(
-    out: &mut [Px],
-    sums: &mut [Px],
-    (add, sub): (&[Px], &[Px]),
-    norm: f32,
-) {
-    let n = out.len().min(sums.len()).min(add.len()).min(sub.len());
-    let k = _mm256_set1_ps(norm);
-    let mut i = 0;
-    while i + 1 < n {
-        // SAFETY: `i + 1 < n`.
-        unsafe {
-            let s = load2(sums, i);
-            store2(out, i, _mm256_mul_ps(k, s));
-            let step = _mm256_sub_ps(load2(add, i), load2(sub, i));
-            store2(sums, i, _mm256_add_ps(s, step));
-        }
-        i += 2;
-    }
-    if i < n {
-        out[i] = norm * sums[i];
-        sums[i] = sums[i] + (add[i] - sub[i]);
-    }
 }
 
 /// [`super::lanes::lerp`] two pixels at a time.

@@ -7,24 +7,40 @@
 //! 1.2·10⁻⁷: the result is within a few `f32` rounding errors (a relative
 //! 3·10⁻⁷, which a test checks) of the exact value.
 
+/// The arguments' range: e^−87.3 ≈ 10⁻³⁸ stands for 0.
+const LOWEST: f32 = -87.3;
+const HIGHEST: f32 = 88.0;
+/// Adding 1.5·2²³ rounds to the nearest integer in the low mantissa bits
+/// (no `roundf` call, which the baseline x86-64 lacks).
+const SHIFTER: f32 = 12_582_912.0;
+/// ln 2 in two parts (Cody & Waite), so that `x − n ln 2` keeps its accuracy.
+const LN2_HIGH: f32 = 0.693_145_75;
+const LN2_LOW: f32 = 1.428_606_8e-6;
+/// The bits of [`SHIFTER`]: what `n` sits above in `x log₂e + SHIFTER`.
+const SHIFTER_BITS: i32 = 0x4B40_0000;
+/// The Taylor coefficients of `2^f = e^r`, highest degree first, for
+/// Horner's rule: 1 + r (1 + r (½ + r (⅙ + r (1/24 + r (1/120 + r/720))))).
+const TAYLOR: [f32; 7] = [
+    1.0 / 720.0,
+    1.0 / 120.0,
+    1.0 / 24.0,
+    1.0 / 6.0,
+    0.5,
+    1.0,
+    1.0,
+];
+
 /// `e^x` to a relative 3·10⁻⁷ over [−87.3, 88]; outside, the arguments
-/// are clamped to that range (e^−87.3 ≈ 10⁻³⁸ stands for 0); NaN stays NaN.
+/// are clamped to that range; NaN stays NaN.
 /// Branch-free, so that the three channels' calls overlap.
 #[inline]
 pub(crate) fn exp(x: f32) -> f32 {
-    // Adding 1.5·2²³ rounds to the nearest integer in the low mantissa bits
-    // (no `roundf` call, which the baseline x86-64 lacks).
-    const SHIFTER: f32 = 12_582_912.0;
-    let x = x.clamp(-87.3, 88.0);
+    let x = x.clamp(LOWEST, HIGHEST);
     let t = x * std::f32::consts::LOG2_E + SHIFTER;
     let n = t - SHIFTER;
-    // r = x − n ln 2, with ln 2 in two parts (Cody & Waite) for accuracy.
-    let r = (x - n * 0.693_145_75) - n * 1.428_606_8e-6;
-    let p = 1.0
-        + r * (1.0
-            + r * (0.5
-                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
-    let scale = f32::from_bits(((t.to_bits() as i32 - 0x4B40_0000 + 127) << 23) as u32);
+    let r = (x - n * LN2_HIGH) - n * LN2_LOW;
+    let p = TAYLOR[1..].iter().fold(TAYLOR[0], |p, &c| c + r * p);
+    let scale = f32::from_bits(((t.to_bits() as i32 - SHIFTER_BITS + 127) << 23) as u32);
     p * scale
 }
 
@@ -43,21 +59,20 @@ pub(crate) fn exp3(x: [f32; 3]) -> [f32; 3] {
             let splat = _mm_set1_ps;
             let v = _mm_setr_ps(x[0], x[1], x[2], 0.0);
             // `clamp`: max and min with the bound first keep a NaN.
-            let v = _mm_min_ps(splat(88.0), _mm_max_ps(splat(-87.3), v));
-            let shifter = splat(12_582_912.0);
+            let v = _mm_min_ps(splat(HIGHEST), _mm_max_ps(splat(LOWEST), v));
+            let shifter = splat(SHIFTER);
             let t = _mm_add_ps(_mm_mul_ps(v, splat(std::f32::consts::LOG2_E)), shifter);
             let n = _mm_sub_ps(t, shifter);
             let r = _mm_sub_ps(
-                _mm_sub_ps(v, _mm_mul_ps(n, splat(0.693_145_75))),
-                _mm_mul_ps(n, splat(1.428_606_8e-6)),
+                _mm_sub_ps(v, _mm_mul_ps(n, splat(LN2_HIGH))),
+                _mm_mul_ps(n, splat(LN2_LOW)),
             );
-            // 1 + r (1 + r (½ + r (⅙ + r (1/24 + r (1/120 + r/720))))).
-            let mut p = splat(1.0 / 720.0);
-            for c in [1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0] {
+            let mut p = splat(TAYLOR[0]);
+            for &c in &TAYLOR[1..] {
                 p = _mm_add_ps(splat(c), _mm_mul_ps(r, p));
             }
             let exponent = _mm_slli_epi32::<23>(_mm_add_epi32(
-                _mm_sub_epi32(_mm_castps_si128(t), _mm_set1_epi32(0x4B40_0000)),
+                _mm_sub_epi32(_mm_castps_si128(t), _mm_set1_epi32(SHIFTER_BITS)),
                 _mm_set1_epi32(127),
             ));
             let out =

@@ -115,7 +115,7 @@ impl Transfer {
     /// [`Transfer::quantise`] of a row's values `exposure · radiance`,
     /// clamped to [0, 1], each plus its `noise · sigma_dn`, into `out`,
     /// without a branch per value: the table's digital number is written
-    /// for every value, and the index (from `first`) of each that may be
+    /// for every value, and the index of each that may be
     /// wrong (the value outside the table or within the margin of a
     /// rounding boundary) is pushed onto `doubtful`, for
     /// [`Transfer::quantise`] to decide. Elsewhere `out` holds
@@ -244,11 +244,9 @@ fn read_noise_row(
     let n = rad.len();
     let RowScratch { noise, doubtful } = scratch;
     noise.clear();
+    noise.resize(n, 0.0);
     if options.noise_sigma_dn > 0.0 {
-        noise.resize(n, 0.0);
         Normals::new(rng).fill(noise);
-    } else {
-        noise.resize(n, 0.0);
     }
     doubtful.clear();
     let (exposure, sigma) = (options.exposure, options.noise_sigma_dn);

@@ -19,16 +19,17 @@ use rand::Rng;
 const LEVELS: usize = 1 << 16;
 
 /// The normal's quantiles at the centres of [`LEVELS`] equal shares.
-static QUANTILES: LazyLock<Box<[f32]>> = LazyLock::new(|| {
-    (0..LEVELS)
+static QUANTILES: LazyLock<Box<[f32; LEVELS]>> = LazyLock::new(|| {
+    let table: Box<[f32]> = (0..LEVELS)
         .map(|i| inverse_normal_cdf((i as f64 + 0.5) / LEVELS as f64) as f32)
-        .collect()
+        .collect();
+    table.try_into().expect("one quantile per level")
 });
 
 /// A stream of standard normal draws from a random number generator.
 pub(super) struct Normals<'r, R: Rng> {
     rng: &'r mut R,
-    table: &'static [f32],
+    table: &'static [f32; LEVELS],
     /// The current word's parts not yet drawn, lowest first.
     word: u64,
     /// How many 16-bit parts of `word` are left.
@@ -69,8 +70,7 @@ impl<'r, R: Rng> Normals<'r, R> {
         }
         let rest = out.into_slice();
         let mut words = rest.chunks_exact_mut(4);
-        // The table has 2¹⁶ entries: every 16-bit index is in it.
-        let table: &[f32; LEVELS] = self.table.try_into().expect("the table has 2¹⁶ levels");
+        let table = self.table;
         for four in &mut words {
             let w = self.rng.next_u64();
             four[0] = table[(w & 0xffff) as usize];

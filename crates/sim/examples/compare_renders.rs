@@ -7,7 +7,8 @@
 //! sensor's read noise, and the random ones among them its shot noise,
 //! motion blur and JPEG too, on the paper's rig and on the docking loop's
 //! 320×240 one: a change meant to leave the images byte-identical must
-//! give 0 everywhere, noise included.
+//! give 0 everywhere, noise included. The `blur_` scenes, with read noise
+//! too, take the forward-scatter blur down its other paths.
 //!
 //! `cargo run --release -p seadock-sim --example compare_renders -- write /tmp/old`
 //! `cargo run --release -p seadock-sim --example compare_renders -- compare /tmp/old`

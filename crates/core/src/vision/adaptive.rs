@@ -314,13 +314,11 @@ impl BackgroundClassifier {
                 .map(|w| floor.min(w.min_saturation))
                 .fold(f32::INFINITY, f32::min)
         };
-        let least_flat = least(flat_floor);
         let pass = FirstPass {
             classifier: self,
             flat_difference,
             pixel: Cutoff::new(least(MIN_RELATIVE_SATURATION)),
-            boxed: Cutoff::new(least_flat),
-            least_flat,
+            boxed: Cutoff::new(least(flat_floor)),
         };
         // Scratch the window's size, indexed from its corner: a tracking
         // window is a small part of the image.
@@ -361,12 +359,12 @@ impl BackgroundClassifier {
         }
     }
 
-    /// Whether a corrected colour lies in some ball's hue window at
-    /// saturation `least` or more.
+    /// Whether a corrected colour lies in some ball's hue window at a
+    /// saturation `cutoff` lets through.
     #[inline]
-    fn could_match(&self, c: Relative, least: f32) -> bool {
+    fn could_match(&self, c: Relative, cutoff: Cutoff) -> bool {
         c.saturation != 255
-            && f32::from(c.saturation) >= least * 254.0 - 0.5
+            && f32::from(c.saturation) >= cutoff.0
             && self.hue_bits[c.hue2 as usize] != 0
     }
 
@@ -377,7 +375,6 @@ impl BackgroundClassifier {
         self.hue_bits[c.hue2 as usize] & enough[c.saturation as usize]
     }
 }
-
 
 /// What the first pass finds, indexed from the window's corner.
 struct FirstPassOut {
@@ -401,11 +398,10 @@ struct FirstPass<'a> {
     /// The least difference from the background of a flat box's mean, per
     /// channel, 8-bit levels.
     flat_difference: [f32; 3],
-    /// Below these saturations a pixel's own and a box's hue are not read.
+    /// Below these saturations a pixel's own and a box's hue are not read
+    /// (and a box's mean matches no ball).
     pixel: Cutoff,
     boxed: Cutoff,
-    /// The least saturation a box's mean could match at.
-    least_flat: f32,
 }
 
 /// One row of the first pass's inputs, the window's columns of image row
@@ -437,6 +433,7 @@ impl FirstPass<'_> {
     /// The first pass over one row: its whole 8-pixel blocks with AVX2 if
     /// `avx2` (set only where the CPU has it), the rest pixel by pixel.
     fn row(&self, row: &Row, out: &mut RowOut, avx2: bool) {
+        out.flat_box[..row.flat.len()].copy_from_slice(row.flat);
         #[cfg(target_arch = "x86_64")]
         let done = if avx2 {
             // SAFETY: `avx2` is set only where the CPU has AVX2.
@@ -464,7 +461,6 @@ impl FirstPass<'_> {
         out.own_hue[i] = own_classes(classes, c, bg);
         let own = || Relative::of(c, bg, PIXEL, self.pixel);
         let d = &mut out.corrected[i];
-        out.flat_box[i] = row.flat[i];
         if !row.flat[i] {
             d[0] = own();
             out.histograms[0][d[0].histogram_bin()] += 1;
@@ -477,7 +473,7 @@ impl FirstPass<'_> {
             d[1] = Relative::of(mean, bg, self.flat_difference, self.boxed);
             out.histograms[1][d[1].histogram_bin()] += 1;
             let sampled = (row.x0 + i).is_multiple_of(2) && row.y.is_multiple_of(2);
-            if sampled || self.classifier.could_match(d[1], self.least_flat) {
+            if sampled || self.classifier.could_match(d[1], self.boxed) {
                 d[0] = own();
             }
             if sampled {

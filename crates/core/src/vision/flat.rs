@@ -132,8 +132,6 @@ impl FlatRow<'_> {
 }
 
 impl<'a> FlatMeans<'a> {
-    /// The flat means of `image` with boxes of `side` pixels (odd), its
-    /// noise being `noise` levels per channel.
     /// The means of `image`'s boxes of `side` (odd) pixels in `columns`,
     /// flat to within `noise` (per channel, levels).
     /// With AVX2 if `avx2` (set only where the CPU has it), where the box is
@@ -176,9 +174,11 @@ impl<'a> FlatMeans<'a> {
     /// fit in the image). Rows must be asked for in increasing order.
     pub(super) fn row(&mut self, y: usize) -> FlatRow<'_> {
         let half = self.side / 2;
-        // Only the wanted columns are ever written.
-        self.flat[self.wanted.clone()].fill(false);
-        if !(y < half || y + half >= self.height || self.wanted.is_empty()) {
+        // Only the wanted columns are ever written: by `compute`, each of
+        // them, or here where no box fits.
+        if y < half || y + half >= self.height || self.wanted.is_empty() {
+            self.flat[self.wanted.clone()].fill(false);
+        } else {
             self.compute(y);
         }
         FlatRow {
@@ -252,8 +252,8 @@ impl<'a> FlatMeans<'a> {
             let spread: u64 = (0..3)
                 .map(|k| n * u64::from(sums[k + 3]) - u64::from(sums[k]).pow(2))
                 .sum();
-            if spread <= limit {
-                self.flat[x] = true;
+            self.flat[x] = spread <= limit;
+            if self.flat[x] {
                 for (mean, &sum) in self.means.iter_mut().zip(&sums) {
                     mean[x] = sum as f32 * inverse_n;
                 }

@@ -1,11 +1,12 @@
-//! The AVX2 build of the first pass of
-//! [`BackgroundClassifier::classify_within`](super::BackgroundClassifier):
-//! eight pixels per step, every branch of the scalar pass
-//! ([`FirstPass::pixel`]) computed on both sides and blended. The same `f32`
-//! operations in the same order as the scalar pass (no fused multiply-add,
-//! divisions as divisions, the same rounding), so the same class maps; the
-//! rare pixels whose own colour lies in a marker window are finished by the
-//! scalar [`own_classes`].
+//! The AVX2 builds of
+//! [`BackgroundClassifier::classify_within`](super::BackgroundClassifier)'s
+//! per-pixel work: the first pass, the second pass's uncoloured blocks and
+//! the background's nearest cells, eight pixels per step, every branch of
+//! the scalar code (e.g. [`FirstPass::pixel`]) computed on both sides and
+//! blended. The same `f32` operations in the same order as the scalar code
+//! (no fused multiply-add, divisions as divisions, the same rounding), so
+//! the same class maps; the rare pixels whose own colour lies in a marker
+//! window are finished by the scalar [`own_classes`].
 
 use std::arch::x86_64::*;
 
@@ -17,8 +18,10 @@ use crate::vision::HueClassifier;
 use crate::vision::flat::avx2::rgb_words;
 
 /// [`FirstPass::row`] for the whole 8-pixel blocks of `row`: writes their
-/// results into `out` and counts them into its histograms; returns how many
-/// pixels it did (the rest, under 8, are the caller's).
+/// results into `out` (the caller copies the flat boxes; `out.own_hue`
+/// holds 0s, which only a pixel its own colour classifies overwrites) and
+/// counts them into its histograms; returns how many pixels it did (the
+/// rest, under 8, are the caller's).
 ///
 /// # Safety
 /// The CPU must have AVX2.
@@ -33,7 +36,7 @@ pub(super) unsafe fn first_pass(pass: &FirstPass, row: &Row, out: &mut RowOut) -
             .chain(&row.means)
             .all(|c| c.len() >= len)
     );
-    assert!(out.corrected.len() >= len && out.flat_box.len() >= len && out.own_hue.len() >= len);
+    assert!(out.corrected.len() >= len && out.own_hue.len() >= len);
     // Four bytes a pixel, `[own, box]` each `[hue2, saturation]` (repr(C)).
     const _: () = assert!(std::mem::size_of::<[Relative; 2]>() == 4);
     let pixel = Thresholds {
@@ -72,8 +75,8 @@ pub(super) unsafe fn first_pass(pass: &FirstPass, row: &Row, out: &mut RowOut) -
             .map(|b| unsafe { _mm256_loadu_ps(b.as_ptr().add(i)) });
         // The marker's own windows on the pixel's own colour; the few
         // pixels they take are finished one by one.
+        // `own_hue` starts at 0: only the pixels taken are written.
         let classes = classify_rgb(&pass.classifier.absolute, c);
-        out.own_hue[i..i + 8].fill(0);
         let mut taken = !_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(classes, zero)))
             as u32
             & 0xff;
@@ -187,7 +190,6 @@ pub(super) unsafe fn first_pass(pass: &FirstPass, row: &Row, out: &mut RowOut) -
         // SAFETY: i + 8 <= len <= corrected.len(), four bytes each, in the
         // order of `Relative`'s repr(C) fields on little-endian x86-64.
         unsafe { _mm256_storeu_si256(out.corrected.as_mut_ptr().add(i) as *mut __m256i, pairs) };
-        out.flat_box[i..i + 8].copy_from_slice(&row.flat[i..i + 8]);
         i += 8;
     }
     n

@@ -3,6 +3,9 @@
 
 use image::RgbImage;
 
+#[cfg(target_arch = "x86_64")]
+pub(super) mod avx2;
+
 use super::{HueClassMap, PixelWindow};
 #[cfg(doc)]
 use crate::marker::HueWindow;
@@ -11,20 +14,20 @@ use crate::marker::MarkerModel;
 /// Classifies RGB pixels by the hue windows of a marker's balls.
 #[derive(Debug, Clone)]
 pub struct HueClassifier {
-    pub(super) windows: Vec<Window>,
+    windows: Vec<Window>,
     /// The lowest value and saturation any window accepts: a pixel below
     /// either matches nothing and needs no hue (most background pixels).
-    pub(super) gate_value: f32,
-    pub(super) gate_saturation: f32,
+    gate_value: f32,
+    gate_saturation: f32,
 }
 
 /// A [`HueWindow`] in the single-precision, 0–255 terms of the classifier.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct Window {
-    pub(super) hue_deg: f32,
-    pub(super) tolerance_deg: f32,
-    pub(super) min_saturation: f32,
-    pub(super) min_value: f32,
+struct Window {
+    hue_deg: f32,
+    tolerance_deg: f32,
+    min_saturation: f32,
+    min_value: f32,
 }
 
 impl HueClassifier {

@@ -998,7 +998,11 @@ fn edge_in_profile(
     let (at_px, width_px, other) = match reach {
         Reach::Sharp => {
             let (s, width) = steepest_fall(levels, derived, sorted, step, half, window_px)?;
-            (s, width, crossing_nearest(levels, step, half, s))
+            (
+                s,
+                width,
+                crossing_nearest(levels, step, half, s).map(|(x, _)| x),
+            )
         }
         Reach::Blurred => {
             let (s, width) = half_way(levels, derived, step, half, window_px)?;
@@ -1015,12 +1019,13 @@ fn edge_in_profile(
 }
 
 /// Where `levels` (sampled every `step` from `-half`) fall through one half,
-/// the crossing nearest `s`.
-fn crossing_nearest(levels: &[f32], step: f64, half: f64, s: f64) -> Option<f64> {
-    let mut best: Option<f64> = None;
-    for (x, _) in half_crossings(levels, step, half) {
-        if best.is_none_or(|y| (x - s).abs() < (y - s).abs()) {
-            best = Some(x);
+/// the crossing nearest `s` (the first of equally near ones), with the fall
+/// across it.
+fn crossing_nearest(levels: &[f32], step: f64, half: f64, s: f64) -> Option<(f64, f32)> {
+    let mut best: Option<(f64, f32)> = None;
+    for (x, fall) in half_crossings(levels, step, half) {
+        if best.is_none_or(|(y, _)| (x - s).abs() < (y - s).abs()) {
+            best = Some((x, fall));
         }
     }
     best
@@ -1101,15 +1106,10 @@ fn half_way(
         let (lo, hi) = (j.saturating_sub(w), (j + w).min(n - 1));
         levels[lo..=hi].iter().sum::<f32>() / (hi - lo + 1) as f32
     }));
-    let mut best: Option<(f64, f64)> = None;
-    for (s, fall) in half_crossings(smooth, step, half) {
-        if best.is_none_or(|(x, _)| s.abs() < x.abs()) {
-            let slope = fall as f64 / step;
-            let width = 1.0 / (slope * (std::f64::consts::TAU).sqrt());
-            best = Some((s, width.min(half)));
-        }
-    }
-    best
+    let (s, fall) = crossing_nearest(smooth, step, half, 0.0)?;
+    let slope = fall as f64 / step;
+    let width = 1.0 / (slope * (std::f64::consts::TAU).sqrt());
+    Some((s, width.min(half)))
 }
 
 /// The buffers of [`edge_in_profile`]: the profile's levels, what is derived

@@ -50,16 +50,18 @@ fn position_error_mm(e: &Estimate, truth: &MarkerPose) -> f64 {
     (e.pose.translation_mm() - truth.translation_mm()).norm()
 }
 
-/// Tracks the marker at `a` for three frames, hides it for two (the marker
-/// is lost), then shows it at `b`, far from `a`, for four frames: the
-/// estimates at `b`, of an estimator with GA seed `seed`.
-fn after_a_loss(acquisition: AcquisitionConfig, seed: u64) -> Vec<Estimate> {
-    let (a, b) = (
+/// Where the marker is before its loss, and where it reappears, far away.
+fn loss_poses() -> (MarkerPose, MarkerPose) {
+    (
         pose(450.0, -80.0, 40.0, 10.0),
         pose(700.0, 110.0, -60.0, -15.0),
-    );
-    let mut est = estimator(acquisition, seed);
-    let budget = Budget::Iterations(400);
+    )
+}
+
+/// The marker at `a` for three frames, hidden for two (the marker is lost),
+/// then at `b` for four frames.
+fn loss_frames() -> Vec<StereoPair> {
+    let (a, b) = loss_poses();
     let renderer = Renderer::new(
         StereoRig::paper(),
         MarkerModel::default(),
@@ -69,20 +71,28 @@ fn after_a_loss(acquisition: AcquisitionConfig, seed: u64) -> Vec<Estimate> {
         show_marker: false,
         ..RenderOptions::default()
     };
-    for k in 0..5 {
-        let pair = match k {
-            0..3 => render(&a, k),
-            _ => renderer.render(&a, &hidden, k),
-        };
-        let e = est.track(&pair.left, &pair.right, budget).unwrap();
-        assert_eq!(e.detected, k < 3, "frame {k} at A: {e:?}");
-    }
-    (1..=4)
-        .map(|k| {
-            let pair = render(&b, 10 + k);
-            est.track(&pair.left, &pair.right, budget).unwrap()
+    let shown = RenderOptions::default();
+    (0..9)
+        .map(|k| match k {
+            0..3 => renderer.render(&a, &shown, k),
+            3..5 => renderer.render(&a, &hidden, k),
+            _ => renderer.render(&b, &shown, 10 + k - 4),
         })
         .collect()
+}
+
+/// [`loss_frames`] tracked by an estimator with GA seed `seed`: the
+/// estimates at `b`.
+fn after_a_loss(frames: &[StereoPair], acquisition: AcquisitionConfig, seed: u64) -> Vec<Estimate> {
+    let mut est = estimator(acquisition, seed);
+    let budget = Budget::Iterations(400);
+    let mut estimates = frames
+        .iter()
+        .map(|pair| est.track(&pair.left, &pair.right, budget).unwrap());
+    for (k, e) in estimates.by_ref().take(5).enumerate() {
+        assert_eq!(e.detected, k < 3, "frame {k} at A: {e:?}");
+    }
+    estimates.collect()
 }
 
 #[test]
@@ -97,10 +107,11 @@ fn a_lost_marker_is_found_again_where_it_reappears() {
         seeding: false,
         ..AcquisitionConfig::default()
     };
-    let b = pose(700.0, 110.0, -60.0, -15.0);
+    let (_, b) = loss_poses();
+    let frames = loss_frames();
     let kept = (1..=8)
         .filter(|&seed| {
-            let at_b = after_a_loss(on.clone(), seed);
+            let at_b = after_a_loss(&frames, on.clone(), seed);
             let found: Vec<usize> = (1..=at_b.len())
                 .filter(|&k| at_b[k - 1].detected && position_error_mm(&at_b[k - 1], &b) < 20.0)
                 .collect();

@@ -33,5 +33,5 @@ pub use scene::{SceneConfig, SceneError, Station};
 pub use trajectory::{Keyframe, PoseSampler, TRAJECTORY_CSV_HEADER, Trajectory, fully_visible};
 pub use water::{
     ClearWater, JerlovType, Medium, PathOptics, PhysicalWater, Radiance, RadianceImage, Ray,
-    UnknownJerlovType, UnknownWater, WaterConfig,
+    UnknownJerlovType, UnknownWater, Veil, WaterConfig,
 };

@@ -163,7 +163,7 @@ struct View<'a> {
 }
 
 /// The scene as one camera sees it for one pose, in its optical frame.
-struct CameraScene<'a> {
+struct CameraScene<'a, V> {
     station: Station,
     lighting: &'a Lighting,
     finish: Option<PanelFinish>,
@@ -180,11 +180,13 @@ struct CameraScene<'a> {
     /// medium is asked about.
     to_vehicle: Matrix3<f32>,
     origin_h: Vector3<f32>,
+    /// The medium's [`Medium::view`] from `origin_h`.
+    water: V,
     lights: CameraLights,
     focal_px: f32,
 }
 
-impl CameraScene<'_> {
+impl<V> CameraScene<'_, V> {
     /// The ray along unit `d` (optical frame) from the camera, in Σ_H.
     #[inline]
     fn ray(&self, d: &Vector3<f32>) -> Ray {
@@ -427,7 +429,12 @@ impl<M: Medium> Renderer<M> {
     /// [`Renderer::smooth_blocks`] proves smooth where `interpolate` is set
     /// (exact everywhere otherwise), then the balls and objects composited
     /// over it, exactly, in the tiles that may meet them.
-    fn shade_image(&self, side: Side, scene: &CameraScene<'_>, interpolate: bool) -> RadianceImage {
+    fn shade_image(
+        &self,
+        side: Side,
+        scene: &CameraScene<'_, M::View>,
+        interpolate: bool,
+    ) -> RadianceImage {
         let cam = self.rig.camera(side);
         let (w, h) = (cam.width(), cam.height());
         let rays = &self.rays[side as usize];
@@ -563,7 +570,7 @@ impl<M: Medium> Renderer<M> {
     /// `dist`; `panel` is scratch space.
     fn backgrounds(
         &self,
-        scene: &CameraScene<'_>,
+        scene: &CameraScene<'_, M::View>,
         rays: &[[f32; 3]],
         rad: &mut [Radiance],
         dist: &mut [f32],
@@ -593,7 +600,7 @@ impl<M: Medium> Renderer<M> {
     /// so do its corners), the others exact.
     fn smooth_blocks(
         &self,
-        scene: &CameraScene<'_>,
+        scene: &CameraScene<'_, M::View>,
         rays: &[[f32; 3]],
         blocks: &Blocks,
         width: usize,
@@ -669,7 +676,7 @@ impl<M: Medium> Renderer<M> {
 
     /// The background along unit `d` (optical frame), exactly, with what
     /// it is and where the ray meets the panel's plane.
-    fn corner(&self, scene: &CameraScene<'_>, d: Vector3<f32>) -> Corner {
+    fn corner(&self, scene: &CameraScene<'_, M::View>, d: Vector3<f32>) -> Corner {
         if !d.x.is_finite() {
             return Corner {
                 radiance: [0.0; 3],
@@ -700,7 +707,7 @@ impl<M: Medium> Renderer<M> {
     fn draw_particles(
         &self,
         side: Side,
-        scene: &CameraScene<'_>,
+        scene: &CameraScene<'_, M::View>,
         particles: &[Particle],
         image: &mut RadianceImage,
     ) {
@@ -728,7 +735,7 @@ impl<M: Medium> Renderer<M> {
             };
             let speck = self
                 .medium
-                .path(&ray, range, scene.lighting)
+                .path_from(&scene.water, &ray, range, scene.lighting)
                 .seen(p.radiance);
             let (u0, u1) = (
                 (px.u - reach as f64).floor() as i64,
@@ -761,7 +768,7 @@ impl<M: Medium> Renderer<M> {
         pose: &MarkerPose,
         options: &RenderOptions,
         view: &View<'a>,
-    ) -> CameraScene<'a> {
+    ) -> CameraScene<'a, M::View> {
         let to_cam = self.rig.camera_from_vehicle(side) * *pose;
         let f32v = |p: Point<seadock_core::geometry::Optical>| {
             [p.mm().x as f32, p.mm().y as f32, p.mm().z as f32]
@@ -810,6 +817,7 @@ impl<M: Medium> Renderer<M> {
             marker_origin: to_cam.translation_mm().cast::<f32>(),
             lights: CameraLights::new(view.lighting, &to_vehicle, &origin_h),
             to_vehicle,
+            water: self.medium.view(&origin_h, view.lighting),
             origin_h,
             focal_px: (k.fx * k.fy).sqrt() as f32,
         }
@@ -820,7 +828,7 @@ impl<M: Medium> Renderer<M> {
     /// meets it (`panel`, from [`Renderer::panel_hit`]), else open water.
     fn background(
         &self,
-        scene: &CameraScene<'_>,
+        scene: &CameraScene<'_, M::View>,
         d: Vector3<f32>,
         panel: Option<(Radiance, f32, f32)>,
     ) -> (Radiance, f32) {
@@ -831,9 +839,18 @@ impl<M: Medium> Renderer<M> {
         match panel {
             Some((albedo, gain, t)) => {
                 let surface = self.lit(scene, &(d * t), &scene.panel_normal, &d, albedo, 0.0, gain);
-                (self.medium.path(&ray, t, scene.lighting).seen(surface), t)
+                (
+                    self.medium
+                        .path_from(&scene.water, &ray, t, scene.lighting)
+                        .seen(surface),
+                    t,
+                )
             }
-            None => (self.medium.open_water(&ray, scene.lighting), f32::INFINITY),
+            None => (
+                self.medium
+                    .open_water_from(&scene.water, &ray, scene.lighting),
+                f32::INFINITY,
+            ),
         }
     }
 
@@ -844,7 +861,7 @@ impl<M: Medium> Renderer<M> {
     /// `hits` is scratch space for the frame's objects the ray meets.
     fn shade(
         &self,
-        scene: &CameraScene<'_>,
+        scene: &CameraScene<'_, M::View>,
         d: Vector3<f32>,
         (mut colour, mut depth): (Radiance, f32),
         (ball_mask, object_mask): (u64, u64),
@@ -880,7 +897,9 @@ impl<M: Medium> Renderer<M> {
                 OBJECT_SPECULAR,
                 1.0,
             );
-            let seen = medium.path(&ray, hit.t, lighting).seen(surface);
+            let seen = medium
+                .path_from(&scene.water, &ray, hit.t, lighting)
+                .seen(surface);
             for ch in 0..3 {
                 colour[ch] = hit.coverage * seen[ch] + (1.0 - hit.coverage) * colour[ch];
             }
@@ -921,7 +940,9 @@ impl<M: Medium> Renderer<M> {
             };
             let surface = self.lit(scene, &point, &normal, &d, *albedo, SPECULAR, 1.0);
             let t = point.norm();
-            let seen = medium.path(&ray, t, lighting).seen(surface);
+            let seen = medium
+                .path_from(&scene.water, &ray, t, lighting)
+                .seen(surface);
             for ch in 0..3 {
                 colour[ch] = coverage * seen[ch] + (1.0 - coverage) * colour[ch];
             }
@@ -943,7 +964,7 @@ impl<M: Medium> Renderer<M> {
     #[allow(clippy::too_many_arguments)]
     fn lit(
         &self,
-        scene: &CameraScene<'_>,
+        scene: &CameraScene<'_, M::View>,
         point: &Vector3<f32>,
         normal: &Vector3<f32>,
         d: &Vector3<f32>,
@@ -974,7 +995,11 @@ impl<M: Medium> Renderer<M> {
 
     /// Where the ray meets the panel: its albedo there (dark inside the hole),
     /// the gain of the direct light there and the distance.
-    fn panel_hit(&self, scene: &CameraScene<'_>, d: Vector3<f32>) -> Option<(Radiance, f32, f32)> {
+    fn panel_hit(
+        &self,
+        scene: &CameraScene<'_, M::View>,
+        d: Vector3<f32>,
+    ) -> Option<(Radiance, f32, f32)> {
         Self::panel_at(scene, scene.plane_hit(&d))
     }
 
@@ -982,7 +1007,7 @@ impl<M: Medium> Renderer<M> {
     /// ([`CameraScene::plane_hit`]).
     #[inline]
     fn panel_at(
-        scene: &CameraScene<'_>,
+        scene: &CameraScene<'_, M::View>,
         hit: Option<(f32, Vector3<f32>)>,
     ) -> Option<(Radiance, f32, f32)> {
         let (t, q) = hit?;
@@ -1104,7 +1129,7 @@ struct Corner {
     on_plane: Option<[f32; 2]>,
 }
 
-impl CameraScene<'_> {
+impl<V> CameraScene<'_, V> {
     /// Where unit `d` meets the panel's plane in front of the camera: the
     /// distance and the point in Σ_M.
     #[inline]

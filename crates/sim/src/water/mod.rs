@@ -39,7 +39,7 @@ pub mod jerlov;
 pub mod physical;
 
 pub use jerlov::{JerlovType, UnknownJerlovType};
-pub use physical::PhysicalWater;
+pub use physical::{PhysicalWater, Veil};
 
 /// Linear RGB radiance, each channel ≥ 0 (1.0 is the sensor's white).
 pub type Radiance = [f32; 3];
@@ -105,11 +105,13 @@ impl PathOptics {
 /// use seadock_sim::{RenderOptions, Renderer, SceneConfig};
 /// struct Fog;
 /// impl Medium for Fog {
-///     fn path(&self, ray: &Ray, length_mm: f32, _: &Lighting) -> PathOptics {
+///     type View = ();
+///     fn view(&self, _: &nalgebra::Vector3<f32>, _: &Lighting) {}
+///     fn path_from(&self, _: &(), ray: &Ray, length_mm: f32, _: &Lighting) -> PathOptics {
 ///         let t = self.transmittance(ray, length_mm);
 ///         PathOptics { transmittance: t, in_scattered: t.map(|t| 0.2 * (1.0 - t)) }
 ///     }
-///     fn open_water(&self, _: &Ray, _: &Lighting) -> Radiance {
+///     fn open_water_from(&self, _: &(), _: &Ray, _: &Lighting) -> Radiance {
 ///         [0.2; 3]
 ///     }
 ///     fn transmittance(&self, _: &Ray, length_mm: f32) -> [f32; 3] {
@@ -142,12 +144,44 @@ impl PathOptics {
 /// assert!(r > g && r > b && r > grey);
 /// ```
 pub trait Medium: Send + Sync {
-    /// What the water does along `ray` over its first `length_mm`: the
-    /// transmittance and the light scattered into the ray under `lighting`.
-    fn path(&self, ray: &Ray, length_mm: f32, lighting: &Lighting) -> PathOptics;
+    /// What every ray from one origin shares under one lighting (in a
+    /// natural water, the daylight left at the camera's depth and the
+    /// veiling light it makes): worked out once per camera and frame by
+    /// [`Medium::view`], not once per pixel; `()` where rays share nothing.
+    type View: Copy + Send + Sync;
 
-    /// The radiance along a ray that meets no surface.
-    fn open_water(&self, ray: &Ray, lighting: &Lighting) -> Radiance;
+    /// The [`Medium::View`] of rays from `origin_mm` (Σ_H) under `lighting`.
+    fn view(&self, origin_mm: &Vector3<f32>, lighting: &Lighting) -> Self::View;
+
+    /// What the water does along `ray` over its first `length_mm`: the
+    /// transmittance and the light scattered into the ray under `lighting`;
+    /// `view` is [`Medium::view`] of the ray's origin and `lighting`.
+    fn path_from(
+        &self,
+        view: &Self::View,
+        ray: &Ray,
+        length_mm: f32,
+        lighting: &Lighting,
+    ) -> PathOptics;
+
+    /// The radiance along a ray that meets no surface; `view` as in
+    /// [`Medium::path_from`].
+    fn open_water_from(&self, view: &Self::View, ray: &Ray, lighting: &Lighting) -> Radiance;
+
+    /// [`Medium::path_from`] for one ray alone (its view worked out for it).
+    fn path(&self, ray: &Ray, length_mm: f32, lighting: &Lighting) -> PathOptics {
+        self.path_from(
+            &self.view(&ray.origin_mm, lighting),
+            ray,
+            length_mm,
+            lighting,
+        )
+    }
+
+    /// [`Medium::open_water_from`] for one ray alone.
+    fn open_water(&self, ray: &Ray, lighting: &Lighting) -> Radiance {
+        self.open_water_from(&self.view(&ray.origin_mm, lighting), ray, lighting)
+    }
 
     /// The transmittance alone along `ray` over `length_mm`: the share of a
     /// lamp's light that reaches a surface that far away.
@@ -198,9 +232,16 @@ impl Default for ClearWater {
 }
 
 impl Medium for ClearWater {
+    /// The tank's veiling light follows neither the camera's depth nor the
+    /// lighting.
+    type View = ();
+
     #[inline]
-    fn path(&self, ray: &Ray, length_mm: f32, lighting: &Lighting) -> PathOptics {
-        let body = self.open_water(ray, lighting);
+    fn view(&self, _origin_mm: &Vector3<f32>, _lighting: &Lighting) {}
+
+    #[inline]
+    fn path_from(&self, _: &(), ray: &Ray, length_mm: f32, lighting: &Lighting) -> PathOptics {
+        let body = self.open_water_from(&(), ray, lighting);
         let transmittance = self.transmittance(ray, length_mm);
         PathOptics {
             transmittance,
@@ -209,7 +250,7 @@ impl Medium for ClearWater {
     }
 
     #[inline]
-    fn open_water(&self, ray: &Ray, _lighting: &Lighting) -> Radiance {
+    fn open_water_from(&self, _: &(), ray: &Ray, _lighting: &Lighting) -> Radiance {
         // Looking up (−z_H) toward the lit surface is brighter than looking down.
         let gain = 1.0 - 0.6 * ray.direction.z.clamp(-1.0, 1.0);
         self.veiling_light.map(|c| c * gain)
@@ -370,19 +411,30 @@ impl FromStr for WaterConfig {
 }
 
 impl Medium for WaterConfig {
+    /// A natural water's [`Veil`]; the clear water's is unused.
+    type View = Veil;
+
     #[inline]
-    fn path(&self, ray: &Ray, length_mm: f32, lighting: &Lighting) -> PathOptics {
+    fn view(&self, origin_mm: &Vector3<f32>, lighting: &Lighting) -> Veil {
         match self.resolved() {
-            Resolved::Clear(w) => w.path(ray, length_mm, lighting),
-            Resolved::Physical(w) => w.path(ray, length_mm, lighting),
+            Resolved::Clear(_) => Veil::default(),
+            Resolved::Physical(w) => w.view(origin_mm, lighting),
         }
     }
 
     #[inline]
-    fn open_water(&self, ray: &Ray, lighting: &Lighting) -> Radiance {
+    fn path_from(&self, view: &Veil, ray: &Ray, length_mm: f32, lighting: &Lighting) -> PathOptics {
         match self.resolved() {
-            Resolved::Clear(w) => w.open_water(ray, lighting),
-            Resolved::Physical(w) => w.open_water(ray, lighting),
+            Resolved::Clear(w) => w.path_from(&(), ray, length_mm, lighting),
+            Resolved::Physical(w) => w.path_from(view, ray, length_mm, lighting),
+        }
+    }
+
+    #[inline]
+    fn open_water_from(&self, view: &Veil, ray: &Ray, lighting: &Lighting) -> Radiance {
+        match self.resolved() {
+            Resolved::Clear(w) => w.open_water_from(&(), ray, lighting),
+            Resolved::Physical(w) => w.open_water_from(view, ray, lighting),
         }
     }
 

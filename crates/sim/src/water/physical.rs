@@ -124,24 +124,7 @@ impl PhysicalWater {
     /// endless path lit by daylight (lamps not included).
     #[inline]
     pub fn veiling_light(&self, ray: &Ray, lighting: &Lighting) -> Radiance {
-        let Some(day) = &lighting.daylight else {
-            return [0.0; 3];
-        };
-        let down = down(lighting);
-        let left = self.downwelling(lighting.depth_mm + down.dot(&ray.origin_mm));
-        let c = self.attenuation_per_m();
-        // Looking up toward the lit surface is brighter than looking down (the
-        // radiance distribution in water; ClearWater's same approximation).
-        let gain = 1.0 - 0.6 * ray.direction.dot(&down).clamp(-1.0, 1.0);
-        std::array::from_fn(|ch| {
-            let e0 = (day.irradiance[ch] + day.ambient[ch]) * left[ch];
-            let albedo = if c[ch] > 0.0 {
-                self.scattering_per_m[ch] / c[ch]
-            } else {
-                0.0
-            };
-            ISOTROPIC_VIEW_SHARE * e0 * albedo * gain
-        })
+        self.view(&ray.origin_mm, lighting).along(&ray.direction)
     }
 
     /// The lamps' light scattered back along `ray` over its first `length_mm`:
@@ -193,16 +176,59 @@ impl PhysicalWater {
     }
 }
 
-fn down(lighting: &Lighting) -> Vector3<f32> {
-    Vector3::from(lighting.down)
-        .try_normalize(0.0)
-        .unwrap_or_else(Vector3::z)
+/// What the daylight's veiling light is for every ray from one origin
+/// ([`PhysicalWater`]'s [`Medium::View`]): `B∞` of a horizontal ray and the
+/// way down, toward which `B∞` dims. The daylight left at the origin's
+/// depth (an exponential per channel) and the normalisation of the way down
+/// were a third of the water's work per pixel.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Veil {
+    /// `¼ E₀ b/c` per channel at the origin; `None` without daylight.
+    horizontal: Option<Radiance>,
+    /// The unit way down, Σ_H.
+    down: Vector3<f32>,
+}
+
+impl Veil {
+    /// `B∞` along unit `direction`: looking up toward the lit surface is
+    /// brighter than looking down (the radiance distribution in water;
+    /// ClearWater's same approximation).
+    #[inline]
+    fn along(&self, direction: &Vector3<f32>) -> Radiance {
+        let Some(horizontal) = self.horizontal else {
+            return [0.0; 3];
+        };
+        let gain = 1.0 - 0.6 * direction.dot(&self.down).clamp(-1.0, 1.0);
+        horizontal.map(|b| b * gain)
+    }
 }
 
 impl Medium for PhysicalWater {
+    type View = Veil;
+
+    fn view(&self, origin_mm: &Vector3<f32>, lighting: &Lighting) -> Veil {
+        let down = Vector3::from(lighting.down)
+            .try_normalize(0.0)
+            .unwrap_or_else(Vector3::z);
+        let horizontal = lighting.daylight.as_ref().map(|day| {
+            let left = self.downwelling(lighting.depth_mm + down.dot(origin_mm));
+            let c = self.attenuation_per_m();
+            std::array::from_fn(|ch| {
+                let e0 = (day.irradiance[ch] + day.ambient[ch]) * left[ch];
+                let albedo = if c[ch] > 0.0 {
+                    self.scattering_per_m[ch] / c[ch]
+                } else {
+                    0.0
+                };
+                ISOTROPIC_VIEW_SHARE * e0 * albedo
+            })
+        });
+        Veil { horizontal, down }
+    }
+
     #[inline]
-    fn path(&self, ray: &Ray, length_mm: f32, lighting: &Lighting) -> PathOptics {
-        let veil = self.veiling_light(ray, lighting);
+    fn path_from(&self, view: &Veil, ray: &Ray, length_mm: f32, lighting: &Lighting) -> PathOptics {
+        let veil = view.along(&ray.direction);
         let lamps = self.lamp_backscatter(ray, length_mm, lighting);
         let unscattered = self.unscattered(length_mm);
         PathOptics {
@@ -212,8 +238,8 @@ impl Medium for PhysicalWater {
     }
 
     #[inline]
-    fn open_water(&self, ray: &Ray, lighting: &Lighting) -> Radiance {
-        let veil = self.veiling_light(ray, lighting);
+    fn open_water_from(&self, view: &Veil, ray: &Ray, lighting: &Lighting) -> Radiance {
+        let veil = view.along(&ray.direction);
         let lamps = self.lamp_backscatter(ray, f32::INFINITY, lighting);
         std::array::from_fn(|c| veil[c] + lamps[c])
     }

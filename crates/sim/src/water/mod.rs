@@ -24,6 +24,7 @@
 //! through is configuration ([`WaterConfig`], in
 //! [`SceneConfig`](crate::SceneConfig)), not a type at each call site.
 
+use std::borrow::Cow;
 use std::str::FromStr;
 
 use nalgebra::Vector3;
@@ -323,10 +324,12 @@ impl Default for WaterConfig {
     }
 }
 
-/// A medium a [`WaterConfig`] stands for, resolved for one question.
+/// A medium a [`WaterConfig`] stands for, resolved for one question: a
+/// water given by its coefficients by reference (a copy of them per ray was
+/// a tenth of the water's work), a named one by value.
 enum Resolved<'a> {
     Clear(&'a ClearWater),
-    Physical(PhysicalWater),
+    Physical(Cow<'a, PhysicalWater>),
 }
 
 impl WaterConfig {
@@ -337,12 +340,12 @@ impl WaterConfig {
         match self {
             WaterConfig::Clear(w) => Resolved::Clear(w),
             WaterConfig::Jerlov { water_type } => {
-                Resolved::Physical(PhysicalWater::jerlov(*water_type))
+                Resolved::Physical(Cow::Owned(PhysicalWater::jerlov(*water_type)))
             }
             WaterConfig::Turbid { ftu, base } => {
-                Resolved::Physical(PhysicalWater::turbid(*ftu, *base))
+                Resolved::Physical(Cow::Owned(PhysicalWater::turbid(*ftu, *base)))
             }
-            WaterConfig::Physical(w) => Resolved::Physical(*w),
+            WaterConfig::Physical(w) => Resolved::Physical(Cow::Borrowed(w)),
         }
     }
 
@@ -361,7 +364,7 @@ impl WaterConfig {
     pub fn resolve(&self) -> WaterConfig {
         match self.resolved() {
             Resolved::Clear(w) => WaterConfig::Clear(*w),
-            Resolved::Physical(w) => WaterConfig::Physical(w),
+            Resolved::Physical(w) => WaterConfig::Physical(*w),
         }
     }
 
@@ -369,7 +372,7 @@ impl WaterConfig {
     pub fn physical(&self) -> Option<PhysicalWater> {
         match self.resolved() {
             Resolved::Clear(_) => None,
-            Resolved::Physical(w) => Some(w),
+            Resolved::Physical(w) => Some(*w),
         }
     }
 }

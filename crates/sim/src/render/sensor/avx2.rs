@@ -1,5 +1,5 @@
 //! The AVX2 build of [`super::Transfer::quantise_row`]: eight values per
-//! step, the table's two numbers fetched with two gathers. The same `f32`
+//! step, the table's pairs of numbers fetched with two gathers of four. The same `f32`
 //! operations in the same order as the scalar loop (no fused
 //! multiply-add), so the same digital numbers.
 
@@ -29,8 +29,7 @@ pub(super) unsafe fn quantise_blocks(
     assert!(noise.len() >= n && out.len() >= n);
     // The gathers read the table at indices of at most SPAN_BITS >> SHIFT.
     assert!(transfer.table.len() > (Transfer::SPAN_BITS >> Transfer::SHIFT) as usize);
-    let values = transfer.table.as_ptr() as *const f32;
-    let slopes = values.wrapping_add(1);
+    let pairs = transfer.table.as_ptr() as *const i64;
     let (exposure, sigma) = (_mm256_set1_ps(exposure), _mm256_set1_ps(sigma_dn));
     let (zero, one, top) = (
         _mm256_setzero_ps(),
@@ -57,14 +56,27 @@ pub(super) unsafe fn quantise_blocks(
         let outside = _mm256_xor_si256(_mm256_cmpeq_epi32(clamped, offset), _mm256_set1_epi32(-1));
         let i = _mm256_srli_epi32::<{ Transfer::SHIFT as i32 }>(clamped);
         let frac = _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_and_si256(clamped, low)), step);
+        // Each pair (value, slope) as one 64-bit element: two gathers of
+        // four elements, not two of eight. The indices go in as
+        // (0, 1, 4, 5) and (2, 3, 6, 7) so that the shuffles, which work
+        // within 128-bit halves, leave the values and slopes in order.
+        let quads = _mm256_permute4x64_epi64::<0b11_01_10_00>(i);
         // SAFETY: `i` is at most SPAN_BITS >> SHIFT, inside the table
         // (asserted above); a pair is 8 bytes, its value then its slope.
-        let (a, slope) = unsafe {
+        let (low, high) = unsafe {
             (
-                _mm256_i32gather_ps::<8>(values, i),
-                _mm256_i32gather_ps::<8>(slopes, i),
+                _mm256_castsi256_ps(_mm256_i32gather_epi64::<8>(
+                    pairs,
+                    _mm256_castsi256_si128(quads),
+                )),
+                _mm256_castsi256_ps(_mm256_i32gather_epi64::<8>(
+                    pairs,
+                    _mm256_extracti128_si256::<1>(quads),
+                )),
             )
         };
+        let a = _mm256_shuffle_ps::<0b10_00_10_00>(low, high);
+        let slope = _mm256_shuffle_ps::<0b11_01_11_01>(low, high);
         let dn = _mm256_add_ps(a, _mm256_mul_ps(slope, frac));
         let value = _mm256_add_ps(dn, _mm256_mul_ps(z, sigma));
         let nearest = _mm256_sub_ps(_mm256_add_ps(value, rounder), rounder);

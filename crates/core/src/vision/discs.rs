@@ -134,8 +134,10 @@ impl DiscFinder {
                 .map(|&c| if c >> bit & 1 == 1 { u16::MAX } else { 0 }),
         );
         let d = &mut self.distance;
+        // An OR over the row rather than `any`: the early exit kept the
+        // scan of the many empty rows from being vectorised.
         let rows: Vec<usize> = (1..h - 1)
-            .filter(|&y| d[y * w + 1..(y + 1) * w - 1].iter().any(|&c| c != 0))
+            .filter(|&y| d[y * w + 1..(y + 1) * w - 1].iter().fold(0, |a, &c| a | c) != 0)
             .collect();
         let (&first, &last) = (rows.first()?, rows.last()?);
         let (mut x0, mut x1) = (w - 1, 1);

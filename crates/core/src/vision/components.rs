@@ -46,12 +46,20 @@ impl Labeller {
         }
         self.stamp += 1;
         let stamp = self.stamp;
-        // Eight pixels at a time where none is of the class: most of a map.
+        // Sixty-four pixels at a time (an OR that vectorises), or eight,
+        // where none is of the class: most of a map.
         let mask = u64::from_ne_bytes([1u8 << bit; 8]);
         let mut next = 0;
         while next < data.len() {
             let start = next;
             next += 1;
+            if start % 64 == 0
+                && let Some(block) = data.get(start..start + 64)
+                && block.iter().fold(0, |a, &c| a | c) >> bit & 1 == 0
+            {
+                next = start + 64;
+                continue;
+            }
             if start % 8 == 0
                 && let Some(chunk) = data.get(start..start + 8)
                 && u64::from_ne_bytes(chunk.try_into().expect("8 bytes")) & mask == 0

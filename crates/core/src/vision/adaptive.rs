@@ -539,7 +539,23 @@ fn own_classes(classes: u8, c: [f32; 3], bg: [f32; 3]) -> u8 {
 /// it is. The peak is read on the boxes' means where the boxes are flat (a
 /// single pixel's saturation there is mostly noise).
 fn trim_halos(out: &mut HueClassMap, corrected: &[[Relative; 2]], added: &[bool], balls: usize) {
-    let mut labeller = Labeller::default();
+    // The labeller's marks are a word per pixel: kept per thread across
+    // frames, not cleared again for every image.
+    thread_local! {
+        static LABELLER: std::cell::RefCell<Labeller> = std::cell::RefCell::default();
+    }
+    LABELLER
+        .with(|labeller| trim_halos_with(&mut labeller.borrow_mut(), out, corrected, added, balls));
+}
+
+/// [`trim_halos`] with `labeller`'s scratch.
+fn trim_halos_with(
+    labeller: &mut Labeller,
+    out: &mut HueClassMap,
+    corrected: &[[Relative; 2]],
+    added: &[bool],
+    balls: usize,
+) {
     let mut cut = Vec::new();
     // A pixel's saturation as classified: its own, or its box's if added.
     let saturation = |i: usize| corrected[i][added[i] as usize].saturation;

@@ -4,8 +4,8 @@
 use super::HueClassMap;
 
 /// 8-connected labelling of a class map, with its scratch kept between
-/// calls: a pixel is marked with the stamp of the search that visited it, so
-/// a new search needs no clearing.
+/// calls (of any map size): a pixel is marked with the stamp of the search
+/// that visited it, so a new search needs no clearing.
 #[derive(Debug, Clone, Default)]
 pub struct Labeller {
     visited: Vec<u32>,
@@ -39,10 +39,14 @@ impl Labeller {
     ) {
         let (w, h) = (map.width() as usize, map.height() as usize);
         let data = map.data();
-        if self.visited.len() != data.len() || self.stamp == u32::MAX {
+        // Marks of earlier searches are older stamps, whatever map they
+        // were on: a smaller map (a tracking window) reuses the marks' head.
+        if self.stamp == u32::MAX {
             self.visited.clear();
-            self.visited.resize(data.len(), 0);
             self.stamp = 0;
+        }
+        if self.visited.len() < data.len() {
+            self.visited.resize(data.len(), 0);
         }
         self.stamp += 1;
         let stamp = self.stamp;

@@ -13,6 +13,8 @@
 //! ([`Medium::across_pixels`], forward-scatter blur that grows with range).
 //! The light reaching a surface from a lamp is attenuated by the same medium
 //! ([`Medium::transmittance`]), so lamps and daylight fade with the water.
+//! What every ray from one camera shares ([`Medium::View`]) is worked out
+//! once per camera and frame, not once per pixel.
 //!
 //! [`ClearWater`] is the tank water of section 5.1, the default.
 //! [`PhysicalWater`] is natural water in Akkaynak & Treibitz's revised model:
@@ -326,7 +328,7 @@ impl Default for WaterConfig {
 
 /// A medium a [`WaterConfig`] stands for, resolved for one question: a
 /// water given by its coefficients by reference (a copy of them per ray was
-/// a tenth of the water's work), a named one by value.
+/// an eighth of a 10 FTU frame's rendering), a named one by value.
 enum Resolved<'a> {
     Clear(&'a ClearWater),
     Physical(Cow<'a, PhysicalWater>),

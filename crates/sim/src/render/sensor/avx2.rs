@@ -1,6 +1,6 @@
 //! The AVX2 build of [`super::Transfer::quantise_row`]: eight values per
-//! step, the table's pairs of numbers fetched with two gathers of four. The same `f32`
-//! operations in the same order as the scalar loop (no fused
+//! step, the table's (value, slope) pairs fetched with two gathers of four.
+//! The same `f32` operations in the same order as the scalar loop (no fused
 //! multiply-add), so the same digital numbers.
 
 use std::arch::x86_64::*;

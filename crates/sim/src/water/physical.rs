@@ -19,7 +19,7 @@
 //! 15(2)) and McGlamery (1980). The renderer asks [`Medium::path`] for `β_D`
 //! and the backscatter; [`Medium::across_pixels`] then keeps the share
 //! `e^{−b_f z}` (`b_f = b − b_b`) of each pixel sharp and blurs the rest
-//! (see [`forward_scatter`](super::blur)), so that exactly `e^{−c z}` of the
+//! (the forward-scatter blur of `water::blur`), so that exactly `e^{−c z}` of the
 //! surface stays unscattered.
 //!
 //! The veiling light `B∞ = ¼ E₀ b/c` is the radiance of an infinite path lit

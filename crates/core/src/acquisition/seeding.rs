@@ -223,7 +223,7 @@ impl Seeder {
     /// Up to `most` distinct marker poses, best by `score` (Eq. (1), for the
     /// estimator) first, from the combinations of all three balls (up to
     /// [`HYPOTHESIS_POOL`], best fit first) and, with `complete`, the
-    /// completions of two ([`Seeder::completions`], a few hundred poses):
+    /// completions of two (`Seeder::completions`, a few hundred poses):
     /// where clutter of a ball's colour makes more than one combination fit,
     /// or hides a ball, the image decides, not the shape alone.
     pub fn ranked(

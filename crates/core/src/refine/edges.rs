@@ -80,7 +80,7 @@ pub struct EdgeConfig {
     /// Length along the outline over which neighbouring edge measurements
     /// are correlated, pixels: normals closer than this count as one in the
     /// covariance. The default, 3.2 px (a sharp edge's window either side,
-    /// [`EDGE_WINDOW_PX`], less its spread): the residuals' own covariance,
+    /// `EDGE_WINDOW_PX`, less its spread): the residuals' own covariance,
     /// clustered over eighths of each outline (a sandwich estimate), was
     /// 0.77–0.78 of `s² (JᵀWJ)⁻¹` inflated at 5 px on x and y on 200 seeded
     /// clear-water renders and about 0.5 on 200 in Jerlov 3C; 3.2 px makes

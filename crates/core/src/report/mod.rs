@@ -157,7 +157,7 @@ pub struct FrameRecord {
     #[serde(flatten)]
     pub estimate: EstimateRecord,
     /// The tracked pose's health after this frame
-    /// ([`HealthMonitor`](crate::health::HealthMonitor) from the fitness
+    /// ([`HealthMonitor`] from the fitness
     /// and `t_s`); absent where no monitor followed the frames.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub health: Option<Health>,

@@ -243,10 +243,13 @@ fn read_noise_row(
     let rad = rad.as_flattened();
     let n = rad.len();
     let RowScratch { noise, doubtful } = scratch;
-    noise.clear();
+    // Every row is as long: the buffer is sized once and each row's draws
+    // overwrite the last row's (zeros only without noise).
     noise.resize(n, 0.0);
     if options.noise_sigma_dn > 0.0 {
         Normals::new(rng).fill(noise);
+    } else {
+        noise.fill(0.0);
     }
     doubtful.clear();
     let (exposure, sigma) = (options.exposure, options.noise_sigma_dn);

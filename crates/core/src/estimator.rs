@@ -1,7 +1,8 @@
 //! The per-frame loop of dual-eye pose estimation (Fig. 6b): each stereo frame
 //! is preprocessed into hue-class maps, the kept population is re-evaluated on
-//! it, evolved for the frame's budget, and the best gene is the frame's pose,
-//! optionally refined afterwards.
+//! it, evolved for the frame's budget, and the best gene is the frame's pose
+//! (the best that every ball's image shows, where the best does not and the
+//! population holds one), optionally refined afterwards.
 //!
 //! The estimator is generic over the [`Solver`] (RM-GA by default); how the
 //! search acquires the marker is [`crate::acquisition`]'s, how it is run for
@@ -41,7 +42,8 @@ pub struct Estimate {
     pub detected: bool,
     /// The fitness, Eq. (1), of the reported pose on this frame.
     pub fitness: f64,
-    /// The reported pose of Σ_M in Σ_H: the best gene, or its refinement.
+    /// The reported pose of Σ_M in Σ_H: the best gene (see the module's
+    /// docs), or its refinement.
     pub pose: MarkerPose,
     /// Each ball's centre at that pose in the left camera's optical frame.
     pub balls: Vec<(String, Point<LeftOptical>)>,
@@ -447,6 +449,27 @@ impl<S: Solver> Core<S> {
         {
             (fitness, params) = (f, phi);
             self.solver.seed(&phi);
+        }
+        // A pose that places a ball on nothing is no marker's pose (a float
+        // and a growth of two balls' colours score as two balls): the best
+        // gene that every ball's image shows is reported instead, if the
+        // population holds one.
+        let fine = frame.fine();
+        if fitness >= self.threshold && self.model.unseen_balls(fine, &params) != 0 {
+            let model = &self.model;
+            if let Some(shown) = self
+                .solver
+                .best_where(&mut |phi| model.unseen_balls(fine, phi) == 0)
+            {
+                fitness = match self.schedule.is_fine() {
+                    true => shown.fitness,
+                    false => {
+                        extra += 1;
+                        model.evaluate(fine, &shown.params)
+                    }
+                };
+                params = shown.params;
+            }
         }
         let mut pose = params.to_pose().unwrap_or_else(|| {
             PoseParams {

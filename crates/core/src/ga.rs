@@ -437,6 +437,19 @@ impl Solver for RmGa {
         }
     }
 
+    fn best_where(&self, accept: &mut dyn FnMut(&PoseParams) -> bool) -> Option<Candidate> {
+        // The population is ranked by fitness; genes still to be scored (a
+        // seed) have none yet.
+        self.population
+            .iter()
+            .filter(|ind| ind.evaluated)
+            .map(|ind| Candidate {
+                params: self.decode(ind.chromosome),
+                fitness: ind.fitness,
+            })
+            .find(|c| accept(&c.params))
+    }
+
     fn evaluations(&self) -> u64 {
         self.evaluations
     }
@@ -522,6 +535,31 @@ mod tests {
         let best = ga.best().params;
         assert!((best.position_mm[0] - 640.0).abs() < 5.0, "{best:?}");
         assert!(ga.evaluations() > 600 && ga.iterations() == 600);
+    }
+
+    #[test]
+    fn best_where_is_the_fittest_gene_taken() {
+        let f = bowl([640.0, 30.0, -50.0]);
+        let mut ga = RmGa::new(GaParams::default(), SearchSpace::default(), 7).unwrap();
+        for _ in 0..20 {
+            ga.step(&f);
+        }
+        let best = ga.best();
+        assert_eq!(ga.best_where(&mut |_| true), Some(best));
+        assert_eq!(ga.best_where(&mut |_| false), None);
+        // Genes left of the best only: the fittest of them, below the best.
+        let left = ga
+            .best_where(&mut |phi| phi.position_mm[1] < best.params.position_mm[1])
+            .unwrap();
+        let fittest_left = ga
+            .population()
+            .iter()
+            .map(|ind| (ga.decode(ind.chromosome), ind.fitness))
+            .filter(|(phi, _)| phi.position_mm[1] < best.params.position_mm[1])
+            .map(|(_, fitness)| fitness)
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert_eq!(left.fitness, fittest_left);
+        assert!(left.fitness <= best.fitness);
     }
 
     #[test]

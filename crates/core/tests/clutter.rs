@@ -11,42 +11,45 @@ use seadock_core::ga::{GaParams, RmGa};
 use seadock_core::marker::MarkerModel;
 use seadock_core::method::PoseMethod;
 use seadock_core::optim::{Budget, SearchSpace, Termination};
-use seadock_sim::{PoseSampler, RenderOptions, Renderer, SceneConfig, SceneRandomizer};
+use seadock_sim::{
+    PoseSampler, RenderOptions, Renderer, SceneConfig, SceneRandomizer, WaterConfig,
+};
 
 /// Per seeded scene: whether RM-GA (the robustness experiment's settings,
 /// 1,500 generations) detected the marker, and its worst ball's error, mm.
 fn run(seeds: std::ops::Range<u64>) -> Vec<(bool, f64)> {
+    seeds
+        .map(|seed| estimated(SceneConfig::default(), seed, true))
+        .collect()
+}
+
+/// [`run`]'s outcome of one seeded scene in `scene`'s water, the marker
+/// shown or not.
+fn estimated(scene: SceneConfig, seed: u64, show_marker: bool) -> (bool, f64) {
     let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
-    let scene = SceneConfig::default();
     let renderer = Renderer::new(rig.clone(), marker.clone(), &scene);
     let randomizer = SceneRandomizer::new(scene);
-    seeds
-        .map(|seed| {
-            let truth =
-                PoseSampler::default().sample(&mut Pcg64Mcg::seed_from_u64(seed), &rig, &marker);
-            let drawn = randomizer.scene(seed, &truth, &rig, &marker);
-            let pair = renderer
-                .render_scene(&truth, &RenderOptions::default(), &drawn.frame, seed)
-                .unwrap();
-            let solver = RmGa::new(GaParams::default(), SearchSpace::default(), seed).unwrap();
-            let mut estimator = PoseEstimator::new(
-                rig.clone(),
-                marker.clone(),
-                EstimatorConfig::default(),
-                solver,
-            )
-            .unwrap();
-            let e = estimator
-                .estimate(
-                    &pair.left,
-                    &pair.right,
-                    Budget::Iterations(1500),
-                    Termination::default(),
-                )
-                .unwrap();
-            (e.detected, marker.worst_ball_distance_mm(&e.pose, &truth))
-        })
-        .collect()
+    let truth = PoseSampler::default().sample(&mut Pcg64Mcg::seed_from_u64(seed), &rig, &marker);
+    let drawn = randomizer.scene(seed, &truth, &rig, &marker);
+    let options = RenderOptions {
+        show_marker,
+        ..RenderOptions::default()
+    };
+    let pair = renderer
+        .render_scene(&truth, &options, &drawn.frame, seed)
+        .unwrap();
+    let solver = RmGa::new(GaParams::default(), SearchSpace::default(), seed).unwrap();
+    let mut estimator =
+        PoseEstimator::new(rig, marker.clone(), EstimatorConfig::default(), solver).unwrap();
+    let e = estimator
+        .estimate(
+            &pair.left,
+            &pair.right,
+            Budget::Iterations(1500),
+            Termination::default(),
+        )
+        .unwrap();
+    (e.detected, marker.worst_ball_distance_mm(&e.pose, &truth))
 }
 
 /// Before the seeder ranked its blobs by how ball-like they are and let Eq.
@@ -66,4 +69,21 @@ fn most_cluttered_clear_scenes_are_placed_within_two_millimetres() {
         .collect();
     eprintln!("within 2 mm: {close}/16: {}", shown.join(" "));
     assert!(close >= 12, "within 2 mm: {close}/16: {}", shown.join(" "));
+}
+
+/// The marker-absent cluttered frames of `seadock robustness` on which the
+/// best gene scored Eq. (1) ≥ 0.2 on growth, a float and a hose with one
+/// ball on nothing (Jerlov I and IB: frame 1,000,007; 1C: 1,000,006). A
+/// pose that no image shows a ball at is not reported while the population
+/// holds one that every ball's image shows.
+#[test]
+fn a_pose_with_a_ball_on_nothing_is_no_detection() {
+    for (water, seed) in [("I", 1_000_007), ("IB", 1_000_007), ("1C", 1_000_006)] {
+        let scene = SceneConfig {
+            water: water.parse::<WaterConfig>().unwrap(),
+            ..SceneConfig::default()
+        };
+        let (detected, _) = estimated(scene, seed, false);
+        assert!(!detected, "{water}, frame {seed}: a false detection");
+    }
 }

@@ -74,15 +74,29 @@ impl FitnessModel {
         p: Vector3<f64>,
         dilation_px: f32,
     ) -> i32 {
+        let n_in = self.pattern.inner as i32;
+        let n_out = self.pattern.points_per_ball() as i32 - n_in;
+        // A ball with no point on the image matches nowhere: −n_in + n_out.
+        self.ball_on_image(cam, map, ball, p, dilation_px)
+            .unwrap_or(n_out - n_in)
+    }
+
+    /// [`Self::score_ball`] of a ball with a point on the image; `None` for
+    /// one with none (or behind the camera).
+    #[inline(always)]
+    fn ball_on_image(
+        &self,
+        cam: &CameraModel,
+        map: &HueClassMap,
+        ball: &BallModel,
+        p: Vector3<f64>,
+        dilation_px: f32,
+    ) -> Option<i32> {
         let pattern = &self.pattern;
         let n = pattern.points_per_ball();
         let n_in = pattern.inner as i32;
         let n_out = n as i32 - n_in;
-        // A ball with no point on the image matches nowhere: −n_in + n_out.
-        let off_image = n_out - n_in;
-        let Some(s) = silhouette(cam, p, ball.radius) else {
-            return off_image;
-        };
+        let s = silhouette(cam, p, ball.radius)?;
         let inv_rho = 1.0 / s.rho_px;
         // On a map dilated by a square of half-width d, a ball's blob holds the
         // disc of radius ρ + d and lies within ρ + √2 d: inner rings scale
@@ -105,14 +119,42 @@ impl FitnessModel {
             && s.u - half_u < w - 0.5
             && s.v - half_v < h - 0.5);
         if outside {
-            return off_image;
+            return None;
         }
         let (hits_in, hits_out) = if inside {
             self.hits::<false>(map, &s, inv_rho, grow, ball.bit)
         } else {
             self.hits::<true>(map, &s, inv_rho, grow, ball.bit)
         };
-        (2 * hits_in as i32 - n_in) + (n_out - 2 * hits_out as i32)
+        Some((2 * hits_in as i32 - n_in) + (n_out - 2 * hits_out as i32))
+    }
+
+    /// The balls (bit `i` for ball `i`) that fall on some image at `phi`
+    /// but score no more than 0 in every camera they fall on: no image
+    /// shows them there. Off the hot path.
+    pub(super) fn unseen(&self, frame: &StereoFrame, phi: &PoseParams) -> u32 {
+        let Some(r) = phi.rotation_matrix() else {
+            return 0;
+        };
+        let t = Vector3::from(phi.position_mm);
+        let maps = [&frame.left, &frame.right];
+        let mut unseen = 0;
+        for (i, ball) in self.balls.iter().enumerate() {
+            let scores = self.cameras.iter().zip(maps).filter_map(|(cam, map)| {
+                // As `evaluate_scalar` places it.
+                let (rc, tc) = (cam.rotation * r, cam.rotation * t + cam.translation);
+                self.ball_on_image(cam, map, ball, rc * ball.center + tc, 0.0)
+            });
+            let (mut on_image, mut shown) = (false, false);
+            for score in scores {
+                on_image = true;
+                shown |= score > 0;
+            }
+            if on_image && !shown {
+                unseen |= 1 << i;
+            }
+        }
+        unseen
     }
 
     /// Inner and outer hits of one ball; unless `CHECKED`, its whole pattern

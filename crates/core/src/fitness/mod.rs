@@ -155,6 +155,16 @@ impl FitnessModel {
         self.evaluate_per_camera_dilated(frame, phi, 0.0)
     }
 
+    /// The balls (bit `i` for ball `i` of the marker) that fall on at least
+    /// one image at `phi` but that no image shows there: their sample
+    /// points sum to 0 or less, as Eq. (1) counts them, in every camera
+    /// they fall on. A pose with such a ball places it on nothing; the
+    /// other two leave the marker's rotation about their line free, so the
+    /// images do not determine it.
+    pub fn unseen_balls(&self, frame: &StereoFrame, phi: &PoseParams) -> u32 {
+        self.unseen(frame, phi)
+    }
+
     /// Eq. (1) at a coarser scale: on maps dilated by a square of half-width
     /// `dilation_px` (see [`crate::vision::HueClassMap::dilated`]), with each ball's rings
     /// grown to the dilated blob. At 0 it is [`FitnessModel::evaluate`].
@@ -271,6 +281,33 @@ mod tests {
         off.position_mm[0] += 5.0;
         let g = model.evaluate(&frame, &off);
         assert!(g < f - 0.05, "F 5 mm off = {g}, at truth {f}");
+    }
+
+    #[test]
+    fn a_ball_no_image_shows_is_unseen_and_one_off_both_images_is_not() {
+        let model = paper_model();
+        let pose = MarkerPose::from_parts(
+            Vector3::new(600.0, 20.0, -30.0),
+            rotation_from_rpy_deg(4.0, -6.0, 15.0),
+        );
+        let mut frame = painted_frame(&model, &pose);
+        let phi = PoseParams::from_pose(&pose);
+        assert_eq!(model.unseen_balls(&frame, &phi), 0);
+        // The blue ball (bit 2) gone from the right image only: the left
+        // one still shows it.
+        let blue_gone = |map: &HueClassMap| {
+            let data = map.data().iter().map(|&c| c & !0b100).collect();
+            HueClassMap::from_data(map.width(), map.height(), data).unwrap()
+        };
+        frame.right = blue_gone(&frame.right);
+        assert_eq!(model.unseen_balls(&frame, &phi), 0);
+        frame.left = blue_gone(&frame.left);
+        assert_eq!(model.unseen_balls(&frame, &phi), 0b100);
+        // Far to the side, every ball off both images: nothing contradicts
+        // the pose (there is nothing to see), and nothing is unseen.
+        let mut aside = phi;
+        aside.position_mm[1] += 2000.0;
+        assert_eq!(model.unseen_balls(&frame, &aside), 0);
     }
 
     /// Eq. (1) written plainly from its definition, without the hot path's

@@ -50,6 +50,13 @@ pub trait Solver {
     /// The best candidate of the current state.
     fn best(&self) -> Candidate;
 
+    /// The best candidate of the current state that `accept` takes, if
+    /// any; by default the best one, if taken.
+    fn best_where(&self, accept: &mut dyn FnMut(&PoseParams) -> bool) -> Option<Candidate> {
+        let best = self.best();
+        accept(&best.params).then_some(best)
+    }
+
     /// Objective evaluations so far.
     fn evaluations(&self) -> u64;
 

@@ -2,7 +2,8 @@
 //! is preprocessed into hue-class maps, the kept population is re-evaluated on
 //! it, evolved for the frame's budget, and the best gene is the frame's pose
 //! (the best that every ball's image shows, where the best does not and the
-//! population holds one), optionally refined afterwards.
+//! population holds one, unless [`EstimatorConfig::every_ball_shown`] is
+//! off), optionally refined afterwards.
 //!
 //! The estimator is generic over the [`Solver`] (RM-GA by default); how the
 //! search acquires the marker is [`crate::acquisition`]'s, how it is run for
@@ -89,6 +90,12 @@ pub struct EstimatorConfig {
     /// [`WINDOW_REFRESH_FRAMES`]th frame is classified whole all the same,
     /// so that a wrong detection cannot hold the window away from the marker.
     pub tracking_window: bool,
+    /// Whether a best gene with a ball that falls on an image but that no
+    /// image shows ([`FitnessModel::unseen_balls`]: a ball on nothing, a
+    /// pose fitted to clutter) is passed over for the best gene that shows
+    /// every ball, when the population holds one. Off, the reported gene is
+    /// always the best by Eq. (1), as in the paper (its section 5 curves).
+    pub every_ball_shown: bool,
 }
 
 /// How many frames in a row a [`EstimatorConfig::tracking_window`] may
@@ -113,6 +120,7 @@ impl Default for EstimatorConfig {
             refinement: RefinementPolicy::default(),
             refine: RefineMethod::default(),
             tracking_window: false,
+            every_ball_shown: true,
         }
     }
 }
@@ -170,6 +178,7 @@ struct Core<S> {
     model: FitnessModel,
     solver: S,
     threshold: f64,
+    every_ball_shown: bool,
     seeder: Option<Seeder>,
     schedule: CoarseToFine,
     refiner: Option<Box<dyn Refiner>>,
@@ -204,6 +213,7 @@ impl<S: Solver> PoseEstimator<S> {
                 marker,
                 solver,
                 threshold: config.threshold,
+                every_ball_shown: config.every_ball_shown,
                 refiner,
                 policy: config.refinement,
                 observer: None,
@@ -455,7 +465,10 @@ impl<S: Solver> Core<S> {
         // gene that every ball's image shows is reported instead, if the
         // population holds one.
         let fine = frame.fine();
-        if fitness >= self.threshold && self.model.unseen_balls(fine, &params) != 0 {
+        if self.every_ball_shown
+            && fitness >= self.threshold
+            && self.model.unseen_balls(fine, &params) != 0
+        {
             let model = &self.model;
             if let Some(shown) = self
                 .solver

@@ -69,10 +69,11 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// Plain scenes meet issue 7's target (≥ 90 % detected, median ≤ 8 mm);
 /// cluttered ones are held to what they reach now (occluders and growth
 /// across blurred balls: a median of 12 mm), a guard against regressions,
-/// not the target.
+/// not the target. (Frame 1 counted as found until a gene with a ball on
+/// nothing was no longer reported: it was 84 mm off.)
 #[test]
 fn ten_ftu_at_working_range_is_seen_and_placed_within_millimetres() {
-    for (cluttered, least, bound_mm) in [(false, 8, 8.0), (true, 7, 15.0)] {
+    for (cluttered, least, bound_mm) in [(false, 8, 8.0), (true, 6, 15.0)] {
         let frames = run(cluttered, true, 0..8);
         let found: Vec<f64> = frames.iter().filter(|f| f.0).map(|f| f.1).collect();
         let errors: Vec<String> = frames.iter().map(|f| format!("{:?}", f)).collect();

@@ -48,6 +48,8 @@ pub fn run_trial(
             coarse_scales_px: coarse_scales_px.to_vec(),
             ..AcquisitionConfig::default()
         },
+        // The curves are the best gene's Eq. (1), as the paper's.
+        every_ball_shown: false,
         ..EstimatorConfig::default()
     };
     let mut estimator =

@@ -49,6 +49,9 @@ impl FitnessModel {
         };
         let t = Vector3::from(phi.position_mm);
         let maps = [&frame.left, &frame.right];
+        // A ball with no point on the image matches nowhere: −n_in + n_out.
+        let n_in = self.pattern.inner as i32;
+        let off_image = self.pattern.points_per_ball() as i32 - 2 * n_in;
         let mut out = [0.0; 2];
         for ((cam, map), f) in self.cameras.iter().zip(maps).zip(&mut out) {
             // The candidate pose of Σ_M in this camera's optical frame.
@@ -57,34 +60,19 @@ impl FitnessModel {
             let mut score = 0i32;
             for ball in &self.balls {
                 let p = rc * ball.center + tc;
-                score += self.score_ball(cam, map, ball, p, dilation_px);
+                score += self
+                    .score_ball(cam, map, ball, p, dilation_px)
+                    .unwrap_or(off_image);
             }
             *f = score as f64 / self.points_per_image;
         }
         out
     }
 
-    /// Σ p over one ball's points in one image.
+    /// Σ p over one ball's points in one image; `None` for a ball with no
+    /// point on the image (or behind the camera).
     #[inline(always)]
     fn score_ball(
-        &self,
-        cam: &CameraModel,
-        map: &HueClassMap,
-        ball: &BallModel,
-        p: Vector3<f64>,
-        dilation_px: f32,
-    ) -> i32 {
-        let n_in = self.pattern.inner as i32;
-        let n_out = self.pattern.points_per_ball() as i32 - n_in;
-        // A ball with no point on the image matches nowhere: −n_in + n_out.
-        self.ball_on_image(cam, map, ball, p, dilation_px)
-            .unwrap_or(n_out - n_in)
-    }
-
-    /// [`Self::score_ball`] of a ball with a point on the image; `None` for
-    /// one with none (or behind the camera).
-    #[inline(always)]
-    fn ball_on_image(
         &self,
         cam: &CameraModel,
         map: &HueClassMap,
@@ -143,7 +131,7 @@ impl FitnessModel {
             let scores = self.cameras.iter().zip(maps).filter_map(|(cam, map)| {
                 // As `evaluate_scalar` places it.
                 let (rc, tc) = (cam.rotation * r, cam.rotation * t + cam.translation);
-                self.ball_on_image(cam, map, ball, rc * ball.center + tc, 0.0)
+                self.score_ball(cam, map, ball, rc * ball.center + tc, 0.0)
             });
             let (mut on_image, mut shown) = (false, false);
             for score in scores {

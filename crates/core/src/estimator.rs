@@ -21,7 +21,7 @@ use crate::fitness::{FitnessModel, FrameFitness, SamplePattern};
 use crate::ga::RmGa;
 use crate::geometry::{LeftOptical, MarkerPose, Point, PoseParams};
 use crate::marker::MarkerModel;
-use crate::optim::{Budget, Executor, Observer, Solver, Spend, Stop, Termination};
+use crate::optim::{Budget, Candidate, Executor, Observer, Solver, Spend, Stop, Termination};
 use crate::refine::{
     BallVisibility, FrameEvidence, PoseUncertainty, RefineMethod, Refinement, RefinementPolicy,
     Refiner,
@@ -441,14 +441,18 @@ impl<S: Solver> Core<S> {
             break stop;
         };
         let searched = Instant::now();
+        let fine = frame.fine();
         // The reported fitness is always Eq. (1) itself: at a coarse scale it
         // costs one more evaluation.
-        let best = self.solver.best();
-        let (mut fitness, mut extra) = if self.schedule.is_fine() {
-            (best.fitness, 0)
-        } else {
-            (self.model.evaluate(frame.fine(), &best.params), 1)
+        let eq1 = |c: &Candidate| {
+            if self.schedule.is_fine() {
+                (c.fitness, 0)
+            } else {
+                (self.model.evaluate(fine, &c.params), 1)
+            }
         };
+        let best = self.solver.best();
+        let (mut fitness, mut extra) = eq1(&best);
         extra += seeded.is_some() as u64;
         let mut params = best.params;
         // The search never reports worse than its best seed: on the coarse
@@ -464,25 +468,15 @@ impl<S: Solver> Core<S> {
         // and a growth of two balls' colours score as two balls): the best
         // gene that every ball's image shows is reported instead, if the
         // population holds one.
-        let fine = frame.fine();
         if self.every_ball_shown
             && fitness >= self.threshold
             && self.model.unseen_balls(fine, &params) != 0
-        {
-            let model = &self.model;
-            if let Some(shown) = self
+            && let Some(shown) = self
                 .solver
-                .best_where(&mut |phi| model.unseen_balls(fine, phi) == 0)
-            {
-                fitness = match self.schedule.is_fine() {
-                    true => shown.fitness,
-                    false => {
-                        extra += 1;
-                        model.evaluate(fine, &shown.params)
-                    }
-                };
-                params = shown.params;
-            }
+                .best_where(|phi| self.model.unseen_balls(fine, phi) == 0)
+        {
+            let (f, e) = eq1(&shown);
+            (fitness, params, extra) = (f, shown.params, extra + e);
         }
         let mut pose = params.to_pose().unwrap_or_else(|| {
             PoseParams {
@@ -499,13 +493,13 @@ impl<S: Solver> Core<S> {
         {
             let evidence = FrameEvidence {
                 images,
-                classes: frame.fine(),
+                classes: fine,
             };
             refinement = match refiner.refine(&evidence, &pose) {
                 None => Refinement::Declined,
                 Some(refined) => {
                     let phi = PoseParams::from_pose(&refined.pose);
-                    let f = self.model.evaluate(frame.fine(), &phi);
+                    let f = self.model.evaluate(fine, &phi);
                     extra += 1;
                     if self.policy.keeps(fitness, f) && f >= self.threshold {
                         (pose, fitness) = (refined.pose, f);

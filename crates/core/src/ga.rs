@@ -341,6 +341,14 @@ impl RmGa {
             .sort_by(|a, b| b.fitness.total_cmp(&a.fitness));
     }
 
+    /// `ind` as a pose and its fitness.
+    fn candidate(&self, ind: &Individual) -> Candidate {
+        Candidate {
+            params: self.decode(ind.chromosome),
+            fitness: ind.fitness,
+        }
+    }
+
     /// How many of `progeny` to mutate this generation: `m · P` rounded down
     /// or up at random so that its expectation is exactly `m · P`.
     fn mutant_count(&mut self, progeny: usize) -> usize {
@@ -430,23 +438,16 @@ impl Solver for RmGa {
     }
 
     fn best(&self) -> Candidate {
-        let best = &self.population[0];
-        Candidate {
-            params: self.decode(best.chromosome),
-            fitness: best.fitness,
-        }
+        self.candidate(&self.population[0])
     }
 
-    fn best_where(&self, accept: &mut dyn FnMut(&PoseParams) -> bool) -> Option<Candidate> {
+    fn best_where(&self, mut accept: impl FnMut(&PoseParams) -> bool) -> Option<Candidate> {
         // The population is ranked by fitness; genes still to be scored (a
         // seed) have none yet.
         self.population
             .iter()
             .filter(|ind| ind.evaluated)
-            .map(|ind| Candidate {
-                params: self.decode(ind.chromosome),
-                fitness: ind.fitness,
-            })
+            .map(|ind| self.candidate(ind))
             .find(|c| accept(&c.params))
     }
 
@@ -545,11 +546,11 @@ mod tests {
             ga.step(&f);
         }
         let best = ga.best();
-        assert_eq!(ga.best_where(&mut |_| true), Some(best));
-        assert_eq!(ga.best_where(&mut |_| false), None);
+        assert_eq!(ga.best_where(|_| true), Some(best));
+        assert_eq!(ga.best_where(|_| false), None);
         // Genes left of the best only: the fittest of them, below the best.
         let left = ga
-            .best_where(&mut |phi| phi.position_mm[1] < best.params.position_mm[1])
+            .best_where(|phi| phi.position_mm[1] < best.params.position_mm[1])
             .unwrap();
         let fittest_left = ga
             .population()

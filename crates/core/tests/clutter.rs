@@ -18,38 +18,56 @@ use seadock_sim::{
 /// Per seeded scene: whether RM-GA (the robustness experiment's settings,
 /// 1,500 generations) detected the marker, and its worst ball's error, mm.
 fn run(seeds: std::ops::Range<u64>) -> Vec<(bool, f64)> {
-    seeds
-        .map(|seed| estimated(SceneConfig::default(), seed, true))
-        .collect()
+    let scenes = Scenes::new(SceneConfig::default());
+    seeds.map(|seed| scenes.estimated(seed, true)).collect()
 }
 
-/// [`run`]'s outcome of one seeded scene in `scene`'s water, the marker
-/// shown or not.
-fn estimated(scene: SceneConfig, seed: u64, show_marker: bool) -> (bool, f64) {
-    let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
-    let renderer = Renderer::new(rig.clone(), marker.clone(), &scene);
-    let randomizer = SceneRandomizer::new(scene);
-    let truth = PoseSampler::default().sample(&mut Pcg64Mcg::seed_from_u64(seed), &rig, &marker);
-    let drawn = randomizer.scene(seed, &truth, &rig, &marker);
-    let options = RenderOptions {
-        show_marker,
-        ..RenderOptions::default()
-    };
-    let pair = renderer
-        .render_scene(&truth, &options, &drawn.frame, seed)
-        .unwrap();
-    let solver = RmGa::new(GaParams::default(), SearchSpace::default(), seed).unwrap();
-    let mut estimator =
-        PoseEstimator::new(rig, marker.clone(), EstimatorConfig::default(), solver).unwrap();
-    let e = estimator
-        .estimate(
-            &pair.left,
-            &pair.right,
-            Budget::Iterations(1500),
-            Termination::default(),
-        )
-        .unwrap();
-    (e.detected, marker.worst_ball_distance_mm(&e.pose, &truth))
+/// The renderer and scene randomizer of one water.
+struct Scenes {
+    renderer: Renderer,
+    randomizer: SceneRandomizer,
+}
+
+impl Scenes {
+    fn new(scene: SceneConfig) -> Self {
+        let renderer = Renderer::new(StereoRig::paper(), MarkerModel::default(), &scene);
+        let randomizer = SceneRandomizer::new(scene);
+        Scenes {
+            renderer,
+            randomizer,
+        }
+    }
+
+    /// [`run`]'s outcome of one seeded scene, the marker shown or not.
+    fn estimated(&self, seed: u64, show_marker: bool) -> (bool, f64) {
+        let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
+        let Scenes {
+            renderer,
+            randomizer,
+        } = self;
+        let truth =
+            PoseSampler::default().sample(&mut Pcg64Mcg::seed_from_u64(seed), &rig, &marker);
+        let drawn = randomizer.scene(seed, &truth, &rig, &marker);
+        let options = RenderOptions {
+            show_marker,
+            ..RenderOptions::default()
+        };
+        let pair = renderer
+            .render_scene(&truth, &options, &drawn.frame, seed)
+            .unwrap();
+        let solver = RmGa::new(GaParams::default(), SearchSpace::default(), seed).unwrap();
+        let mut estimator =
+            PoseEstimator::new(rig, marker.clone(), EstimatorConfig::default(), solver).unwrap();
+        let e = estimator
+            .estimate(
+                &pair.left,
+                &pair.right,
+                Budget::Iterations(1500),
+                Termination::default(),
+            )
+            .unwrap();
+        (e.detected, marker.worst_ball_distance_mm(&e.pose, &truth))
+    }
 }
 
 /// Before the seeder ranked its blobs by how ball-like they are and let Eq.
@@ -83,7 +101,7 @@ fn a_pose_with_a_ball_on_nothing_is_no_detection() {
             water: water.parse::<WaterConfig>().unwrap(),
             ..SceneConfig::default()
         };
-        let (detected, _) = estimated(scene, seed, false);
+        let (detected, _) = Scenes::new(scene).estimated(seed, false);
         assert!(!detected, "{water}, frame {seed}: a false detection");
     }
 }

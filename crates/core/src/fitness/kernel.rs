@@ -51,7 +51,8 @@ impl FitnessModel {
         let maps = [&frame.left, &frame.right];
         // A ball with no point on the image matches nowhere: −n_in + n_out.
         let n_in = self.pattern.inner as i32;
-        let off_image = self.pattern.points_per_ball() as i32 - 2 * n_in;
+        let n_out = self.pattern.points_per_ball() as i32 - n_in;
+        let off_image = n_out - n_in;
         let mut out = [0.0; 2];
         for ((cam, map), f) in self.cameras.iter().zip(maps).zip(&mut out) {
             // The candidate pose of Σ_M in this camera's optical frame.
@@ -72,7 +73,7 @@ impl FitnessModel {
     /// Σ p over one ball's points in one image; `None` for a ball with no
     /// point on the image (or behind the camera).
     #[inline(always)]
-    fn score_ball(
+    pub(super) fn score_ball(
         &self,
         cam: &CameraModel,
         map: &HueClassMap,
@@ -115,34 +116,6 @@ impl FitnessModel {
             self.hits::<true>(map, &s, inv_rho, grow, ball.bit)
         };
         Some((2 * hits_in as i32 - n_in) + (n_out - 2 * hits_out as i32))
-    }
-
-    /// The balls (bit `i` for ball `i`) that fall on some image at `phi`
-    /// but score no more than 0 in every camera they fall on: no image
-    /// shows them there. Off the hot path.
-    pub(super) fn unseen(&self, frame: &StereoFrame, phi: &PoseParams) -> u32 {
-        let Some(r) = phi.rotation_matrix() else {
-            return 0;
-        };
-        let t = Vector3::from(phi.position_mm);
-        let maps = [&frame.left, &frame.right];
-        let mut unseen = 0;
-        for (i, ball) in self.balls.iter().enumerate() {
-            let scores = self.cameras.iter().zip(maps).filter_map(|(cam, map)| {
-                // As `evaluate_scalar` places it.
-                let (rc, tc) = (cam.rotation * r, cam.rotation * t + cam.translation);
-                self.score_ball(cam, map, ball, rc * ball.center + tc, 0.0)
-            });
-            let (mut on_image, mut shown) = (false, false);
-            for score in scores {
-                on_image = true;
-                shown |= score > 0;
-            }
-            if on_image && !shown {
-                unseen |= 1 << i;
-            }
-        }
-        unseen
     }
 
     /// Inner and outer hits of one ball; unless `CHECKED`, its whole pattern

@@ -128,6 +128,7 @@ impl FitnessModel {
             })
             .collect();
         let points_per_image = (balls.len() * pattern.points_per_ball()) as f64;
+        let avx2 = crate::cpu::has_avx2_fma();
         let pattern_blocks_of_8 =
             pattern.inner.is_multiple_of(8) && pattern.points_per_ball().is_multiple_of(8);
         FitnessModel {
@@ -138,8 +139,8 @@ impl FitnessModel {
             balls,
             pattern,
             points_per_image,
-            avx2_pattern: crate::cpu::has_avx2_fma() && pattern_blocks_of_8,
-            avx2: crate::cpu::has_avx2_fma(),
+            avx2_pattern: avx2 && pattern_blocks_of_8,
+            avx2,
         }
     }
 
@@ -162,7 +163,21 @@ impl FitnessModel {
     /// other two leave the marker's rotation about their line free, so the
     /// images do not determine it.
     pub fn unseen_balls(&self, frame: &StereoFrame, phi: &PoseParams) -> u32 {
-        self.unseen(frame, phi)
+        let Some(r) = phi.rotation_matrix() else {
+            return 0;
+        };
+        let t = Vector3::from(phi.position_mm);
+        let (mut on_image, mut shown) = (0u32, 0u32);
+        for (cam, map) in self.cameras.iter().zip([&frame.left, &frame.right]) {
+            let (rc, tc) = (cam.rotation * r, cam.rotation * t + cam.translation);
+            for (i, ball) in self.balls.iter().enumerate() {
+                if let Some(score) = self.score_ball(cam, map, ball, rc * ball.center + tc, 0.0) {
+                    on_image |= 1 << i;
+                    shown |= u32::from(score > 0) << i;
+                }
+            }
+        }
+        on_image & !shown
     }
 
     /// Eq. (1) at a coarser scale: on maps dilated by a square of half-width
@@ -284,7 +299,7 @@ mod tests {
     }
 
     #[test]
-    fn a_ball_no_image_shows_is_unseen_and_one_off_both_images_is_not() {
+    fn a_ball_no_image_shows_is_unseen_and_balls_off_both_images_are_not() {
         let model = paper_model();
         let pose = MarkerPose::from_parts(
             Vector3::new(600.0, 20.0, -30.0),

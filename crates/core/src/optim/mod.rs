@@ -52,7 +52,7 @@ pub trait Solver {
 
     /// The best candidate of the current state that `accept` takes, if
     /// any; by default the best one, if taken.
-    fn best_where(&self, accept: &mut dyn FnMut(&PoseParams) -> bool) -> Option<Candidate> {
+    fn best_where(&self, mut accept: impl FnMut(&PoseParams) -> bool) -> Option<Candidate> {
         let best = self.best();
         accept(&best.params).then_some(best)
     }

@@ -1,6 +1,6 @@
-//! The AVX2 build of [`HueClassifier::classify_rgb`] and the HSV steps it
-//! shares with the adaptive classifier's AVX2 passes: eight colours per
-//! step, the same `f32` operations in the same order as the scalar code, so
+//! [`HueClassifier::classify_rgb`] eight colours at a time with AVX2, and
+//! the HSV steps it shares, for the adaptive classifier's AVX2 passes (the
+//! hue classifier's own pass stays scalar): eight colours per step, the same `f32` operations in the same order as the scalar code, so
 //! the same class bytes.
 
 use std::arch::x86_64::*;

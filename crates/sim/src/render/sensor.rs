@@ -243,13 +243,12 @@ fn read_noise_row(
     let rad = rad.as_flattened();
     let n = rad.len();
     let RowScratch { noise, doubtful } = scratch;
-    // Every row is as long: the buffer is sized once and each row's draws
-    // overwrite the last row's (zeros only without noise).
+    // Every row is as long: the buffer (one per frame's worker) is sized, in
+    // zeros, once and each row's draws overwrite the last row's; without
+    // noise nothing draws and the zeros stay.
     noise.resize(n, 0.0);
     if options.noise_sigma_dn > 0.0 {
         Normals::new(rng).fill(noise);
-    } else {
-        noise.fill(0.0);
     }
     doubtful.clear();
     let (exposure, sigma) = (options.exposure, options.noise_sigma_dn);

@@ -17,7 +17,7 @@ const SHIFTER: f32 = 12_582_912.0;
 const LN2_HIGH: f32 = 0.693_145_75;
 const LN2_LOW: f32 = 1.428_606_8e-6;
 /// The bits of [`SHIFTER`]: what `n` sits above in `x log₂e + SHIFTER`.
-const SHIFTER_BITS: i32 = 0x4B40_0000;
+const SHIFTER_BITS: i32 = SHIFTER.to_bits() as i32;
 /// The Taylor coefficients of `2^f = e^r`, highest degree first, for
 /// Horner's rule: 1 + r (1 + r (½ + r (⅙ + r (1/24 + r (1/120 + r/720))))).
 const TAYLOR: [f32; 7] = [

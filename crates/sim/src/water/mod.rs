@@ -335,8 +335,8 @@ enum Resolved<'a> {
 }
 
 impl WaterConfig {
-    /// The medium behind the name, by value for the physical waters (their
-    /// coefficients follow from the type in a few operations).
+    /// The medium behind the name (see [`Resolved`]: a named water's
+    /// coefficients follow from its type in a few operations).
     #[inline]
     fn resolved(&self) -> Resolved<'_> {
         match self {

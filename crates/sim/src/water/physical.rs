@@ -16,8 +16,9 @@
 //! by a small forward angle is displaced, not lost; this is why Akkaynak &
 //! Treibitz measure `β_D < c`), and `β_B = c` for the veiling light, which
 //! builds up from single scattering along the path as in Jaffe (1990, IEEE JOE
-//! 15(2)) and McGlamery (1980). The renderer asks [`Medium::path`] for `β_D`
-//! and the backscatter; [`Medium::across_pixels`] then keeps the share
+//! 15(2)) and McGlamery (1980). The renderer asks [`Medium::path_from`], with
+//! the camera's [`Veil`] ([`Medium::view`]), for `β_D` and the backscatter;
+//! [`Medium::across_pixels`] then keeps the share
 //! `e^{−b_f z}` (`b_f = b − b_b`) of each pixel sharp and blurs the rest
 //! (the forward-scatter blur of `water::blur`), so that exactly `e^{−c z}` of the
 //! surface stays unscattered.

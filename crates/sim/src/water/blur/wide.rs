@@ -169,9 +169,9 @@ pub(super) unsafe fn lerp(out: &mut [Px], (a, b): (&[Px], &[Px]), f: f32) {
 /// A box pass of radius `r` down the columns of the `w`×`h` plane `b`
 /// (rows clamped at its edges) into `out`, `norm` times each running sum,
 /// for strips of sixteen columns from the left, their sums held in
-/// registers: each column gets [`super::lanes::column_step`]'s operations
-/// in the same order. Returns the number of columns done; the rest are
-/// left to [`super::lanes::column_step`].
+/// registers: each column gets the operations of `box3`'s scalar column
+/// loop in the same order. Returns the number of columns done; the rest
+/// are left to that loop.
 ///
 /// # Safety
 /// The processor has AVX; `b` and `out` hold `w`×`h` pixels.

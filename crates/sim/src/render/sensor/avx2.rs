@@ -91,13 +91,18 @@ pub(super) unsafe fn quantise_blocks(
         }
         let whole = _mm256_cvttps_epi32(_mm256_min_ps(top, _mm256_max_ps(zero, nearest)));
         // Eight 32-bit integers in 0..=255 to eight bytes: each 128-bit
-        // half packs its four into its low four bytes.
+        // half packs its four into its low four bytes, which one permute
+        // brings together.
         let words = _mm256_packus_epi32(whole, whole);
         let bytes = _mm256_packus_epi16(words, words);
-        let lo = _mm_cvtsi128_si32(_mm256_castsi256_si128(bytes)) as u32;
-        let hi = _mm_cvtsi128_si32(_mm256_extracti128_si256::<1>(bytes)) as u32;
-        let eight = (lo as u64 | (hi as u64) << 32).to_le_bytes();
-        out[k..k + 8].copy_from_slice(&eight);
+        let eight = _mm256_permutevar8x32_epi32(bytes, _mm256_setr_epi32(0, 4, 0, 4, 0, 4, 0, 4));
+        // SAFETY: k + 8 <= n <= out.len().
+        unsafe {
+            _mm_storel_epi64(
+                out.as_mut_ptr().add(k) as *mut __m128i,
+                _mm256_castsi256_si128(eight),
+            )
+        };
         k += 8;
     }
     n

@@ -42,11 +42,17 @@ const MIN_NOISE_LEVELS: f32 = 1.0;
 pub(super) fn noise_levels(image: &RgbImage) -> [f32; 3] {
     let w = image.width() as usize;
     let mut histograms = [[0u32; 256]; 3];
+    // A row's differences first, a loop the compiler vectorises; then
+    // counted by channel.
+    let mut differences = vec![0u8; w.saturating_sub(1) * 3];
     // Every second row is plenty for a median and halves the cost.
     for row in image.as_raw().chunks_exact(w * 3).step_by(2) {
-        for pair in row.windows(6).step_by(3) {
+        for (d, (a, b)) in differences.iter_mut().zip(row.iter().zip(&row[3..])) {
+            *d = a.abs_diff(*b);
+        }
+        for pixel in differences.chunks_exact(3) {
             for k in 0..3 {
-                histograms[k][pair[k].abs_diff(pair[k + 3]) as usize] += 1;
+                histograms[k][pixel[k] as usize] += 1;
             }
         }
     }

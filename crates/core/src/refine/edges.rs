@@ -381,16 +381,19 @@ impl EdgeRefiner {
         };
         let n_samples = (2.0 * half * per_px).round() as usize + 1;
         let step = 2.0 * half / (n_samples - 1) as f64;
-        // Nearer balls whose silhouettes may cover this one's outline.
+        let margin = (half + 1.0) / view.f_px;
+        // Nearer balls whose silhouettes, widened by the margin, may cover
+        // this one's outline: their directions and the cosine of that
+        // widened cone's half-angle (under π, where the cosine falls).
         let nearer: Vec<(Vector3<f64>, f64)> = (0..self.balls.len())
             .filter(|&o| o != ball && centres[o][side].norm() < dist)
             .filter_map(|o| {
                 let co = centres[o][side];
                 let d = co.norm();
-                (d > self.balls[o].1).then(|| (co / d, (self.balls[o].1 / d).asin()))
+                (d > self.balls[o].1)
+                    .then(|| (co / d, ((self.balls[o].1 / d).asin() + margin).cos()))
             })
             .collect();
-        let margin = (half + 1.0) / view.f_px;
         let first = self.edges.len();
         let normals = normals(cfg, reach);
         let mut insides: Vec<[f32; 3]> = Vec::with_capacity(normals);
@@ -406,10 +409,7 @@ impl EdgeRefiner {
             let u = e1 * phi.cos() + e2 * phi.sin();
             let ray_at = |beta: f64| axis * beta.cos() + u * beta.sin();
             let d0 = ray_at(alpha);
-            if nearer
-                .iter()
-                .any(|(a, alpha_o)| d0.dot(a).clamp(-1.0, 1.0).acos() < alpha_o + margin)
-            {
+            if nearer.iter().any(|(a, cos_cone)| d0.dot(a) > *cos_cone) {
                 continue;
             }
             let (Some(p0), Some(p1)) = (project(view, &d0), project(view, &ray_at(alpha + eps)))
@@ -439,14 +439,37 @@ impl EdgeRefiner {
             }) {
                 continue;
             }
-            for j in 0..n_samples {
+            let linear = &self.linear;
+            let sample = |j: usize| {
                 let (x, y) = at(-half + j as f64 * step);
-                let mut sum = [0.0f32; 3];
-                for &o in lines {
-                    let c = bilinear(image, &self.linear, x - o * nv, y + o * nu);
-                    (0..3).for_each(|k| sum[k] += c[k]);
+                match lines {
+                    // The mean of one line is its sample.
+                    [o] => bilinear(image, linear, x - o * nv, y + o * nu),
+                    _ => {
+                        let mut sum = [0.0f32; 3];
+                        for &o in lines {
+                            let c = bilinear(image, linear, x - o * nv, y + o * nu);
+                            (0..3).for_each(|k| sum[k] += c[k]);
+                        }
+                        sum.map(|v| v / lines.len() as f32)
+                    }
                 }
-                self.profile.push(sum.map(|v| v / lines.len() as f32));
+            };
+            // The two ends first: where they differ too little there is no
+            // edge (as `edge_in_profile` would find), and the middle is not
+            // read. Through turbid water most sharp profiles end so.
+            self.profile.clear();
+            self.profile.resize(n_samples, [0.0; 3]);
+            let quarter = profile_quarter(n_samples);
+            for j in (0..quarter).chain(n_samples - quarter..n_samples) {
+                self.profile[j] = sample(j);
+            }
+            let least = min_contrast as f32;
+            if Ends::of(&self.profile).norm2 < least * least {
+                continue;
+            }
+            for j in quarter..n_samples - quarter {
+                self.profile[j] = sample(j);
             }
             let Some(Found {
                 at_px: s,
@@ -958,6 +981,39 @@ struct Found {
     outside: [f32; 3],
 }
 
+/// The samples of a profile of `n` that each of its ends averages.
+fn profile_quarter(n: usize) -> usize {
+    (n / 4).max(1)
+}
+
+/// A profile's two ends: the mean colours of its inner and outer quarters,
+/// their difference and its squared norm.
+struct Ends {
+    inside: [f32; 3],
+    outside: [f32; 3],
+    delta: [f32; 3],
+    norm2: f32,
+}
+
+impl Ends {
+    fn of(profile: &[[f32; 3]]) -> Ends {
+        let n = profile.len();
+        let quarter = profile_quarter(n);
+        let mean = |s: &[[f32; 3]]| -> [f32; 3] {
+            let k = s.len() as f32;
+            std::array::from_fn(|c| s.iter().map(|p| p[c]).sum::<f32>() / k)
+        };
+        let (inside, outside) = (mean(&profile[..quarter]), mean(&profile[n - quarter..]));
+        let delta: [f32; 3] = std::array::from_fn(|c| inside[c] - outside[c]);
+        Ends {
+            inside,
+            outside,
+            delta,
+            norm2: delta.iter().map(|d| d * d).sum(),
+        }
+    }
+}
+
 /// The edge in a profile sampled every `step` pixels from `-half` (inside)
 /// to `half` (outside), on the colour projected on the line from the outer
 /// quarter's mean to the inner quarter's (0 outside, 1 inside): by
@@ -973,15 +1029,12 @@ fn edge_in_profile(
     window_px: f64,
     reach: Reach,
 ) -> Option<Found> {
-    let n = profile.len();
-    let quarter = (n / 4).max(1);
-    let mean = |s: &[[f32; 3]]| -> [f32; 3] {
-        let k = s.len() as f32;
-        std::array::from_fn(|c| s.iter().map(|p| p[c]).sum::<f32>() / k)
-    };
-    let (inside, outside) = (mean(&profile[..quarter]), mean(&profile[n - quarter..]));
-    let delta: [f32; 3] = std::array::from_fn(|c| inside[c] - outside[c]);
-    let norm2: f32 = delta.iter().map(|d| d * d).sum();
+    let Ends {
+        inside,
+        outside,
+        delta,
+        norm2,
+    } = Ends::of(profile);
     if norm2 < min_contrast * min_contrast {
         return None;
     }

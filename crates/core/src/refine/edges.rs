@@ -456,18 +456,17 @@ impl EdgeRefiner {
                 }
             };
             // The two ends first: where they differ too little there is no
-            // edge (as `edge_in_profile` would find), and the middle is not
-            // read. Through turbid water most sharp profiles end so.
+            // edge, and the middle is not read. Through turbid water most
+            // sharp profiles end so.
             self.profile.clear();
             self.profile.resize(n_samples, [0.0; 3]);
             let quarter = profile_quarter(n_samples);
             for j in (0..quarter).chain(n_samples - quarter..n_samples) {
                 self.profile[j] = sample(j);
             }
-            let least = min_contrast as f32;
-            if Ends::of(&self.profile).norm2 < least * least {
+            let Some(ends) = Ends::contrasted(&self.profile, min_contrast as f32) else {
                 continue;
-            }
+            };
             for j in quarter..n_samples - quarter {
                 self.profile[j] = sample(j);
             }
@@ -479,10 +478,10 @@ impl EdgeRefiner {
                 outside,
             }) = edge_in_profile(
                 &self.profile,
+                ends,
                 &mut self.scratch,
                 step,
                 half,
-                min_contrast as f32,
                 window_px,
                 reach,
             )
@@ -988,6 +987,7 @@ fn profile_quarter(n: usize) -> usize {
 
 /// A profile's two ends: the mean colours of its inner and outer quarters,
 /// their difference and its squared norm.
+#[derive(Debug, Clone, Copy)]
 struct Ends {
     inside: [f32; 3],
     outside: [f32; 3],
@@ -996,7 +996,9 @@ struct Ends {
 }
 
 impl Ends {
-    fn of(profile: &[[f32; 3]]) -> Ends {
+    /// The ends of `profile` (only its quarters are read), `None` where
+    /// they differ by less than `min_contrast` levels: no edge there.
+    fn contrasted(profile: &[[f32; 3]], min_contrast: f32) -> Option<Ends> {
         let n = profile.len();
         let quarter = profile_quarter(n);
         let mean = |s: &[[f32; 3]]| -> [f32; 3] {
@@ -1005,39 +1007,39 @@ impl Ends {
         };
         let (inside, outside) = (mean(&profile[..quarter]), mean(&profile[n - quarter..]));
         let delta: [f32; 3] = std::array::from_fn(|c| inside[c] - outside[c]);
-        Ends {
+        let norm2: f32 = delta.iter().map(|d| d * d).sum();
+        if norm2 < min_contrast * min_contrast {
+            return None;
+        }
+        Some(Ends {
             inside,
             outside,
             delta,
-            norm2: delta.iter().map(|d| d * d).sum(),
-        }
+            norm2,
+        })
     }
 }
 
 /// The edge in a profile sampled every `step` pixels from `-half` (inside)
 /// to `half` (outside), on the colour projected on the line from the outer
 /// quarter's mean to the inner quarter's (0 outside, 1 inside): by
-/// [`steepest_fall`] or [`half_way`] as `reach` says, within `window_px`.
-/// `None` when the ends differ by less than `min_contrast` levels or no
-/// edge is found.
+/// [`steepest_fall`] or [`half_way`] as `reach` says, within `window_px`;
+/// `ends` are the profile's ([`Ends::contrasted`]). `None` when no edge is
+/// found.
 fn edge_in_profile(
     profile: &[[f32; 3]],
-    scratch: &mut ProfileScratch,
-    step: f64,
-    half: f64,
-    min_contrast: f32,
-    window_px: f64,
-    reach: Reach,
-) -> Option<Found> {
-    let Ends {
+    Ends {
         inside,
         outside,
         delta,
         norm2,
-    } = Ends::of(profile);
-    if norm2 < min_contrast * min_contrast {
-        return None;
-    }
+    }: Ends,
+    scratch: &mut ProfileScratch,
+    step: f64,
+    half: f64,
+    window_px: f64,
+    reach: Reach,
+) -> Option<Found> {
     let level = |p: &[f32; 3]| -> f32 {
         (0..3).map(|c| (p[c] - outside[c]) * delta[c]).sum::<f32>() / norm2
     };
@@ -1215,10 +1217,10 @@ mod tests {
             ..
         } = edge_in_profile(
             &profile,
+            Ends::contrasted(&profile, 6.0).unwrap(),
             &mut scratch,
             step,
             half,
-            6.0,
             EDGE_WINDOW_PX,
             Reach::Sharp,
         )
@@ -1231,17 +1233,6 @@ mod tests {
         assert_eq!(inside, ball);
         // Flat: no edge.
         let flat = vec![water; 17];
-        assert!(
-            edge_in_profile(
-                &flat,
-                &mut scratch,
-                step,
-                half,
-                6.0,
-                EDGE_WINDOW_PX,
-                Reach::Sharp
-            )
-            .is_none()
-        );
+        assert!(Ends::contrasted(&flat, 6.0).is_none());
     }
 }

@@ -1,7 +1,7 @@
-//! [`HueClassifier::classify_rgb`] eight colours at a time with AVX2, and
-//! the HSV steps it shares, for the adaptive classifier's AVX2 passes (the
-//! hue classifier's own pass stays scalar): eight colours per step, the same `f32` operations in the same order as the scalar code, so
-//! the same class bytes.
+//! [`HueClassifier::classify_rgb`] and its HSV steps eight colours at a
+//! time with AVX2, for the adaptive classifier's AVX2 passes (the hue
+//! classifier's own pass stays scalar): the same `f32` operations in the
+//! same order as the scalar code, so the same class bytes.
 
 use std::arch::x86_64::*;
 

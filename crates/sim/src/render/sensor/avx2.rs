@@ -43,6 +43,11 @@ pub(super) unsafe fn quantise_blocks(
     let rounder = _mm256_set1_ps(Transfer::ROUNDER);
     let magnitude = _mm256_castsi256_ps(_mm256_set1_epi32(i32::MAX));
     let margin = _mm256_set1_ps(0.5 - Transfer::MARGIN_DN);
+    // Room for every value's index up front, so that the loop has no call
+    // (a `push` that may grow): around a call every vector register is
+    // spilled and every constant loaded again, each block.
+    doubtful.reserve(n);
+    let (indices, mut len) = (doubtful.as_mut_ptr(), doubtful.len());
     let mut k = 0;
     while k < n {
         // SAFETY (loads and stores): k + 8 <= n <= every slice's length.
@@ -86,7 +91,9 @@ pub(super) unsafe fn quantise_blocks(
         let bad = _mm256_or_ps(near_boundary, _mm256_castsi256_ps(outside));
         let mut mask = _mm256_movemask_ps(bad) as u32;
         while mask != 0 {
-            doubtful.push((k + mask.trailing_zeros() as usize) as u32);
+            // SAFETY: at most one index per value, n in all, was reserved.
+            unsafe { indices.add(len).write((k + mask.trailing_zeros() as usize) as u32) };
+            len += 1;
             mask &= mask - 1;
         }
         let whole = _mm256_cvttps_epi32(_mm256_min_ps(top, _mm256_max_ps(zero, nearest)));
@@ -105,5 +112,7 @@ pub(super) unsafe fn quantise_blocks(
         };
         k += 8;
     }
+    // SAFETY: the first `len` indices are written, within the capacity.
+    unsafe { doubtful.set_len(len) };
     n
 }

@@ -18,7 +18,7 @@ use seadock_dock::DockError;
 use seadock_dock::campaign::{Campaign, CampaignConfig, Ranges};
 use seadock_dock::live::{LatencyCsv, LiveConfig, LiveLogs, MavlinkSink, run_live};
 use seadock_dock::report;
-use seadock_dock::sim::{DockConfig, RenderedSensor, SensorKind, run};
+use seadock_dock::sim::{CostByRange, DockConfig, RenderedSensor, SensorKind, run};
 use seadock_dock::telemetry::TelemetryFiles;
 use seadock_lab::sweep::Shard;
 use seadock_sim::WaterConfig;
@@ -241,11 +241,7 @@ fn single(args: &DockArgs, config: &DockConfig) -> Result<()> {
         SensorKind::Rendered => {
             let mut sensor = RenderedSensor::new(config).map_err(dock_error)?;
             let outcome = run(config, &mut sensor, &mut files, &mut tick).map_err(dock_error)?;
-            let timing = (
-                sensor.render_time.as_secs_f64(),
-                sensor.estimate_time.as_secs_f64(),
-            );
-            (outcome, Some(timing))
+            (outcome, Some(sensor.costs))
         }
         SensorKind::Oracle { .. } => {
             let outcome =
@@ -273,8 +269,9 @@ fn single(args: &DockArgs, config: &DockConfig) -> Result<()> {
             .map(|(s, t)| serde_json::json!({"stage": s.name(), "t_s": t}))
             .collect::<Vec<_>>(),
         "wall_s": wall_s,
-        "render_wall_s": timing.map(|t| t.0),
-        "estimate_wall_s": timing.map(|t| t.1),
+        "render_wall_s": timing.as_ref().map(|c| c.total().render.as_secs_f64()),
+        "estimate_wall_s": timing.as_ref().map(|c| c.total().estimate.as_secs_f64()),
+        "cost_by_range": timing.as_ref().map(cost_by_range),
         "simulated_s_per_wall_s": outcome.time_s / wall_s.max(1e-9),
     });
     let text = serde_json::to_string_pretty(&summary).expect("a JSON value serialises");
@@ -294,6 +291,24 @@ fn single(args: &DockArgs, config: &DockConfig) -> Result<()> {
         args.out.join("report.md").display()
     );
     Ok(())
+}
+
+/// Each range band's periods and its wall time a period, ms: where a run's
+/// time went (a period costs more near the station).
+fn cost_by_range(costs: &CostByRange) -> serde_json::Value {
+    let ms = |d: std::time::Duration, n: u64| d.as_secs_f64() * 1e3 / n.max(1) as f64;
+    CostByRange::BANDS_MM
+        .iter()
+        .zip(&costs.bands)
+        .map(|(&(lower, upper), band)| {
+            serde_json::json!({
+                "range_mm": [lower, if upper.is_finite() { Some(upper) } else { None }],
+                "periods": band.periods,
+                "render_ms_per_period": ms(band.render, band.periods),
+                "estimate_ms_per_period": ms(band.estimate, band.periods),
+            })
+        })
+        .collect()
 }
 
 fn write(path: &Path, text: &str) -> Result<()> {

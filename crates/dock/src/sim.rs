@@ -299,10 +299,58 @@ pub struct RenderedSensor {
     cameras: CameraWatch,
     generations: u64,
     seed: u64,
-    /// Wall time spent rendering, for the benchmark and the summary.
-    pub render_time: Duration,
-    /// Wall time spent estimating.
-    pub estimate_time: Duration,
+    /// Wall time spent rendering and estimating, by the marker's range.
+    pub costs: CostByRange,
+}
+
+/// Wall time of the sensor's two parts, split by the marker's true range
+/// (the norm of Σ_M's origin in Σ_H): near the station the balls fill more
+/// of the view, so a period costs more there than at the start of an
+/// approach; the split says where a run's time went.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CostByRange {
+    /// Each band of [`CostByRange::BANDS_MM`]: its periods and wall times.
+    pub bands: [BandCost; 3],
+}
+
+/// The periods observed in one range band and their wall time.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BandCost {
+    /// Periods whose marker lay in the band.
+    pub periods: u64,
+    /// Time spent rendering their stereo pairs.
+    pub render: Duration,
+    /// Time spent estimating the pose in them.
+    pub estimate: Duration,
+}
+
+impl CostByRange {
+    /// The bands' lower and upper ranges, mm: the closest docking stage,
+    /// the servoing and docking ramp, and the approach.
+    pub const BANDS_MM: [(f64, f64); 3] = [(0.0, 450.0), (450.0, 700.0), (700.0, f64::INFINITY)];
+
+    /// Adds one period at `range_mm`.
+    fn add(&mut self, range_mm: f64, render: Duration, estimate: Duration) {
+        let band = Self::BANDS_MM
+            .iter()
+            .position(|&(_, upper)| range_mm < upper)
+            .unwrap_or(Self::BANDS_MM.len() - 1);
+        let cost = &mut self.bands[band];
+        cost.periods += 1;
+        cost.render += render;
+        cost.estimate += estimate;
+    }
+
+    /// All bands together.
+    pub fn total(&self) -> BandCost {
+        self.bands
+            .iter()
+            .fold(BandCost::default(), |sum, b| BandCost {
+                periods: sum.periods + b.periods,
+                render: sum.render + b.render,
+                estimate: sum.estimate + b.estimate,
+            })
+    }
 }
 
 impl RenderedSensor {
@@ -334,8 +382,7 @@ impl RenderedSensor {
             cameras: CameraWatch::new(),
             generations: config.estimator.generations,
             seed: config.seed,
-            render_time: Duration::ZERO,
-            estimate_time: Duration::ZERO,
+            costs: CostByRange::default(),
         })
     }
 
@@ -433,8 +480,9 @@ impl PoseSensor for RenderedSensor {
             let pair = self.render(period, truth, view)?;
             let rendered = Instant::now();
             let observation = self.estimate(period, &pair)?;
-            self.render_time += rendered - start;
-            self.estimate_time += rendered.elapsed();
+            let range_mm = truth.translation_mm().norm();
+            self.costs
+                .add(range_mm, rendered - start, rendered.elapsed());
             Ok(observation)
         })
     }
@@ -744,4 +792,27 @@ pub fn run_config(
 /// Six decimals: times as the files write them.
 fn round6(v: f64) -> f64 {
     (v * 1e6).round() / 1e6
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_period_counts_in_its_range_band_and_in_the_total() {
+        let ms = Duration::from_millis;
+        let mut costs = CostByRange::default();
+        costs.add(300.0, ms(4), ms(3));
+        costs.add(450.0, ms(3), ms(2));
+        costs.add(699.9, ms(3), ms(2));
+        costs.add(2_000.0, ms(2), ms(1));
+        let periods: Vec<u64> = costs.bands.iter().map(|b| b.periods).collect();
+        assert_eq!(periods, [1, 2, 1]);
+        assert_eq!(costs.bands[1].render, ms(6));
+        let total = costs.total();
+        assert_eq!(
+            (total.periods, total.render, total.estimate),
+            (4, ms(12), ms(8))
+        );
+    }
 }

@@ -92,7 +92,11 @@ pub(super) unsafe fn quantise_blocks(
         let mut mask = _mm256_movemask_ps(bad) as u32;
         while mask != 0 {
             // SAFETY: at most one index per value, n in all, was reserved.
-            unsafe { indices.add(len).write((k + mask.trailing_zeros() as usize) as u32) };
+            unsafe {
+                indices
+                    .add(len)
+                    .write((k + mask.trailing_zeros() as usize) as u32)
+            };
             len += 1;
             mask &= mask - 1;
         }

@@ -177,15 +177,21 @@ pub struct RefinementPolicy {
 }
 
 impl Default for RefinementPolicy {
-    /// Sixteen sample points of the shipped pattern on the default marker
-    /// (of 144 in two images). The search maximises Eq. (1) over whole
-    /// pixels, so its best gene scores above the true pose: on 16 seeded
-    /// clear-water renders RM-GA's best scored 2–10 points above the
-    /// sub-pixel refined pose that was 4× closer to the truth. A refinement
-    /// gone wrong (a ball fitted to another object's edge) loses far more.
+    /// Forty sample points of the shipped pattern on the default marker (of
+    /// 144 in two images), less than one ball's 48: a refinement that takes
+    /// a ball off its image (fitted to another object's edge) loses more.
+    /// The search maximises Eq. (1) on the class maps, so its best gene
+    /// scores above the true pose wherever the maps miss part of a ball:
+    /// on clear-water renders by 2–10 points, but a ball lit from one side
+    /// keeps its hue only on the lit half, and on stereo pairs from a
+    /// second renderer (`tools/second_renderer`: a hard Lambert terminator;
+    /// clear to harbour water) the
+    /// sub-pixel poses RM-GA's best outscored by 17–36 points were 3–45
+    /// times closer to the truth (0.1–1.3 mm against 1.5–15 mm). With 16
+    /// points, as before, they were rejected.
     fn default() -> Self {
         RefinementPolicy {
-            tolerance: 16.0 / 144.0,
+            tolerance: 40.0 / 144.0,
         }
     }
 }

@@ -1,0 +1,39 @@
+"""Scores `seadock estimate` on the pairs `render.py` wrote: per pair the
+detection, Eq. (1) and the worst ball's centre error (left optical frame,
+mm), then the detections' median and 90th percentile.
+
+    python3 evaluate.py OUT_DIR [seadock estimate flags...]
+
+The binary is `SEADOCK` from the environment, else `seadock` on the PATH.
+"""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+root, flags = sys.argv[1], sys.argv[2:]
+seadock = os.environ.get("SEADOCK", "seadock")
+with open(f"{root}/truth.json") as f:
+    truth = json.load(f)
+found = []
+for t in truth:
+    k = t["k"]
+    run = subprocess.run([seadock, "estimate", f"{root}/{k}_left.jpg", f"{root}/{k}_right.jpg", *flags],
+                         capture_output=True, text=True)
+    if run.returncode != 0:
+        print(k, "error:", run.stderr.strip())
+        continue
+    e = json.loads(run.stdout)
+    error = max(np.linalg.norm(np.array(b["center_mm"]) - np.array(c))
+                for b, c in zip(e["balls"], t["balls_left_optical_mm"]))
+    if e["detected"]:
+        found.append(error)
+    print(k, "detected" if e["detected"] else "missed", "F %.3f" % e["fitness"],
+          "error %.2f mm" % error, "at %.0f mm" % t["position_mm"][0])
+summary = "%s: %d/%d detected" % (root, len(found), len(truth))
+if found:
+    summary += ", worst-ball error median %.2f mm, p90 %.2f mm" % (
+        np.median(found), np.quantile(found, 0.9))
+print(summary)

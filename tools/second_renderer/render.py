@@ -1,0 +1,146 @@
+"""A second stereo renderer, written apart from seadock's, for checking the
+estimator on images it was not tuned on.
+
+It shares nothing with `crates/sim` but the conventions of docs/INTERFACE.md
+(the paper's rig, the built-in marker, Σ_M in Σ_H, the left optical frame)
+and differs from it on purpose: each pixel's ray is cast against three
+spheres and a textured panel with numpy; the balls are Lambertian with a
+hard terminator (ambient 0.2 of the direct light, a Phong highlight) under
+one light from above, tilted up to 40° in any azimuth; the water is
+`J e^(-c z) + B∞ (1 - e^(-c z))` per channel, its forward scatter one
+Gaussian blur of the whole image mixed with the sharp one; the sensor a
+fixed exposure, gamma 1/2.2, Gaussian noise of 2 levels and JPEG at quality
+75, 90 or 95.
+
+    python3 render.py WATER N SEED OUT_DIR   # WATER: clear, coastal, harbour, turbid
+    python3 evaluate.py OUT_DIR [seadock estimate flags...]
+
+writes `OUT_DIR/K_left.jpg`, `K_right.jpg` and `truth.json` (each pose's
+Σ_M origin in Σ_H and its ball centres in the left optical frame, mm), and
+scores `seadock estimate` against them. Needs numpy, scipy and pillow.
+"""
+import json
+import math
+import os
+import sys
+
+import numpy as np
+from PIL import Image
+from scipy.ndimage import gaussian_filter
+
+# The paper's rig (docs/INTERFACE.md): 640×480, f = 600 px, 178 mm baseline.
+W, H, F, CX, CY, B = 640, 480, 600.0, 319.5, 239.5, 178.0
+# The built-in marker: name, centre in Σ_M (mm), albedo (linear RGB).
+BALLS = [("red", (0, 0, -55), (0.75, 0.08, 0.06)),
+         ("green", (0, -60, 30), (0.08, 0.6, 0.15)),
+         ("blue", (-25, 60, 40), (0.07, 0.15, 0.75))]
+R = 20.0
+
+# Per water: beam attenuation c per metre (r, g, b), the veiling light B∞
+# (linear), the forward-scatter blur in px per metre of range, and the
+# rate (per metre) at which the sharp share e^(-keep z) falls.
+WATERS = {
+    "clear": dict(c=(0.45, 0.12, 0.08), binf=(0.05, 0.25, 0.42), sig=0.5, keep=0.05),
+    "coastal": dict(c=(1.3, 0.9, 1.1), binf=(0.10, 0.30, 0.25), sig=2.0, keep=0.5),
+    "harbour": dict(c=(2.2, 1.8, 2.6), binf=(0.22, 0.30, 0.12), sig=4.0, keep=1.2),
+    "turbid": dict(c=(4.5, 4.2, 4.6), binf=(0.30, 0.34, 0.30), sig=8.0, keep=3.0),
+}
+EXPOSURE = 1.6
+NOISE_DN = 2.0
+
+
+def rotation(roll, pitch, yaw):
+    """R = Rz(yaw) Ry(pitch) Rx(roll), degrees."""
+    r, p, y = map(math.radians, (roll, pitch, yaw))
+    rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
+    ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
+    rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def point_in_camera(p, side):
+    """A point of Σ_H in a camera's optical frame (the default mount)."""
+    offset = B / 2 if side == "left" else -B / 2
+    return np.array([p[1] + offset, p[2], p[0]])
+
+
+def direction_in_camera(v):
+    """A direction of Σ_H in either camera's optical frame."""
+    return np.array([v[1], v[2], v[0]])
+
+
+def render(side, rot, t, water, light, panel_rgb, rng):
+    """One camera's image (uint8 RGB) of the marker at (rot, t) in Σ_H."""
+    vv, uu = np.mgrid[0:H, 0:W].astype(np.float64)
+    d = np.stack([(uu - CX) / F, (vv - CY) / F, np.ones_like(uu)], -1)
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    # The panel: the plane x_M = 45 mm behind the balls, 500 × 400 mm.
+    n = direction_in_camera(rot @ np.array([1.0, 0, 0]))
+    centre = point_in_camera(rot @ np.array([45.0, 0, 0]) + t, side)
+    denom = d @ n
+    tp = np.where(np.abs(denom) > 1e-9, (centre @ n) / denom, np.inf)
+    local = d * tp[..., None] - centre
+    ly = local @ direction_in_camera(rot @ np.array([0, 1.0, 0]))
+    lz = local @ direction_in_camera(rot @ np.array([0, 0, 1.0]))
+    on_panel = (tp > 0) & (np.abs(ly) < 250) & (np.abs(lz) < 200)
+    texture = 1.0 + 0.15 * np.sin(ly / 17.0) * np.cos(lz / 23.0)
+    panel_light = max(0.0, -(n @ light)) * 0.8 + 0.3
+    rad = np.where(on_panel[..., None], np.array(panel_rgb) * (texture * panel_light)[..., None], 0.0)
+    dist = np.where(on_panel, tp, np.inf)
+    for _, centre_m, albedo in BALLS:
+        c = point_in_camera(rot @ np.array(centre_m, float) + t, side)
+        along = d @ c
+        miss2 = c @ c - along ** 2
+        hit = (miss2 < R * R) & (along > 0)
+        tb = along - np.sqrt(np.maximum(R * R - miss2, 0))
+        nearer = hit & (tb < dist)
+        normal = (d * tb[..., None] - c) / R
+        lambert = np.maximum(0.0, -(normal @ light))
+        half = -light - d
+        half /= np.linalg.norm(half, axis=-1, keepdims=True)
+        highlight = np.maximum(0.0, (normal * half).sum(-1)) ** 30 * 0.25
+        shade = np.array(albedo) * (0.9 * lambert + 0.2)[..., None] + highlight[..., None]
+        rad = np.where(nearer[..., None], shade, rad)
+        dist = np.where(nearer, tb, dist)
+    c = np.array(water["c"]) / 1000.0
+    z = np.where(np.isfinite(dist), dist, 3000.0)
+    through = np.exp(-c[None, None, :] * z[..., None])
+    img = rad * through + np.array(water["binf"]) * (1 - through)
+    seen = np.isfinite(dist)
+    z_mid = float(np.median(z[seen])) if seen.any() else 1000.0
+    sigma = water["sig"] * z_mid / 1000.0 * 2.0
+    if sigma > 0.3:
+        blurred = np.stack([gaussian_filter(img[..., k], sigma) for k in range(3)], -1)
+        sharp = math.exp(-water["keep"] * z_mid / 1000.0)
+        img = sharp * img + (1 - sharp) * blurred
+    dn = np.clip(img * EXPOSURE, 0, 1) ** (1 / 2.2) * 255 + rng.normal(0, NOISE_DN, img.shape)
+    return np.clip(np.round(dn), 0, 255).astype(np.uint8)
+
+
+def main():
+    water_name, n, seed, out = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+    water = WATERS[water_name]
+    os.makedirs(out, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    truth = []
+    for k in range(n):
+        far = 600 if water_name in ("harbour", "turbid") else 800
+        t = np.array([rng.uniform(350, far), rng.uniform(-40, 40), rng.uniform(-40, 40)])
+        rot = rotation(rng.uniform(-10, 10), rng.uniform(-10, 10), rng.uniform(-25, 25))
+        # The light travels down (+z_H), tilted up to 40° in any azimuth.
+        azimuth, tilt = rng.uniform(0, 2 * math.pi), math.radians(rng.uniform(0, 40))
+        light = direction_in_camera([math.sin(tilt) * math.cos(azimuth),
+                                     math.sin(tilt) * math.sin(azimuth), math.cos(tilt)])
+        tint = rng.choice([[1, 1, 1], [1, 0.95, 0.6], [0.8, 0.9, 1.0]])
+        panel = tuple(rng.uniform(0.25, 0.6) * np.array(tint))
+        quality = int(rng.choice([75, 90, 95]))
+        for side in ("left", "right"):
+            img = render(side, rot, t, water, light, panel, rng)
+            Image.fromarray(img).save(f"{out}/{k}_{side}.jpg", quality=quality)
+        balls = [point_in_camera(rot @ np.array(c, float) + t, "left").tolist() for _, c, _ in BALLS]
+        truth.append(dict(k=k, position_mm=t.tolist(), balls_left_optical_mm=balls))
+    with open(f"{out}/truth.json", "w") as f:
+        json.dump(truth, f)
+
+
+main()

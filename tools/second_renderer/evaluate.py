@@ -4,7 +4,9 @@ mm), then the detections' median and 90th percentile.
 
     python3 evaluate.py OUT_DIR [seadock estimate flags...]
 
-The binary is `SEADOCK` from the environment, else `seadock` on the PATH.
+The rig and marker files `render.py` wrote beside the pairs (`rig.yml`,
+`marker.toml`) are passed as `--calib` and `--marker`. The binary is
+`SEADOCK` from the environment, else `seadock` on the PATH.
 """
 import json
 import os
@@ -15,6 +17,9 @@ import numpy as np
 
 root, flags = sys.argv[1], sys.argv[2:]
 seadock = os.environ.get("SEADOCK", "seadock")
+for name, flag in (("rig.yml", "--calib"), ("marker.toml", "--marker")):
+    if os.path.exists(f"{root}/{name}"):
+        flags = [flag, f"{root}/{name}", *flags]
 with open(f"{root}/truth.json") as f:
     truth = json.load(f)
 found = []

@@ -12,12 +12,16 @@ Gaussian blur of the whole image mixed with the sharp one; the sensor a
 fixed exposure, gamma 1/2.2, Gaussian noise of 2 levels and JPEG at quality
 75, 90 or 95.
 
-    python3 render.py WATER N SEED OUT_DIR   # WATER: clear, coastal, harbour, turbid
+    python3 render.py WATER N SEED OUT_DIR [toe=DEG] [baseline=MM] [marker=wide]
     python3 evaluate.py OUT_DIR [seadock estimate flags...]
 
 writes `OUT_DIR/K_left.jpg`, `K_right.jpg` and `truth.json` (each pose's
-Σ_M origin in Σ_H and its ball centres in the left optical frame, mm), and
-scores `seadock estimate` against them. Needs numpy, scipy and pillow.
+Σ_M origin in Σ_H and its ball centres in the left optical frame, mm), with
+another rig (the right camera turned in by `toe`, `baseline` from the left)
+its OpenCV calibration `rig.yml`, with the `wide` marker (50 mm balls
+further apart) its `marker.toml`; `evaluate.py` scores `seadock estimate`
+against them. WATER is clear, coastal, harbour or turbid. Needs numpy,
+scipy and pillow.
 """
 import json
 import math
@@ -30,11 +34,19 @@ from scipy.ndimage import gaussian_filter
 
 # The paper's rig (docs/INTERFACE.md): 640×480, f = 600 px, 178 mm baseline.
 W, H, F, CX, CY, B = 640, 480, 600.0, 319.5, 239.5, 178.0
-# The built-in marker: name, centre in Σ_M (mm), albedo (linear RGB).
-BALLS = [("red", (0, 0, -55), (0.75, 0.08, 0.06)),
-         ("green", (0, -60, 30), (0.08, 0.6, 0.15)),
-         ("blue", (-25, 60, 40), (0.07, 0.15, 0.75))]
-R = 20.0
+# Markers: per ball its name, centre in Σ_M (mm), albedo (linear RGB) and
+# radius (mm). "builtin" is seadock's default marker; "wide" another one
+# (50 mm balls further apart), given to seadock by the marker.toml written
+# beside the pairs.
+MARKERS = {
+    "builtin": [("red", (0, 0, -55), (0.75, 0.08, 0.06), 20.0),
+                ("green", (0, -60, 30), (0.08, 0.6, 0.15), 20.0),
+                ("blue", (-25, 60, 40), (0.07, 0.15, 0.75), 20.0)],
+    "wide": [("red", (0, 0, -70), (0.75, 0.08, 0.06), 25.0),
+             ("green", (0, -80, 25), (0.08, 0.6, 0.15), 25.0),
+             ("blue", (-30, 75, 45), (0.07, 0.15, 0.75), 25.0)],
+}
+HUES = {"red": 0.0, "green": 120.0, "blue": 240.0}
 
 # Per water: beam attenuation c per metre (r, g, b), the veiling light B∞
 # (linear), the forward-scatter blur in px per metre of range, and the
@@ -58,37 +70,64 @@ def rotation(roll, pitch, yaw):
     return rz @ ry @ rx
 
 
-def point_in_camera(p, side):
-    """A point of Σ_H in a camera's optical frame (the default mount)."""
-    offset = B / 2 if side == "left" else -B / 2
-    return np.array([p[1] + offset, p[2], p[0]])
+class Rig:
+    """The left camera in the default mount of Σ_H (at y_H = −baseline/2,
+    looking along x_H); the right camera `baseline` to its right, turned
+    in by `toe_deg` about its y axis: `X_right = R X_left + T`, OpenCV's
+    convention."""
+
+    def __init__(self, baseline=B, toe_deg=0.0):
+        self.baseline = baseline
+        a = math.radians(toe_deg)
+        # Turned toward the left camera's axis (what is ahead moves right in
+        # its image): X_right's x gains z sin a.
+        self.R = np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
+        self.T = -self.R @ np.array([baseline, 0.0, 0.0])
+
+    def point(self, p, side):
+        """A point of Σ_H in a camera's optical frame."""
+        left = np.array([p[1] + self.baseline / 2, p[2], p[0]])
+        return left if side == "left" else self.R @ left + self.T
+
+    def direction(self, v, side):
+        """A direction of Σ_H in a camera's optical frame."""
+        left = np.array([v[1], v[2], v[0]])
+        return left if side == "left" else self.R @ left
+
+    def opencv_yaml(self):
+        """The rig as OpenCV FileStorage YAML (docs/INTERFACE.md)."""
+        m = f"[ {F}, 0., {CX}, 0., {F}, {CY}, 0., 0., 1. ]"
+        mat = lambda name, rows, cols, data: (
+            f"{name}: !!opencv-matrix\n   rows: {rows}\n   cols: {cols}\n   dt: d\n   data: {data}\n")
+        fmt = lambda a: "[ " + ", ".join(repr(float(x)) for x in np.ravel(a)) + " ]"
+        return ("%YAML:1.0\n---\n" + f"image_width: {W}\nimage_height: {H}\n"
+                + mat("M1", 3, 3, m) + mat("D1", 1, 5, "[ 0., 0., 0., 0., 0. ]")
+                + mat("M2", 3, 3, m) + mat("D2", 1, 5, "[ 0., 0., 0., 0., 0. ]")
+                + mat("R", 3, 3, fmt(self.R)) + mat("T", 3, 1, fmt(self.T)))
 
 
-def direction_in_camera(v):
-    """A direction of Σ_H in either camera's optical frame."""
-    return np.array([v[1], v[2], v[0]])
-
-
-def render(side, rot, t, water, light, panel_rgb, rng):
+def render(rig, balls, side, rot, t, water, light, panel_rgb, rng):
     """One camera's image (uint8 RGB) of the marker at (rot, t) in Σ_H."""
+    light = rig.direction(light, side)
     vv, uu = np.mgrid[0:H, 0:W].astype(np.float64)
     d = np.stack([(uu - CX) / F, (vv - CY) / F, np.ones_like(uu)], -1)
     d /= np.linalg.norm(d, axis=-1, keepdims=True)
     # The panel: the plane x_M = 45 mm behind the balls, 500 × 400 mm.
-    n = direction_in_camera(rot @ np.array([1.0, 0, 0]))
-    centre = point_in_camera(rot @ np.array([45.0, 0, 0]) + t, side)
+    n = rig.direction(rot @ np.array([1.0, 0, 0]), side)
+    behind = 45.0 + max(c[0] for _, c, _, _ in balls)
+    centre = rig.point(rot @ np.array([behind, 0, 0]) + t, side)
     denom = d @ n
     tp = np.where(np.abs(denom) > 1e-9, (centre @ n) / denom, np.inf)
     local = d * tp[..., None] - centre
-    ly = local @ direction_in_camera(rot @ np.array([0, 1.0, 0]))
-    lz = local @ direction_in_camera(rot @ np.array([0, 0, 1.0]))
+    ly = local @ rig.direction(rot @ np.array([0, 1.0, 0]), side)
+    lz = local @ rig.direction(rot @ np.array([0, 0, 1.0]), side)
     on_panel = (tp > 0) & (np.abs(ly) < 250) & (np.abs(lz) < 200)
     texture = 1.0 + 0.15 * np.sin(ly / 17.0) * np.cos(lz / 23.0)
     panel_light = max(0.0, -(n @ light)) * 0.8 + 0.3
     rad = np.where(on_panel[..., None], np.array(panel_rgb) * (texture * panel_light)[..., None], 0.0)
     dist = np.where(on_panel, tp, np.inf)
-    for _, centre_m, albedo in BALLS:
-        c = point_in_camera(rot @ np.array(centre_m, float) + t, side)
+    for _, centre_m, albedo, R in balls:
+        c = rig.point(rot @ np.array(centre_m, float) + t, side)
         along = d @ c
         miss2 = c @ c - along ** 2
         hit = (miss2 < R * R) & (along > 0)
@@ -119,8 +158,21 @@ def render(side, rot, t, water, light, panel_rgb, rng):
 
 def main():
     water_name, n, seed, out = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+    options = dict(a.split("=", 1) for a in sys.argv[5:])
     water = WATERS[water_name]
+    rig = Rig(float(options.get("baseline", B)), float(options.get("toe", 0.0)))
+    marker = options.get("marker", "builtin")
+    balls = MARKERS[marker]
     os.makedirs(out, exist_ok=True)
+    if "baseline" in options or "toe" in options:
+        with open(f"{out}/rig.yml", "w") as f:
+            f.write(rig.opencv_yaml())
+    if marker != "builtin":
+        with open(f"{out}/marker.toml", "w") as f:
+            f.write(f'name = "{marker}"\n')
+            for name, c, _, r in balls:
+                f.write(f"\n[[ball]]\nname = \"{name}\"\ncenter_mm = {list(map(float, c))}\n"
+                        f"diameter_mm = {2 * r}\nhue_deg = {HUES[name]}\n")
     rng = np.random.default_rng(seed)
     truth = []
     for k in range(n):
@@ -129,16 +181,16 @@ def main():
         rot = rotation(rng.uniform(-10, 10), rng.uniform(-10, 10), rng.uniform(-25, 25))
         # The light travels down (+z_H), tilted up to 40° in any azimuth.
         azimuth, tilt = rng.uniform(0, 2 * math.pi), math.radians(rng.uniform(0, 40))
-        light = direction_in_camera([math.sin(tilt) * math.cos(azimuth),
-                                     math.sin(tilt) * math.sin(azimuth), math.cos(tilt)])
+        light = np.array([math.sin(tilt) * math.cos(azimuth),
+                          math.sin(tilt) * math.sin(azimuth), math.cos(tilt)])
         tint = rng.choice([[1, 1, 1], [1, 0.95, 0.6], [0.8, 0.9, 1.0]])
         panel = tuple(rng.uniform(0.25, 0.6) * np.array(tint))
         quality = int(rng.choice([75, 90, 95]))
         for side in ("left", "right"):
-            img = render(side, rot, t, water, light, panel, rng)
+            img = render(rig, balls, side, rot, t, water, light, panel, rng)
             Image.fromarray(img).save(f"{out}/{k}_{side}.jpg", quality=quality)
-        balls = [point_in_camera(rot @ np.array(c, float) + t, "left").tolist() for _, c, _ in BALLS]
-        truth.append(dict(k=k, position_mm=t.tolist(), balls_left_optical_mm=balls))
+        centres = [rig.point(rot @ np.array(c, float) + t, "left").tolist() for _, c, _, _ in balls]
+        truth.append(dict(k=k, position_mm=t.tolist(), balls_left_optical_mm=centres))
     with open(f"{out}/truth.json", "w") as f:
         json.dump(truth, f)
 

@@ -237,7 +237,7 @@ fn single(args: &DockArgs, config: &DockConfig) -> Result<()> {
     );
     let start = Instant::now();
     let mut tick = |_t: f64| progress.inc(1);
-    let (outcome, timing) = match config.sensor {
+    let (outcome, costs) = match config.sensor {
         SensorKind::Rendered => {
             let mut sensor = RenderedSensor::new(config).map_err(dock_error)?;
             let outcome = run(config, &mut sensor, &mut files, &mut tick).map_err(dock_error)?;
@@ -269,9 +269,9 @@ fn single(args: &DockArgs, config: &DockConfig) -> Result<()> {
             .map(|(s, t)| serde_json::json!({"stage": s.name(), "t_s": t}))
             .collect::<Vec<_>>(),
         "wall_s": wall_s,
-        "render_wall_s": timing.as_ref().map(|c| c.total().render.as_secs_f64()),
-        "estimate_wall_s": timing.as_ref().map(|c| c.total().estimate.as_secs_f64()),
-        "cost_by_range": timing.as_ref().map(cost_by_range),
+        "render_wall_s": costs.as_ref().map(|c| c.total().render.as_secs_f64()),
+        "estimate_wall_s": costs.as_ref().map(|c| c.total().estimate.as_secs_f64()),
+        "cost_by_range": costs.as_ref().map(cost_by_range),
         "simulated_s_per_wall_s": outcome.time_s / wall_s.max(1e-9),
     });
     let text = serde_json::to_string_pretty(&summary).expect("a JSON value serialises");

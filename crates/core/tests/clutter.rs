@@ -40,14 +40,13 @@ impl Scenes {
 
     /// [`run`]'s outcome of one seeded scene, the marker shown or not.
     fn estimated(&self, seed: u64, show_marker: bool) -> (bool, f64) {
-        let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
         let Scenes {
             renderer,
             randomizer,
         } = self;
-        let truth =
-            PoseSampler::default().sample(&mut Pcg64Mcg::seed_from_u64(seed), &rig, &marker);
-        let drawn = randomizer.scene(seed, &truth, &rig, &marker);
+        let (rig, marker) = (renderer.rig().clone(), renderer.marker());
+        let truth = PoseSampler::default().sample(&mut Pcg64Mcg::seed_from_u64(seed), &rig, marker);
+        let drawn = randomizer.scene(seed, &truth, &rig, marker);
         let options = RenderOptions {
             show_marker,
             ..RenderOptions::default()

@@ -156,13 +156,29 @@ def render(rig, balls, side, rot, t, water, light, panel_rgb, rng):
     return np.clip(np.round(dn), 0, 255).astype(np.uint8)
 
 
+def usage(problem):
+    """Bad arguments: what is wrong and the usage on stderr, exit status 2."""
+    print(f"render.py: {problem}; usage: render.py WATER N SEED OUT_DIR [toe=DEG] "
+          f"[baseline=MM] [marker=wide], WATER one of {', '.join(WATERS)}", file=sys.stderr)
+    sys.exit(2)
+
+
 def main():
-    water_name, n, seed, out = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
-    options = dict(a.split("=", 1) for a in sys.argv[5:])
-    water = WATERS[water_name]
-    rig = Rig(float(options.get("baseline", B)), float(options.get("toe", 0.0)))
+    if len(sys.argv) < 5:
+        usage("too few arguments")
+    water_name, out = sys.argv[1], sys.argv[4]
+    try:
+        n, seed = int(sys.argv[2]), int(sys.argv[3])
+        options = dict(a.split("=", 1) for a in sys.argv[5:])
+        rig = Rig(float(options.get("baseline", B)), float(options.get("toe", 0.0)))
+    except ValueError as e:
+        usage(f"bad number or option: {e}")
+    if water_name not in WATERS:
+        usage(f"unknown water {water_name!r}")
     marker = options.get("marker", "builtin")
-    balls = MARKERS[marker]
+    if marker not in MARKERS:
+        usage(f"unknown marker {marker!r} (builtin or wide)")
+    water, balls = WATERS[water_name], MARKERS[marker]
     os.makedirs(out, exist_ok=True)
     if "baseline" in options or "toe" in options:
         with open(f"{out}/rig.yml", "w") as f:

@@ -12,15 +12,16 @@ Gaussian blur of the whole image mixed with the sharp one; the sensor a
 fixed exposure, gamma 1/2.2, Gaussian noise of 2 levels and JPEG at quality
 75, 90 or 95.
 
-    python3 render.py WATER N SEED OUT_DIR [toe=DEG] [baseline=MM] [marker=wide]
+    python3 render.py WATER N SEED OUT_DIR [toe=DEG] [baseline=MM] [marker=wide|absent]
     python3 evaluate.py OUT_DIR [seadock estimate flags...]
 
 writes `OUT_DIR/K_left.jpg`, `K_right.jpg` and `truth.json` (each pose's
 Σ_M origin in Σ_H and its ball centres in the left optical frame, mm), with
 another rig (the right camera turned in by `toe`, `baseline` from the left)
 its OpenCV calibration `rig.yml`, with the `wide` marker (50 mm balls
-further apart) its `marker.toml`; `evaluate.py` scores `seadock estimate`
-against them. WATER is clear, coastal, harbour or turbid. Needs numpy,
+further apart) its `marker.toml`; `absent` renders the same scenes without
+the marker (its truth has no balls: any detection is a false one);
+`evaluate.py` scores `seadock estimate` against them. WATER is clear, coastal, harbour or turbid. Needs numpy,
 scipy and pillow.
 """
 import json
@@ -114,7 +115,7 @@ def render(rig, balls, side, rot, t, water, light, panel_rgb, rng):
     d /= np.linalg.norm(d, axis=-1, keepdims=True)
     # The panel: the plane x_M = 45 mm behind the balls, 500 × 400 mm.
     n = rig.direction(rot @ np.array([1.0, 0, 0]), side)
-    behind = 45.0 + max(c[0] for _, c, _, _ in balls)
+    behind = 45.0 + max((c[0] for _, c, _, _ in balls), default=0.0)
     centre = rig.point(rot @ np.array([behind, 0, 0]) + t, side)
     denom = d @ n
     tp = np.where(np.abs(denom) > 1e-9, (centre @ n) / denom, np.inf)
@@ -159,7 +160,7 @@ def render(rig, balls, side, rot, t, water, light, panel_rgb, rng):
 def usage(problem):
     """Bad arguments: what is wrong and the usage on stderr, exit status 2."""
     print(f"render.py: {problem}; usage: render.py WATER N SEED OUT_DIR [toe=DEG] "
-          f"[baseline=MM] [marker=wide], WATER one of {', '.join(WATERS)}", file=sys.stderr)
+          f"[baseline=MM] [marker=wide|absent], WATER one of {', '.join(WATERS)}", file=sys.stderr)
     sys.exit(2)
 
 
@@ -176,14 +177,15 @@ def main():
     if water_name not in WATERS:
         usage(f"unknown water {water_name!r}")
     marker = options.get("marker", "builtin")
-    if marker not in MARKERS:
-        usage(f"unknown marker {marker!r} (builtin or wide)")
-    water, balls = WATERS[water_name], MARKERS[marker]
+    absent = marker == "absent"
+    if marker not in MARKERS and not absent:
+        usage(f"unknown marker {marker!r} (builtin, wide or absent)")
+    water, balls = WATERS[water_name], ([] if absent else MARKERS[marker])
     os.makedirs(out, exist_ok=True)
     if "baseline" in options or "toe" in options:
         with open(f"{out}/rig.yml", "w") as f:
             f.write(rig.opencv_yaml())
-    if marker != "builtin":
+    if marker not in ("builtin", "absent"):
         with open(f"{out}/marker.toml", "w") as f:
             f.write(f'name = "{marker}"\n')
             for name, c, _, r in balls:
@@ -206,7 +208,7 @@ def main():
             img = render(rig, balls, side, rot, t, water, light, panel, rng)
             Image.fromarray(img).save(f"{out}/{k}_{side}.jpg", quality=quality)
         centres = [rig.point(rot @ np.array(c, float) + t, "left").tolist() for _, c, _, _ in balls]
-        truth.append(dict(k=k, position_mm=t.tolist(), balls_left_optical_mm=centres))
+        truth.append(dict(k=k, position_mm=t.tolist(), balls_left_optical_mm=centres or None))
     with open(f"{out}/truth.json", "w") as f:
         json.dump(truth, f)
 

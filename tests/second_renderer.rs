@@ -3,7 +3,8 @@
 //! forward-scatter blur, JPEG) renders seeded harbour-water pairs, with the
 //! built-in rig and marker and with another rig (OpenCV calibration, toed
 //! in) and marker (`--calib`, `--marker`), and `seadock estimate` must find
-//! every one to sub-millimetre median. Needs python3 with numpy, scipy and
+//! every one to sub-millimetre median; in turbid water it must find most
+//! pairs (on their faint maps), and no pair without the marker. Needs python3 with numpy, scipy and
 //! pillow: skipped without them unless `SEADOCK_REQUIRE_PYTHON` is set (as
 //! `.ci/run` sets it).
 
@@ -15,9 +16,10 @@ use std::process::Command;
 use common::*;
 
 /// Renders `n` pairs of `water` with `seed` (and the renderer's `options`)
-/// into `dir`, estimates each and returns the worst-ball errors, mm,
-/// asserting every pair is detected.
-fn errors(dir: &Path, water: &str, n: usize, seed: u64, options: &[&str]) -> Vec<f64> {
+/// into `dir`, estimates each and returns per pair its worst-ball error,
+/// mm, if it was detected (without the marker, `marker=absent`: its
+/// fitness if it was, a false detection).
+fn errors(dir: &Path, water: &str, n: usize, seed: u64, options: &[&str]) -> Vec<Option<f64>> {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/second_renderer/render.py");
     let out = Command::new("python3")
         .arg(&script)
@@ -61,7 +63,12 @@ fn errors(dir: &Path, water: &str, n: usize, seed: u64, options: &[&str]) -> Vec
             ];
             args.extend(flags.iter().map(String::as_str));
             let e: serde_json::Value = serde_json::from_str(&seadock_ok(&args)).unwrap();
-            assert_eq!(e["detected"], true, "{water} pair {k}: {e}");
+            if e["detected"] != true {
+                return None;
+            }
+            if t["balls_left_optical_mm"].is_null() {
+                return e["fitness"].as_f64();
+            }
             let truth = serde_json::json!({
                 "balls": t["balls_left_optical_mm"]
                     .as_array()
@@ -70,7 +77,7 @@ fn errors(dir: &Path, water: &str, n: usize, seed: u64, options: &[&str]) -> Vec
                     .map(|c| serde_json::json!({"center_mm": c}))
                     .collect::<Vec<_>>()
             });
-            worst_ball_error(&e, &truth)
+            Some(worst_ball_error(&e, &truth))
         })
         .collect()
 }
@@ -96,10 +103,41 @@ fn harbour_pairs_from_another_renderer_are_found_to_sub_millimetres() {
     ] {
         let sub = dir.path().join(seed.to_string());
         let errors = errors(&sub, "harbour", 8, seed, options);
+        assert!(errors.iter().all(Option::is_some), "{name}: {errors:.2?}");
+        let errors: Vec<f64> = errors.into_iter().flatten().collect();
         let median = quantile(&errors, 0.5);
         eprintln!("second renderer, harbour, {name}: worst-ball errors {errors:.2?} mm");
         assert!(median <= most_mm, "{name}: median {median:.2} mm");
         let far = errors.iter().filter(|&&e| e > 5.0).count();
         assert!(far <= 1, "{name}: {far} pairs more than 5 mm off");
+    }
+}
+
+#[test]
+fn turbid_pairs_from_another_renderer_are_found_on_their_faint_maps_and_empty_ones_are_not() {
+    if !(python_with("numpy") && python_with("scipy") && python_with("PIL")) {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    // c ≈ 4.5 m⁻¹ under a bright veil: the balls' corrected saturations
+    // are 0.03–0.15, below the usual floor, and none of these pairs was
+    // found before the faint maps. Measured: 5 of 6, worst-ball errors
+    // 2.2–11.2 mm (median 9.8).
+    let found = errors(&dir.path().join("turbid"), "turbid", 6, 4, &[]);
+    eprintln!("second renderer, turbid: worst-ball errors {found:.2?} mm");
+    let detected: Vec<f64> = found.into_iter().flatten().collect();
+    assert!(detected.len() >= 4, "{} of 6 detected", detected.len());
+    let median = quantile(&detected, 0.5);
+    assert!(median <= 12.0, "median {median:.2} mm");
+    for (water, seed) in [("turbid", 24), ("clear", 21)] {
+        let sub = dir.path().join(format!("{water}-absent"));
+        let false_fitness: Vec<f64> = errors(&sub, water, 6, seed, &["marker=absent"])
+            .into_iter()
+            .flatten()
+            .collect();
+        assert!(
+            false_fitness.is_empty(),
+            "{water} without the marker: false detections at F {false_fitness:?}"
+        );
     }
 }

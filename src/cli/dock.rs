@@ -398,6 +398,8 @@ fn live(args: &DockArgs, config: &DockConfig) -> Result<()> {
     let drawer = Overlay::new(rig.clone(), marker.clone());
     let settings = EstimatorConfig {
         tracking_window: config.estimator.tracking_window,
+        // A period's budget is all a frame may take.
+        faint_retry: false,
         ..EstimatorConfig::default()
     };
     let mut estimator = PoseEstimator::new(rig.clone(), marker, settings, solver)?;

@@ -351,6 +351,7 @@ impl BlobEstimator {
             refinement,
             uncertainty,
             visibility,
+            faint: false,
         }
     }
 

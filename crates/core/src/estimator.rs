@@ -64,6 +64,9 @@ pub struct Estimate {
     /// How much of each ball the refiner saw, in the marker's ball order;
     /// empty when no refined pose was kept.
     pub visibility: Vec<BallVisibility>,
+    /// Whether the frame was searched again on its faint maps
+    /// ([`EstimatorConfig::faint_retry`]); the fitness is then theirs.
+    pub faint: bool,
 }
 
 /// Settings of the estimator, whatever its solver.
@@ -96,6 +99,17 @@ pub struct EstimatorConfig {
     /// every ball, when the population holds one. Off, the reported gene is
     /// always the best by Eq. (1), as in the paper (its section 5 curves).
     pub every_ball_shown: bool,
+    /// Whether a veiled frame in which the search found no marker is
+    /// searched again, for the same budget, on maps that read fainter
+    /// colours ([`crate::vision::BackgroundClassifier::faint`]; relative colours only).
+    /// Through turbid water a ball's corrected saturation falls below what
+    /// a panel's stains show in clear water: a floor low enough for the
+    /// balls everywhere finds stains in clear water, so the fainter maps
+    /// are read only where the usual ones found nothing, with a floor
+    /// scaled by the frame's contrast. A lost frame then costs up to twice
+    /// its budget: the docking loop, whose period is its budget, leaves it
+    /// off.
+    pub faint_retry: bool,
 }
 
 /// How many frames in a row a [`EstimatorConfig::tracking_window`] may
@@ -121,6 +135,7 @@ impl Default for EstimatorConfig {
             refine: RefineMethod::default(),
             tracking_window: false,
             every_ball_shown: true,
+            faint_retry: true,
         }
     }
 }
@@ -153,11 +168,12 @@ impl EstimatorConfig {
 /// let solver = RmGa::new(GaParams::default(), SearchSpace::default(), 0)?;
 /// let (rig, marker) = (StereoRig::paper(), MarkerModel::default());
 /// let mut estimator = PoseEstimator::new(rig, marker, EstimatorConfig::default(), solver)?;
-/// // Two blank images: nothing to find.
+/// // Two blank images: nothing to find, on the usual maps nor on the
+/// // faint ones that a frame without contrast is searched again on.
 /// let blank = image::RgbImage::new(640, 480);
 /// let estimate = estimator.track(&blank, &blank, Budget::Iterations(20))?;
-/// assert!(!estimate.detected);
-/// assert_eq!(estimate.generations, 20);
+/// assert!(!estimate.detected && estimate.faint);
+/// assert_eq!(estimate.generations, 2 * 20);
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub struct PoseEstimator<S: Solver = RmGa> {
@@ -165,6 +181,7 @@ pub struct PoseEstimator<S: Solver = RmGa> {
     frame: PreparedFrame,
     core: Core<S>,
     tracking_window: bool,
+    faint_retry: bool,
     /// Where to classify the next frame (left, right), after a detection.
     windows: Option<[PixelWindow; 2]>,
     /// Frames classified in a window since the last whole one.
@@ -220,6 +237,7 @@ impl<S: Solver> PoseEstimator<S> {
                 finish_reserve: Duration::ZERO,
             },
             tracking_window: config.tracking_window,
+            faint_retry: config.faint_retry,
             windows: None,
             windowed: 0,
         })
@@ -294,9 +312,22 @@ impl<S: Solver> PoseEstimator<S> {
         };
         self.vision
             .prepare_scaled_within(left, right, self.frame.refill(), within)?;
-        let estimate = self
-            .core
-            .run(&self.frame, Some([left, right]), budget, termination, start);
+        let mut estimate =
+            self.core
+                .run(&self.frame, Some([left, right]), budget, termination, start);
+        if !estimate.detected && self.faint_retry && self.vision.faint_applies(left, right) {
+            // A veiled frame in which the usual maps show no marker: searched
+            // again, on the faint maps, for a budget of its own.
+            self.vision
+                .prepare_faint(left, right, self.frame.refill())?;
+            let first = estimate;
+            estimate = self
+                .core
+                .run(&self.frame, Some([left, right]), budget, termination, start);
+            estimate.generations += first.generations;
+            estimate.evaluations += first.evaluations;
+            estimate.faint = true;
+        }
         if self.tracking_window && estimate.detected {
             self.windows = self.core.windows_at(&estimate.pose);
         }
@@ -531,6 +562,7 @@ impl<S: Solver> Core<S> {
             refinement,
             uncertainty,
             visibility,
+            faint: false,
         }
     }
 }

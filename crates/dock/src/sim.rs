@@ -367,6 +367,8 @@ impl RenderedSensor {
         let solver = RmGa::new(config.estimator.ga, SearchSpace::default(), config.seed)?;
         let settings = EstimatorConfig {
             tracking_window: config.estimator.tracking_window,
+            // A period's budget is all a frame may take.
+            faint_retry: false,
             ..EstimatorConfig::default()
         };
         let estimator = PoseEstimator::new(rig, marker, settings, solver)?;

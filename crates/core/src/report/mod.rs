@@ -403,6 +403,7 @@ mod tests {
             refinement: crate::refine::Refinement::NotRun,
             uncertainty: None,
             visibility: Vec::new(),
+            faint: false,
         }
     }
 

@@ -55,6 +55,16 @@
 //! lies 80° from blue, and a window wide enough for that vetoes nothing the
 //! relative colour gets wrong.)
 //!
+//! Through water so turbid that the whole frame spans a few tens of levels,
+//! a ball's corrected saturation falls under [`MIN_FLAT_SATURATION`] too,
+//! the floor that keeps a panel's stains out in clear water. The stains
+//! lose their colour through the same water, so
+//! [`BackgroundClassifier::faint`] scales that floor by the frame's
+//! contrast, and fills the holes of its blobs (a near ball's centre may
+//! show no more than the water before it, its rim more). The estimator
+//! reads these maps only in a veiled frame where the usual ones showed no
+//! marker ([`crate::estimator::EstimatorConfig::faint_retry`]).
+//!
 //! The per-pixel work (the background at surfaces' edges, both passes) runs
 //! eight pixels at a time with AVX2 where the CPU has it (`avx2.rs`, with
 //! the same `f32` operations in the same order), the pixel-by-pixel code
@@ -102,6 +112,12 @@ const FLAT_SATURATION_SIGMAS: f32 = 5.0;
 /// The lowest corrected saturation of a flat box that counts as a colour:
 /// below it, a panel's stain or the background's own gradient.
 const MIN_FLAT_SATURATION: f32 = 0.07;
+/// The least of [`BackgroundClassifier::faint_floor`]: twice the flat box's
+/// own noise floor through turbid water (≈ 0.01 at 2 levels of noise).
+const FAINT_FLAT_SATURATION: f32 = 0.015;
+/// The contrast (see [`BackgroundClassifier::faint_floor`]) at which
+/// [`MIN_FLAT_SATURATION`] holds: a frame through clear water.
+const FULL_CONTRAST_LEVELS: f32 = 100.0;
 /// The share of a blurred blob's peak saturation at which its outline lies.
 const HALO_SHARE: f32 = 0.5;
 
@@ -137,6 +153,8 @@ pub struct BackgroundClassifier {
     hue_bits: [u8; 180],
     /// The marker's own hue windows, read on a pixel's own colour.
     absolute: super::HueClassifier,
+    /// Whether this is [`BackgroundClassifier::faint`].
+    faint: bool,
 }
 
 /// A ball's hue window in corrected-colour terms.
@@ -170,7 +188,39 @@ impl BackgroundClassifier {
             windows,
             hue_bits,
             absolute: super::HueClassifier::new(marker),
+            faint: false,
         }
+    }
+
+    /// The classifier for a veiled frame in which [`BackgroundClassifier::new`]'s
+    /// maps showed no marker: the lowest saturation of a flat box that
+    /// counts as a colour falls with the frame's contrast
+    /// ([`BackgroundClassifier::faint_floor`]), and each blob's holes are
+    /// filled.
+    pub fn faint(marker: &MarkerModel) -> Self {
+        BackgroundClassifier {
+            faint: true,
+            ..Self::new(marker)
+        }
+    }
+
+    /// The lowest corrected saturation of a flat box that the faint
+    /// classifier counts as a colour in `image`, or `None` where that is
+    /// [`BackgroundClassifier::new`]'s own (a frame of full contrast).
+    ///
+    /// A panel's stains and the water's gradients, which the usual floor
+    /// keeps out, reach the camera through the same water as the balls:
+    /// the veiling light that washes out a ball's colour washes out theirs
+    /// as much. So the floor is scaled by the frame's contrast (the widest
+    /// spread of a channel between its 2nd and 98th percentiles, 8-bit
+    /// levels) over [`FULL_CONTRAST_LEVELS`], down to
+    /// [`FAINT_FLAT_SATURATION`]. Over the project's own renders the spread
+    /// is 84–131 levels in clear and Jerlov I water, 31–68 in 3C, 18–43 at
+    /// 10 FTU, 12–23 at 20 FTU, and 5–13 through the second renderer's
+    /// turbid water.
+    pub fn faint_floor(image: &RgbImage) -> Option<f32> {
+        let floor = MIN_FLAT_SATURATION * contrast_levels(image) / FULL_CONTRAST_LEVELS;
+        (floor < MIN_FLAT_SATURATION).then(|| floor.max(FAINT_FLAT_SATURATION))
     }
 
     /// Classifies a whole image into `out` (which must have its size).
@@ -269,6 +319,9 @@ impl BackgroundClassifier {
         // Outside the window every pixel is 0, so no blob reaches past it:
         // the window's map alone holds every blob whole.
         trim_halos(&mut classes, &corrected, &added, self.windows.len());
+        if self.faint {
+            fill_holes(&mut classes, self.windows.len());
+        }
         if ww * wh < w * h {
             out.data.fill(0);
         }
@@ -305,7 +358,11 @@ impl BackgroundClassifier {
             .fold(0.0, f32::max)
             * FLAT_SATURATION_SIGMAS
             * std::f32::consts::SQRT_2;
-        let flat_floor = flat_floor.max(MIN_FLAT_SATURATION);
+        let least_flat = match self.faint {
+            true => Self::faint_floor(image).unwrap_or(MIN_FLAT_SATURATION),
+            false => MIN_FLAT_SATURATION,
+        };
+        let flat_floor = flat_floor.max(least_flat);
         // No threshold below falls under these: a colour less saturated has
         // no class whatever the frame's statistics, and its hue is not read.
         let least = |floor: f32| {
@@ -580,6 +637,96 @@ fn trim_halos_with(
         });
         for &i in &cut {
             out.data[i as usize] &= !(1 << bit);
+        }
+    }
+}
+
+/// The widest spread of a channel of `image` between its 2nd and 98th
+/// percentiles, 8-bit levels, over every fourth pixel of every fourth row.
+fn contrast_levels(image: &RgbImage) -> f32 {
+    let w = image.width() as usize;
+    let mut histograms = [[0u32; 256]; 3];
+    for row in image.as_raw().chunks_exact(w * 3).step_by(4) {
+        for px in row.chunks_exact(3).step_by(4) {
+            for k in 0..3 {
+                histograms[k][px[k] as usize] += 1;
+            }
+        }
+    }
+    let level = |h: &[u32; 256], share: f64| {
+        let total: u32 = h.iter().sum();
+        let mut seen = 0;
+        h.iter()
+            .position(|&n| {
+                seen += n;
+                f64::from(seen) >= share * f64::from(total)
+            })
+            .unwrap_or(255) as f32
+    };
+    histograms
+        .iter()
+        .map(|h| level(h, 0.98) - level(h, 0.02))
+        .fold(0.0, f32::max)
+}
+
+/// Fills the holes of each blob of each class: the pixels of a blob's
+/// bounding box that lack its class and that no path of such pixels joins
+/// to the box's border. A ball's image is a disc; through turbid water only
+/// the rim of a near ball may stand out from the veiling light (its centre
+/// faces the camera, lit no more than the water before it), and a blob with
+/// a hole is a disc all the same.
+fn fill_holes(map: &mut HueClassMap, balls: usize) {
+    let w = map.width as usize;
+    let mut labeller = Labeller::default();
+    let (mut outside, mut stack) = (Vec::new(), Vec::new());
+    for bit in 0..balls {
+        let mask = 1u8 << bit;
+        let mut boxes = Vec::new();
+        labeller.for_each(map, bit as u32, 1, |pixels| {
+            let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+            for &i in pixels {
+                let (x, y) = (i as usize % w, i as usize / w);
+                (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+            }
+            boxes.push((x0, y0, x1 + 1, y1 + 1));
+        });
+        for (x0, y0, x1, y1) in boxes {
+            let (bw, bh) = (x1 - x0, y1 - y0);
+            let lacks = |x: usize, y: usize| map.data[(y0 + y) * w + x0 + x] & mask == 0;
+            // Flood from the border over the pixels without the class.
+            outside.clear();
+            outside.resize(bw * bh, false);
+            stack.clear();
+            for y in 0..bh {
+                for x in 0..bw {
+                    if (x == 0 || y == 0 || x + 1 == bw || y + 1 == bh) && lacks(x, y) {
+                        outside[y * bw + x] = true;
+                        stack.push((x, y));
+                    }
+                }
+            }
+            while let Some((x, y)) = stack.pop() {
+                let near = [
+                    (x.wrapping_sub(1), y),
+                    (x + 1, y),
+                    (x, y.wrapping_sub(1)),
+                    (x, y + 1),
+                ];
+                for (nx, ny) in near {
+                    if nx < bw && ny < bh && !outside[ny * bw + nx] && lacks(nx, ny) {
+                        outside[ny * bw + nx] = true;
+                        stack.push((nx, ny));
+                    }
+                }
+            }
+            for y in 0..bh {
+                let row = &mut map.data[(y0 + y) * w + x0..][..bw];
+                for (c, &out) in row.iter_mut().zip(&outside[y * bw..]) {
+                    if !out {
+                        *c |= mask;
+                    }
+                }
+            }
         }
     }
 }
@@ -1182,6 +1329,96 @@ mod tests {
             }));
         }
         images
+    }
+
+    /// Noise of about 2 levels from a deterministic hash of (x, y, channel).
+    fn hashed_noise(x: u32, y: u32, k: u32) -> f32 {
+        let h =
+            (x.wrapping_mul(73_856_093) ^ y.wrapping_mul(19_349_663) ^ k.wrapping_mul(83_492_791))
+                .wrapping_mul(2_654_435_761);
+        (0..4)
+            .map(|i| ((h >> (8 * i)) & 0xff) as f32 / 255.0 * 3.4 - 1.7)
+            .sum::<f32>()
+    }
+
+    #[test]
+    fn the_faint_floor_falls_with_the_frames_contrast() {
+        // A horizontal ramp over `spread` levels in every channel.
+        let ramp = |spread: f32| {
+            RgbImage::from_fn(320, 240, |x, _| {
+                Rgb([(100.0 + spread * x as f32 / 319.0).round() as u8; 3])
+            })
+        };
+        assert_eq!(BackgroundClassifier::faint_floor(&ramp(120.0)), None);
+        let half = BackgroundClassifier::faint_floor(&ramp(50.0)).unwrap();
+        // 96 % of the ramp lies between its 2nd and 98th percentiles.
+        assert!((half - MIN_FLAT_SATURATION * 0.48).abs() < 0.002, "{half}");
+        assert_eq!(
+            BackgroundClassifier::faint_floor(&ramp(8.0)),
+            Some(FAINT_FLAT_SATURATION)
+        );
+    }
+
+    #[test]
+    fn the_faint_classifier_finds_a_washed_out_ring_and_fills_it() {
+        // Turbid water: a near ball's rim only 5 levels redder than the
+        // veiling light (a corrected saturation of ≈ 0.035, half the usual
+        // floor), its centre no different from the water, in noise of 2
+        // levels.
+        let water = [175.0, 185.0, 177.0];
+        let image = RgbImage::from_fn(320, 240, |x, y| {
+            let r = ((x as f32 - 160.0).powi(2) + (y as f32 - 120.0).powi(2)).sqrt();
+            let rim = (18.0..25.0).contains(&r);
+            Rgb(std::array::from_fn(|k| {
+                let tint = match (rim, k) {
+                    (false, _) => 0.0,
+                    (true, 0) => 5.0,
+                    (true, _) => -2.0,
+                };
+                (water[k] + tint + hashed_noise(x, y, k as u32))
+                    .round()
+                    .clamp(0.0, 255.0) as u8
+            }))
+        });
+        let marker = MarkerModel::default();
+        let mut usual = HueClassMap::new(320, 240);
+        BackgroundClassifier::new(&marker).classify(&image, &mut usual);
+        assert!(usual.count(0) < 50, "usual floor: {} red", usual.count(0));
+        let mut faint = HueClassMap::new(320, 240);
+        BackgroundClassifier::faint(&marker).classify(&image, &mut faint);
+        let disc = std::f64::consts::PI * 25.0 * 25.0;
+        let red = faint.count(0) as f64;
+        assert!(
+            (0.8 * disc..1.2 * disc).contains(&red),
+            "red {red} px, disc {disc:.0}"
+        );
+        assert_eq!(faint.get(160, 120) & 1, 1, "the centre, filled");
+        assert_eq!(faint.count(1) + faint.count(2), 0, "no green or blue");
+    }
+
+    #[test]
+    fn filling_holes_closes_a_ring_but_not_a_c() {
+        // A ring of red round (10, 10) and a C of green round (30, 10),
+        // open to the right.
+        let mut data = vec![0u8; 40 * 20];
+        for y in 0..20i32 {
+            for x in 0..40i32 {
+                let ring = (x - 10).pow(2) + (y - 10).pow(2);
+                let c = (x - 30).pow(2) + (y - 10).pow(2);
+                if (16..=49).contains(&ring) {
+                    data[(y * 40 + x) as usize] |= 1;
+                }
+                if (16..=49).contains(&c) && !(x > 30 && (y - 10).abs() <= 2) {
+                    data[(y * 40 + x) as usize] |= 2;
+                }
+            }
+        }
+        let mut map = HueClassMap::from_data(40, 20, data).unwrap();
+        let (ring, c) = (map.count(0), map.count(1));
+        fill_holes(&mut map, 3);
+        assert_eq!(map.get(10, 10), 1, "the ring's centre is filled");
+        assert_eq!(map.count(0), ring + 45, "the 45 pixels within r < 4");
+        assert_eq!(map.count(1), c, "the C is open: nothing to fill");
     }
 
     #[test]

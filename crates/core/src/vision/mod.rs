@@ -113,6 +113,8 @@ impl Classifier {
 #[derive(Debug, Clone)]
 pub struct Vision {
     classifier: Classifier,
+    /// The relative-colour model's classifier for faint frames.
+    faint: Option<Classifier>,
     sizes: [(u32, u32); 2],
     undistort: [Option<UndistortMap>; 2],
 }
@@ -138,9 +140,36 @@ impl Vision {
                     Classifier::Background(Box::new(BackgroundClassifier::new(marker)))
                 }
             },
+            faint: (colour == ColourModel::RelativeToBackground)
+                .then(|| Classifier::Background(Box::new(BackgroundClassifier::faint(marker)))),
             sizes: [size(Side::Left), size(Side::Right)],
             undistort: [table(Side::Left), table(Side::Right)],
         }
+    }
+
+    /// Whether [`Vision::prepare_faint`] would classify the pair otherwise
+    /// than [`Vision::prepare_scaled`]: with the relative-colour model,
+    /// where an image is veiled ([`BackgroundClassifier::faint_floor`]).
+    pub fn faint_applies(&self, left: &RgbImage, right: &RgbImage) -> bool {
+        self.faint.is_some()
+            && [left, right]
+                .iter()
+                .any(|i| BackgroundClassifier::faint_floor(i).is_some())
+    }
+
+    /// [`Vision::prepare_scaled`] with the colour model's classifier for
+    /// faint frames (the relative-colour model's
+    /// [`BackgroundClassifier::faint`]; the usual one otherwise), both
+    /// images whole.
+    pub fn prepare_faint(
+        &self,
+        left: &RgbImage,
+        right: &RgbImage,
+        frame: &mut ScaledFrame,
+    ) -> Result<(), ImageError> {
+        frame.reset();
+        let classifier = self.faint.as_ref().unwrap_or(&self.classifier);
+        self.prepare_with(classifier, left, right, &mut frame.fine, [None, None])
     }
 
     /// Fills `frame` from a raw stereo pair, forgetting its old dilations.
@@ -184,6 +213,17 @@ impl Vision {
         left: &RgbImage,
         right: &RgbImage,
         frame: &mut StereoFrame,
+        windows: [Option<&PixelWindow>; 2],
+    ) -> Result<(), ImageError> {
+        self.prepare_with(&self.classifier, left, right, frame, windows)
+    }
+
+    fn prepare_with(
+        &self,
+        classifier: &Classifier,
+        left: &RgbImage,
+        right: &RgbImage,
+        frame: &mut StereoFrame,
         [wl, wr]: [Option<&PixelWindow>; 2],
     ) -> Result<(), ImageError> {
         for (i, (img, side)) in [(left, Side::Left), (right, Side::Right)]
@@ -201,24 +241,25 @@ impl Vision {
         }
         let (l, r) = (&mut frame.left, &mut frame.right);
         rayon::join(
-            || self.prepare_one(0, left, l, wl),
-            || self.prepare_one(1, right, r, wr),
+            || self.prepare_one(classifier, 0, left, l, wl),
+            || self.prepare_one(classifier, 1, right, r, wr),
         );
         Ok(())
     }
 
     fn prepare_one(
         &self,
+        classifier: &Classifier,
         i: usize,
         image: &RgbImage,
         out: &mut HueClassMap,
         window: Option<&PixelWindow>,
     ) {
         match &self.undistort[i] {
-            None => self.classifier.classify(image, out, window),
+            None => classifier.classify(image, out, window),
             Some(table) => {
                 let mut raw = HueClassMap::new(image.width(), image.height());
-                self.classifier.classify(image, &mut raw, None);
+                classifier.classify(image, &mut raw, None);
                 table.apply(&raw, out);
             }
         }

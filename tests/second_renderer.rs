@@ -3,8 +3,9 @@
 //! forward-scatter blur, JPEG) renders seeded harbour-water pairs, with the
 //! built-in rig and marker and with another rig (OpenCV calibration, toed
 //! in) and marker (`--calib`, `--marker`), and `seadock estimate` must find
-//! every one to sub-millimetre median; in turbid water it must find most
-//! pairs (on their faint maps), and no pair without the marker. Needs python3 with numpy, scipy and
+//! every one to sub-millimetre median; with a float and a pole in the
+//! scene, every one to a millimetre's median; in turbid water most pairs
+//! (on their faint maps); and no pair without the marker. Needs python3 with numpy, scipy and
 //! pillow: skipped without them unless `SEADOCK_REQUIRE_PYTHON` is set (as
 //! `.ci/run` sets it).
 
@@ -139,5 +140,28 @@ fn turbid_pairs_from_another_renderer_are_found_on_their_faint_maps_and_empty_on
             false_fitness.is_empty(),
             "{water} without the marker: false detections at F {false_fitness:?}"
         );
+    }
+}
+
+#[test]
+fn cluttered_pairs_from_another_renderer_are_found_despite_floats_and_poles() {
+    if !(python_with("numpy") && python_with("scipy") && python_with("PIL")) {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    // A float in a ball's colour beside the marker in every pair, a pole in
+    // front of a ball in most. Measured medians 0.86 and 0.62 mm; three
+    // wrong poses (27 and 89 mm in clear water, 14 mm in coastal): a pole
+    // across a ball in both images, whose visible halves differ by the
+    // pole's parallax, so that the search fits the ball's depth to them.
+    for (water, seed) in [("clear", 31), ("coastal", 32)] {
+        let found = errors(&dir.path().join(water), water, 8, seed, &["clutter=1"]);
+        eprintln!("second renderer, {water}, cluttered: worst-ball errors {found:.2?} mm");
+        assert!(found.iter().all(Option::is_some), "{water}: {found:.2?}");
+        let found: Vec<f64> = found.into_iter().flatten().collect();
+        let median = quantile(&found, 0.5);
+        assert!(median <= 1.0, "{water}: median {median:.2} mm");
+        let far = found.iter().filter(|&&e| e > 5.0).count();
+        assert!(far <= 2, "{water}: {far} pairs more than 5 mm off");
     }
 }

@@ -12,7 +12,7 @@ Gaussian blur of the whole image mixed with the sharp one; the sensor a
 fixed exposure, gamma 1/2.2, Gaussian noise of 2 levels and JPEG at quality
 75, 90 or 95.
 
-    python3 render.py WATER N SEED OUT_DIR [toe=DEG] [baseline=MM] [marker=wide|absent]
+    python3 render.py WATER N SEED OUT_DIR [toe=DEG] [baseline=MM] [marker=wide|absent] [clutter=1]
     python3 evaluate.py OUT_DIR [seadock estimate flags...]
 
 writes `OUT_DIR/K_left.jpg`, `K_right.jpg` and `truth.json` (each pose's
@@ -21,6 +21,8 @@ another rig (the right camera turned in by `toe`, `baseline` from the left)
 its OpenCV calibration `rig.yml`, with the `wide` marker (50 mm balls
 further apart) its `marker.toml`; `absent` renders the same scenes without
 the marker (its truth has no balls: any detection is a false one);
+`clutter=1` adds a float in a ball's colour beside the marker and often a
+pole in front of a ball;
 `evaluate.py` scores `seadock estimate` against them. WATER is clear, coastal, harbour or turbid. Needs numpy,
 scipy and pillow.
 """
@@ -107,8 +109,10 @@ class Rig:
                 + mat("R", 3, 3, fmt(self.R)) + mat("T", 3, 1, fmt(self.T)))
 
 
-def render(rig, balls, side, rot, t, water, light, panel_rgb, rng):
-    """One camera's image (uint8 RGB) of the marker at (rot, t) in Σ_H."""
+def render(rig, balls, side, rot, t, water, light, panel_rgb, rng, clutter=((), ())):
+    """One camera's image (uint8 RGB) of the marker at (rot, t) in Σ_H, with
+    `clutter`'s distractor spheres (centre in Σ_H, albedo, radius) and
+    poles (a point and an axis in Σ_H, radius, albedo) in front of it."""
     light = rig.direction(light, side)
     vv, uu = np.mgrid[0:H, 0:W].astype(np.float64)
     d = np.stack([(uu - CX) / F, (vv - CY) / F, np.ones_like(uu)], -1)
@@ -127,8 +131,10 @@ def render(rig, balls, side, rot, t, water, light, panel_rgb, rng):
     panel_light = max(0.0, -(n @ light)) * 0.8 + 0.3
     rad = np.where(on_panel[..., None], np.array(panel_rgb) * (texture * panel_light)[..., None], 0.0)
     dist = np.where(on_panel, tp, np.inf)
-    for _, centre_m, albedo, R in balls:
-        c = rig.point(rot @ np.array(centre_m, float) + t, side)
+    distractors, poles = clutter
+    spheres = [(rig.point(rot @ np.array(c, float) + t, side), albedo, R) for _, c, albedo, R in balls]
+    spheres += [(rig.point(np.array(c), side), albedo, R) for c, albedo, R in distractors]
+    for c, albedo, R in spheres:
         along = d @ c
         miss2 = c @ c - along ** 2
         hit = (miss2 < R * R) & (along > 0)
@@ -142,6 +148,20 @@ def render(rig, balls, side, rot, t, water, light, panel_rgb, rng):
         shade = np.array(albedo) * (0.9 * lambert + 0.2)[..., None] + highlight[..., None]
         rad = np.where(nearer[..., None], shade, rad)
         dist = np.where(nearer, tb, dist)
+    for point, axis, R, albedo in poles:
+        p0, a = rig.point(np.array(point), side), rig.direction(np.array(axis), side)
+        w = d - (d @ a)[..., None] * a
+        q = -p0 + (p0 @ a) * a
+        qa, qb, qc = (w * w).sum(-1), 2 * (w @ q), q @ q - R * R
+        disc = qb * qb - 4 * qa * qc
+        tc = (-qb - np.sqrt(np.maximum(disc, 0))) / (2 * np.maximum(qa, 1e-12))
+        nearer = (disc > 0) & (tc > 0) & (tc < dist)
+        out = d * tc[..., None] - p0
+        normal = out - (out @ a)[..., None] * a
+        normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-9)
+        shade = albedo * (0.9 * np.maximum(0.0, -(normal @ light)) + 0.2)
+        rad = np.where(nearer[..., None], shade[..., None] * np.ones(3), rad)
+        dist = np.where(nearer, tc, dist)
     c = np.array(water["c"]) / 1000.0
     z = np.where(np.isfinite(dist), dist, 3000.0)
     through = np.exp(-c[None, None, :] * z[..., None])
@@ -157,10 +177,30 @@ def render(rig, balls, side, rot, t, water, light, panel_rgb, rng):
     return np.clip(np.round(dn), 0, 255).astype(np.uint8)
 
 
+def clutter(rng, balls, rot, t):
+    """A distractor sphere in a ball's colour beside the marker (a float or
+    a buoy, 25–40 mm, 110–180 mm from its centre), and with probability
+    0.6 a grey pole (6–12 mm) in front of a random ball, across up to most
+    of it, tilted up to 20° from the vertical."""
+    colour = [(0.8, 0.12, 0.05), (0.85, 0.35, 0.05), (0.08, 0.2, 0.7), (0.1, 0.5, 0.12)][rng.integers(4)]
+    angle, reach = rng.uniform(0, 2 * math.pi), rng.uniform(110, 180)
+    offset = np.array([rng.uniform(-20, 10), reach * math.cos(angle), reach * math.sin(angle)])
+    distractors = [(rot @ offset + t, colour, rng.uniform(25, 40))]
+    poles = []
+    if rng.uniform() < 0.6:
+        _, centre, _, R = balls[rng.integers(len(balls))]
+        ball = rot @ np.array(centre, float) + t
+        near = ball + np.array([-rng.uniform(40, 90), rng.uniform(-1, 1) * R, 0.0])
+        tilt, azimuth = math.radians(rng.uniform(0, 20)), rng.uniform(0, 2 * math.pi)
+        axis = np.array([math.sin(tilt) * math.cos(azimuth), math.sin(tilt) * math.sin(azimuth), math.cos(tilt)])
+        poles.append((near, axis, rng.uniform(6, 12), 0.3))
+    return distractors, poles
+
+
 def usage(problem):
     """Bad arguments: what is wrong and the usage on stderr, exit status 2."""
     print(f"render.py: {problem}; usage: render.py WATER N SEED OUT_DIR [toe=DEG] "
-          f"[baseline=MM] [marker=wide|absent], WATER one of {', '.join(WATERS)}", file=sys.stderr)
+          f"[baseline=MM] [marker=wide|absent] [clutter=1], WATER one of {', '.join(WATERS)}", file=sys.stderr)
     sys.exit(2)
 
 
@@ -204,8 +244,9 @@ def main():
         tint = rng.choice([[1, 1, 1], [1, 0.95, 0.6], [0.8, 0.9, 1.0]])
         panel = tuple(rng.uniform(0.25, 0.6) * np.array(tint))
         quality = int(rng.choice([75, 90, 95]))
+        scene = clutter(rng, balls, rot, t) if "clutter" in options else ((), ())
         for side in ("left", "right"):
-            img = render(rig, balls, side, rot, t, water, light, panel, rng)
+            img = render(rig, balls, side, rot, t, water, light, panel, rng, scene)
             Image.fromarray(img).save(f"{out}/{k}_{side}.jpg", quality=quality)
         centres = [rig.point(rot @ np.array(c, float) + t, "left").tolist() for _, c, _, _ in balls]
         truth.append(dict(k=k, position_mm=t.tolist(), balls_left_optical_mm=centres or None))

@@ -1213,28 +1213,31 @@ mod tests {
         assert_eq!(map.get(20, 200), 0, "the panel");
     }
 
+    /// Noise of about 2 levels from a deterministic hash of (x, y, channel):
+    /// the sum of four uniforms on ±1.7.
+    fn hashed_noise(x: u32, y: u32, k: u32) -> f32 {
+        let h =
+            (x.wrapping_mul(73_856_093) ^ y.wrapping_mul(19_349_663) ^ k.wrapping_mul(83_492_791))
+                .wrapping_mul(2_654_435_761);
+        (0..4)
+            .map(|i| ((h >> (8 * i)) & 0xff) as f32 / 255.0 * 3.4 - 1.7)
+            .sum::<f32>()
+    }
+
     #[test]
     fn a_faint_blurred_ball_in_noise_is_found_and_ends_at_its_edge() {
         // A red disc of radius 20 px only 20 levels redder than grey-green
         // water at its centre, its edge blurred linearly over ±12 px, with a
         // noise of 2 levels (a deterministic hash): a pixel alone cannot
         // tell, and the halo outside r = 20 stays above the noise.
-        let noise = |x: u32, y: u32, k: u32| {
-            let h = (x.wrapping_mul(73_856_093)
-                ^ y.wrapping_mul(19_349_663)
-                ^ k.wrapping_mul(83_492_791))
-            .wrapping_mul(2_654_435_761);
-            // Sum of four uniforms on ±1.7: σ ≈ 2 levels.
-            (0..4)
-                .map(|i| ((h >> (8 * i)) & 0xff) as f32 / 255.0 * 3.4 - 1.7)
-                .sum::<f32>()
-        };
         let image = RgbImage::from_fn(320, 240, |x, y| {
             let r = ((x as f32 - 160.0).powi(2) + (y as f32 - 120.0).powi(2)).sqrt();
             let share = ((32.0 - r) / 24.0).clamp(0.0, 1.0);
             let water = [80.0, 92.0, 86.0];
             Rgb(std::array::from_fn(|k| {
-                let v = water[k] + if k == 0 { 20.0 * share } else { 0.0 } + noise(x, y, k as u32);
+                let v = water[k]
+                    + if k == 0 { 20.0 * share } else { 0.0 }
+                    + hashed_noise(x, y, k as u32);
                 v.round().clamp(0.0, 255.0) as u8
             }))
         });
@@ -1329,16 +1332,6 @@ mod tests {
             }));
         }
         images
-    }
-
-    /// Noise of about 2 levels from a deterministic hash of (x, y, channel).
-    fn hashed_noise(x: u32, y: u32, k: u32) -> f32 {
-        let h =
-            (x.wrapping_mul(73_856_093) ^ y.wrapping_mul(19_349_663) ^ k.wrapping_mul(83_492_791))
-                .wrapping_mul(2_654_435_761);
-        (0..4)
-            .map(|i| ((h >> (8 * i)) & 0xff) as f32 / 255.0 * 3.4 - 1.7)
-            .sum::<f32>()
     }
 
     #[test]

@@ -317,15 +317,21 @@ impl<S: Solver> PoseEstimator<S> {
                 .run(&self.frame, Some([left, right]), budget, termination, start);
         if !estimate.detected && self.faint_retry && self.vision.faint_applies(left, right) {
             // A veiled frame in which the usual maps show no marker: searched
-            // again, on the faint maps, for a budget of its own.
+            // again, on the faint maps, for a budget of its own (a wall-clock
+            // one counted from now).
             self.vision
                 .prepare_faint(left, right, self.frame.refill())?;
             let first = estimate;
-            estimate = self
-                .core
-                .run(&self.frame, Some([left, right]), budget, termination, start);
+            estimate = self.core.run(
+                &self.frame,
+                Some([left, right]),
+                budget,
+                termination,
+                Instant::now(),
+            );
             estimate.generations += first.generations;
             estimate.evaluations += first.evaluations;
+            estimate.elapsed = start.elapsed();
             estimate.faint = true;
         }
         if self.tracking_window && estimate.detected {

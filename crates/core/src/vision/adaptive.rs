@@ -112,8 +112,9 @@ const FLAT_SATURATION_SIGMAS: f32 = 5.0;
 /// The lowest corrected saturation of a flat box that counts as a colour:
 /// below it, a panel's stain or the background's own gradient.
 const MIN_FLAT_SATURATION: f32 = 0.07;
-/// The least of [`BackgroundClassifier::faint_floor`]: twice the flat box's
-/// own noise floor through turbid water (≈ 0.01 at 2 levels of noise).
+/// The least of [`BackgroundClassifier::faint_floor`]: about the flat
+/// boxes' own noise floor through turbid water (0.011–0.015 at 2 levels of
+/// noise), which the frame's noise sets anyway.
 const FAINT_FLAT_SATURATION: f32 = 0.015;
 /// The contrast (see [`BackgroundClassifier::faint_floor`]) at which
 /// [`MIN_FLAT_SATURATION`] holds: a frame through clear water.
@@ -653,19 +654,9 @@ fn contrast_levels(image: &RgbImage) -> f32 {
             }
         }
     }
-    let level = |h: &[u32; 256], share: f64| {
-        let total: u32 = h.iter().sum();
-        let mut seen = 0;
-        h.iter()
-            .position(|&n| {
-                seen += n;
-                f64::from(seen) >= share * f64::from(total)
-            })
-            .unwrap_or(255) as f32
-    };
     histograms
         .iter()
-        .map(|h| level(h, 0.98) - level(h, 0.02))
+        .map(|h| (level_at(h, 0.98) - level_at(h, 0.02)) as f32)
         .fold(0.0, f32::max)
 }
 
@@ -819,13 +810,18 @@ fn round_unit(x: f32) -> u8 {
 
 /// The level below which half of the histogram's counts lie.
 fn median_level(histogram: &[u32; 256]) -> usize {
-    let total: u32 = histogram.iter().sum();
+    level_at(histogram, 0.5)
+}
+
+/// The first level at or below which `share` of the histogram's counts lie.
+fn level_at(histogram: &[u32; 256], share: f64) -> usize {
+    let total = f64::from(histogram.iter().sum::<u32>());
     let mut seen = 0;
     histogram
         .iter()
         .position(|&n| {
             seen += n;
-            2 * seen >= total
+            f64::from(seen) >= share * total
         })
         .unwrap_or(0)
 }

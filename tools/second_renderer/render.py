@@ -22,9 +22,9 @@ its OpenCV calibration `rig.yml`, with the `wide` marker (50 mm balls
 further apart) its `marker.toml`; `absent` renders the same scenes without
 the marker (its truth has no balls: any detection is a false one);
 `clutter=1` adds a float in a ball's colour beside the marker and often a
-pole in front of a ball;
-`evaluate.py` scores `seadock estimate` against them. WATER is clear, coastal, harbour or turbid. Needs numpy,
-scipy and pillow.
+pole in front of a ball; `evaluate.py` scores `seadock estimate` against
+them. WATER is clear, coastal, harbour or turbid. Needs numpy, scipy and
+pillow.
 """
 import json
 import math
@@ -181,13 +181,14 @@ def clutter(rng, balls, rot, t):
     """A distractor sphere in a ball's colour beside the marker (a float or
     a buoy, 25–40 mm, 110–180 mm from its centre), and with probability
     0.6 a grey pole (6–12 mm) in front of a random ball, across up to most
-    of it, tilted up to 20° from the vertical."""
+    of it, tilted up to 20° from the vertical (no pole without the
+    marker)."""
     colour = [(0.8, 0.12, 0.05), (0.85, 0.35, 0.05), (0.08, 0.2, 0.7), (0.1, 0.5, 0.12)][rng.integers(4)]
     angle, reach = rng.uniform(0, 2 * math.pi), rng.uniform(110, 180)
     offset = np.array([rng.uniform(-20, 10), reach * math.cos(angle), reach * math.sin(angle)])
     distractors = [(rot @ offset + t, colour, rng.uniform(25, 40))]
     poles = []
-    if rng.uniform() < 0.6:
+    if balls and rng.uniform() < 0.6:
         _, centre, _, R = balls[rng.integers(len(balls))]
         ball = rot @ np.array(centre, float) + t
         near = ball + np.array([-rng.uniform(40, 90), rng.uniform(-1, 1) * R, 0.0])

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use seadock_core::Error;
-use seadock_core::estimator::{EstimatorConfig, PoseEstimator};
+use seadock_core::estimator::PoseEstimator;
 use seadock_core::ga::RmGa;
 use seadock_core::optim::SearchSpace;
 use seadock_dock::DockError;
@@ -396,13 +396,12 @@ fn live(args: &DockArgs, config: &DockConfig) -> Result<()> {
     };
     let solver = RmGa::new(config.estimator.ga, SearchSpace::default(), config.seed)?;
     let drawer = Overlay::new(rig.clone(), marker.clone());
-    let settings = EstimatorConfig {
-        tracking_window: config.estimator.tracking_window,
-        // A period's budget is all a frame may take.
-        faint_retry: false,
-        ..EstimatorConfig::default()
-    };
-    let mut estimator = PoseEstimator::new(rig.clone(), marker, settings, solver)?;
+    let mut estimator = PoseEstimator::new(
+        rig.clone(),
+        marker,
+        config.estimator.estimator_config(),
+        solver,
+    )?;
     let mut link_config = LinkConfig::new(url);
     link_config.dry_run = v.dry_run;
     link_config.arm = args.arm;

@@ -136,6 +136,21 @@ pub struct EstimatorSettings {
     pub tracking_window: bool,
 }
 
+impl EstimatorSettings {
+    /// The estimator's configuration for a docking loop, the simulated one
+    /// and the vehicle's: the defaults, with the tracking window as set and
+    /// no search again on a frame's faint maps
+    /// ([`EstimatorConfig::faint_retry`]): a period's budget is all a frame
+    /// may take.
+    pub fn estimator_config(&self) -> EstimatorConfig {
+        EstimatorConfig {
+            tracking_window: self.tracking_window,
+            faint_retry: false,
+            ..EstimatorConfig::default()
+        }
+    }
+}
+
 impl Default for EstimatorSettings {
     fn default() -> Self {
         EstimatorSettings {
@@ -365,13 +380,8 @@ impl RenderedSensor {
         };
         let renderer = Renderer::new(rig.clone(), marker.clone(), &scene);
         let solver = RmGa::new(config.estimator.ga, SearchSpace::default(), config.seed)?;
-        let settings = EstimatorConfig {
-            tracking_window: config.estimator.tracking_window,
-            // A period's budget is all a frame may take.
-            faint_retry: false,
-            ..EstimatorConfig::default()
-        };
-        let estimator = PoseEstimator::new(rig, marker, settings, solver)?;
+        let estimator =
+            PoseEstimator::new(rig, marker, config.estimator.estimator_config(), solver)?;
         Ok(RenderedSensor {
             renderer,
             scene,

@@ -61,7 +61,10 @@
 //! lose their colour through the same water, so
 //! [`BackgroundClassifier::faint`] scales that floor by the frame's
 //! contrast, and fills the holes of its blobs (a near ball's centre may
-//! show no more than the water before it, its rim more). The estimator
+//! show no more than the water before it, its rim more). Where the frame's
+//! contrast is under half a clear frame's it also completes each blob with
+//! its ball's shaded side, darker than the veiling light and too faintly
+//! coloured for any floor ([`complete_shaded`]). The estimator
 //! reads these maps only in a veiled frame where the usual ones showed no
 //! marker ([`crate::estimator::EstimatorConfig::faint_retry`]).
 //!
@@ -121,6 +124,16 @@ const FAINT_FLAT_SATURATION: f32 = 0.015;
 const FULL_CONTRAST_LEVELS: f32 = 100.0;
 /// The share of a blurred blob's peak saturation at which its outline lies.
 const HALO_SHARE: f32 = 0.5;
+/// The frame contrast (see [`BackgroundClassifier::faint_floor`]) below
+/// which the faint classifier completes shaded balls ([`complete_shaded`]):
+/// half a clear frame's. Above it the water veils too little for a ball's
+/// shaded side to lose its colour, and a panel's edges and stains of a
+/// ball's hue lie closer to its blobs.
+const SHADED_CONTRAST_LEVELS: f32 = 50.0;
+/// How much longer a completed blob's bounding box may be than the blob's
+/// own: room for the shaded half of a ball whose lit half is the blob, none
+/// for the halo round a ball seen whole.
+const SHADED_EXTENT: f32 = 1.25;
 
 /// Classifies pixels by their colour relative to the local background.
 ///
@@ -196,8 +209,9 @@ impl BackgroundClassifier {
     /// The classifier for a veiled frame in which [`BackgroundClassifier::new`]'s
     /// maps showed no marker: the lowest saturation of a flat box that
     /// counts as a colour falls with the frame's contrast
-    /// ([`BackgroundClassifier::faint_floor`]), and each blob's holes are
-    /// filled.
+    /// ([`BackgroundClassifier::faint_floor`]), each blob's holes are
+    /// filled, and in a frame of under half a clear frame's contrast each
+    /// blob is completed with its ball's shaded side.
     pub fn faint(marker: &MarkerModel) -> Self {
         BackgroundClassifier {
             faint: true,
@@ -266,6 +280,7 @@ impl BackgroundClassifier {
             own_hue,
             histograms,
             flat_floor,
+            shading,
         } = self.first_pass(image, xs.clone(), ys.clone(), avx2);
         let thresholds = |histogram: &[u32; 256], least: f32| -> [u8; 256] {
             let median = median_level(histogram) as f32 / 254.0;
@@ -320,6 +335,17 @@ impl BackgroundClassifier {
         // Outside the window every pixel is 0, so no blob reaches past it:
         // the window's map alone holds every blob whole.
         trim_halos(&mut classes, &corrected, &added, self.windows.len());
+        if let Some(shading) = &shading {
+            // A class's hue at any saturation the first pass read a hue at.
+            let hue_of = |i: usize, bit: usize| {
+                let c = match corrected[i] {
+                    [_, flat] if flat.saturation != 255 => flat,
+                    [own, _] => own,
+                };
+                c.saturation != 255 && self.hue_bits[c.hue2 as usize] & (1 << bit) != 0
+            };
+            complete_shaded(&mut classes, shading, hue_of, self.windows.len());
+        }
         if self.faint {
             fill_holes(&mut classes, self.windows.len());
         }
@@ -364,6 +390,7 @@ impl BackgroundClassifier {
             false => MIN_FLAT_SATURATION,
         };
         let flat_floor = flat_floor.max(least_flat);
+        let shaded = self.faint && contrast_levels(image) < SHADED_CONTRAST_LEVELS;
         // No threshold below falls under these: a colour less saturated has
         // no class whatever the frame's statistics, and its hue is not read.
         let least = |floor: f32| {
@@ -385,6 +412,10 @@ impl BackgroundClassifier {
         let mut flat_box = vec![false; ww * wh];
         let mut own_hue = vec![0u8; ww * wh];
         let mut histograms = [[0u32; 256]; 2];
+        let mut shading = shaded.then(|| Shading {
+            contrast: vec![0.0; ww * wh],
+            darkness: vec![0.0; ww * wh],
+        });
         let mut row_background = BackgroundRow::new(ww);
         let columns = background.columns(w);
         for y in ys.clone() {
@@ -407,6 +438,9 @@ impl BackgroundClassifier {
                 histograms: &mut histograms,
             };
             pass.row(&row, &mut row_out, avx2);
+            if let Some(shading) = &mut shading {
+                shading.row(&row, (y - ys.start) * ww);
+            }
         }
         FirstPassOut {
             corrected,
@@ -414,6 +448,7 @@ impl BackgroundClassifier {
             own_hue,
             histograms,
             flat_floor,
+            shading,
         }
     }
 
@@ -448,6 +483,33 @@ struct FirstPassOut {
     histograms: [[u32; 256]; 2],
     /// The lowest corrected saturation of a flat box that is a colour.
     flat_floor: f32,
+    /// Each pixel's difference from the background, where the faint
+    /// classifier completes shaded balls.
+    shading: Option<Shading>,
+}
+
+/// Each pixel's difference from its background (its box's mean where the
+/// box is flat, else its own colour), indexed from the window's corner, in
+/// 8-bit levels: the largest in any channel either way (`contrast`), and by
+/// how much it is darker in its darkest channel (`darkness`).
+struct Shading {
+    contrast: Vec<f32>,
+    darkness: Vec<f32>,
+}
+
+impl Shading {
+    /// Fills in `row`'s pixels, the first of which is pixel `start`.
+    fn row(&mut self, row: &Row, start: usize) {
+        for i in 0..row.flat.len() {
+            let colour: [f32; 3] = match row.flat[i] {
+                true => row.means.map(|m| m[i]),
+                false => std::array::from_fn(|k| f32::from(row.own[3 * i + k])),
+            };
+            let below = std::array::from_fn::<f32, 3, _>(|k| row.background[k][i] - colour[k]);
+            self.contrast[start + i] = below.iter().fold(0.0, |m, d| m.max(d.abs()));
+            self.darkness[start + i] = below.iter().fold(0.0, |m, &d| m.max(d));
+        }
+    }
 }
 
 /// The first pass's thresholds, the same for every row of a frame.
@@ -660,6 +722,142 @@ fn contrast_levels(image: &RgbImage) -> f32 {
         .fold(0.0, f32::max)
 }
 
+/// Completes each blob of each class with the ball's shaded side. Lit from
+/// one side through turbid water, a ball's lit half stands out from the
+/// veiling light in its own colour; its shaded half is darker than the
+/// veiling light in the other channels by about as much, and keeps its
+/// ball's hue relative to the background only at a saturation under the
+/// classifier's floors (through the second renderer's turbid water: lit
+/// red +19 levels in red, shaded −9 in green and blue: a corrected
+/// saturation of 0.05, under half the lit half's peak, which the halo
+/// trimming drops). The class maps then hold half discs, which Eq. (1)
+/// scores at the threshold.
+///
+/// So each blob grows into the unclassified pixels next to it (4-connected,
+/// within its bounding box widened by half its longer side) that are darker
+/// than the background by at least [`HALO_SHARE`] of the blob's median
+/// contrast (the outline at half contrast, as in [`trim_halos`]) and whose
+/// relative hue, at any saturation, lies in the blob's window. The halo of
+/// a lit ball is brighter than the water, not darker, and stays out. A
+/// growth whose bounding box would be longer than [`SHADED_EXTENT`] times
+/// the blob's, or cover more than three times the square of its longer
+/// side, is not a ball's
+/// other half but the dark halo round a ball seen whole, or a shadow: it
+/// is undone, and the blob is left as it was.
+fn complete_shaded(
+    map: &mut HueClassMap,
+    shading: &Shading,
+    hue_of: impl Fn(usize, usize) -> bool,
+    balls: usize,
+) {
+    let (w, h) = (map.width as usize, map.height as usize);
+    let mut labeller = Labeller::default();
+    let (mut added, mut stack, mut contrasts) = (Vec::new(), Vec::new(), Vec::new());
+    for bit in 0..balls {
+        let mask = 1u8 << bit;
+        let mut blobs = Vec::new();
+        labeller.for_each(map, bit as u32, 1, |pixels| blobs.push(pixels.to_vec()));
+        for pixels in blobs {
+            let blob = PixelBox::of(pixels.iter().map(|&i| i as usize), w);
+            let side = blob.side();
+            contrasts.clear();
+            contrasts.extend(pixels.iter().map(|&i| shading.contrast[i as usize]));
+            contrasts.sort_unstable_by(f32::total_cmp);
+            let least = HALO_SHARE * contrasts[contrasts.len() / 2];
+            let reach = side / 2;
+            let region = PixelBox {
+                x0: blob.x0.saturating_sub(reach),
+                y0: blob.y0.saturating_sub(reach),
+                x1: (blob.x1 + reach).min(w - 1),
+                y1: (blob.y1 + reach).min(h - 1),
+            };
+            let most = 3 * side * side;
+            added.clear();
+            stack.clear();
+            stack.extend(pixels.iter().map(|&i| i as usize));
+            while let Some(i) = stack.pop() {
+                if added.len() > most {
+                    break;
+                }
+                let (x, y) = (i % w, i / w);
+                let near = [
+                    (x.wrapping_sub(1), y),
+                    (x + 1, y),
+                    (x, y.wrapping_sub(1)),
+                    (x, y + 1),
+                ];
+                for (nx, ny) in near {
+                    let j = ny * w + nx;
+                    if region.holds(nx, ny)
+                        && map.data[j] == 0
+                        && shading.darkness[j] >= least
+                        && hue_of(j, bit)
+                    {
+                        map.data[j] = mask;
+                        added.push(j);
+                        stack.push(j);
+                    }
+                }
+            }
+            let grown = PixelBox::of(
+                pixels
+                    .iter()
+                    .map(|&i| i as usize)
+                    .chain(added.iter().copied()),
+                w,
+            );
+            if added.len() > most || grown.side() as f32 > SHADED_EXTENT * side as f32 {
+                for &j in &added {
+                    map.data[j] = 0;
+                }
+            }
+        }
+    }
+}
+
+/// The bounding box of some pixels, inclusive.
+#[derive(Debug, Clone, Copy)]
+struct PixelBox {
+    x0: usize,
+    y0: usize,
+    x1: usize,
+    y1: usize,
+}
+
+impl PixelBox {
+    /// The box of the pixels at indices `pixels` of an image `width` wide
+    /// (at least one).
+    fn of(pixels: impl Iterator<Item = usize>, width: usize) -> Self {
+        pixels.fold(
+            PixelBox {
+                x0: usize::MAX,
+                y0: usize::MAX,
+                x1: 0,
+                y1: 0,
+            },
+            |b, i| {
+                let (x, y) = (i % width, i / width);
+                PixelBox {
+                    x0: b.x0.min(x),
+                    y0: b.y0.min(y),
+                    x1: b.x1.max(x),
+                    y1: b.y1.max(y),
+                }
+            },
+        )
+    }
+
+    /// Its longer side, pixels.
+    fn side(&self) -> usize {
+        (self.x1 - self.x0).max(self.y1 - self.y0) + 1
+    }
+
+    /// Whether it holds pixel `(x, y)`.
+    fn holds(&self, x: usize, y: usize) -> bool {
+        (self.x0..=self.x1).contains(&x) && (self.y0..=self.y1).contains(&y)
+    }
+}
+
 /// Fills the holes of each blob of each class: the pixels of a blob's
 /// bounding box that lack its class and that no path of such pixels joins
 /// to the box's border. A ball's image is a disc; through turbid water only
@@ -674,12 +872,8 @@ fn fill_holes(map: &mut HueClassMap, balls: usize) {
         let mask = 1u8 << bit;
         let mut boxes = Vec::new();
         labeller.for_each(map, bit as u32, 1, |pixels| {
-            let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
-            for &i in pixels {
-                let (x, y) = (i as usize % w, i as usize / w);
-                (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
-            }
-            boxes.push((x0, y0, x1 + 1, y1 + 1));
+            let b = PixelBox::of(pixels.iter().map(|&i| i as usize), w);
+            boxes.push((b.x0, b.y0, b.x1 + 1, b.y1 + 1));
         });
         for (x0, y0, x1, y1) in boxes {
             let (bw, bh) = (x1 - x0, y1 - y0);
@@ -1383,6 +1577,83 @@ mod tests {
         );
         assert_eq!(faint.get(160, 120) & 1, 1, "the centre, filled");
         assert_eq!(faint.count(1) + faint.count(2), 0, "no green or blue");
+    }
+
+    /// Turbid water's veiling light with a red ball of radius 25 px at the
+    /// image's centre, in noise of 2 levels: `tint` is its difference from
+    /// the water per channel at distance `r` from its centre and height
+    /// `dy` above it.
+    fn turbid_ball(tint: impl Fn(f32, f32) -> [f32; 3]) -> RgbImage {
+        let water = [175.0, 185.0, 177.0];
+        RgbImage::from_fn(320, 240, |x, y| {
+            let (dx, dy) = (x as f32 - 160.0, 120.0 - y as f32);
+            let t = tint((dx * dx + dy * dy).sqrt(), dy);
+            Rgb(std::array::from_fn(|k| {
+                (water[k] + t[k] + hashed_noise(x, y, k as u32))
+                    .round()
+                    .clamp(0.0, 255.0) as u8
+            }))
+        })
+    }
+
+    fn faint_red(image: &RgbImage) -> HueClassMap {
+        let mut map = HueClassMap::new(320, 240);
+        BackgroundClassifier::faint(&MarkerModel::default()).classify(image, &mut map);
+        let others = map.count(1) + map.count(2);
+        assert!(others < 20, "{others} px green or blue: noise only");
+        map
+    }
+
+    #[test]
+    fn the_faint_classifier_completes_a_balls_shaded_half() {
+        // Lit from above: the upper half up to 24 levels redder than the
+        // veiling light, the lower half as red as it but 9 levels darker in
+        // green and blue (the second renderer's turbid balls). The lower
+        // half's corrected saturation (0.047) is under half the upper's
+        // peak: the halo trimming takes it out of the blob.
+        let image = turbid_ball(|r, dy| match (r < 25.0, dy > 0.0) {
+            (false, _) => [0.0; 3],
+            (true, true) => {
+                let lit = dy / 25.0;
+                [24.0 * lit, -9.0 + 7.0 * lit, -9.0 + 7.0 * lit]
+            }
+            (true, false) => [0.0, -9.0, -9.0],
+        });
+        let map = faint_red(&image);
+        let lower = (121..145)
+            .flat_map(|y| (135..186).map(move |x| (x, y)))
+            .filter(|&(x, y)| (x - 160) * (x - 160) + (y - 120) * (y - 120) < 23 * 23);
+        let (inside, red) = lower.fold((0, 0), |(n, red), (x, y)| {
+            (n + 1, red + (map.get(x, y) & 1) as usize)
+        });
+        assert!(red * 4 >= inside * 3, "lower half: {red} of {inside} red");
+        let disc = std::f64::consts::PI * 25.0 * 25.0;
+        let all = map.count(0) as f64;
+        assert!(
+            (0.8 * disc..1.2 * disc).contains(&all),
+            "red {all} px, disc {disc:.0}"
+        );
+    }
+
+    #[test]
+    fn the_faint_classifier_does_not_grow_a_whole_ball_into_its_dark_halo() {
+        // Lit from the front, the ball redder than the water, and a dark
+        // ring beyond it of the same relative hue (a halo) that would pass
+        // for a shaded side: the ball is all there is.
+        let image = turbid_ball(|r, _| match r {
+            r if r < 25.0 => {
+                let lit = (1.0 - (r / 25.0).powi(2)).sqrt();
+                [24.0 * lit, -9.0 + 7.0 * lit, -9.0 + 7.0 * lit]
+            }
+            r if r < 37.0 => [0.0, -10.0, -10.0],
+            _ => [0.0; 3],
+        });
+        let disc = std::f64::consts::PI * 25.0 * 25.0;
+        let red = faint_red(&image).count(0) as f64;
+        assert!(
+            (0.8 * disc..1.2 * disc).contains(&red),
+            "red {red} px, disc {disc:.0}"
+        );
     }
 
     #[test]

@@ -5,9 +5,9 @@
 //! in) and marker (`--calib`, `--marker`), and `seadock estimate` must find
 //! every one to sub-millimetre median; with a float and a pole in the
 //! scene, every one to a millimetre's median; in turbid water most pairs
-//! (on their faint maps); and no pair without the marker. Needs python3 with numpy, scipy and
-//! pillow: skipped without them unless `SEADOCK_REQUIRE_PYTHON` is set (as
-//! `.ci/run` sets it).
+//! (on their faint maps), with either rig and marker; and no pair without
+//! the marker. Needs python3 with numpy, scipy and pillow: skipped without
+//! them unless `SEADOCK_REQUIRE_PYTHON` is set (as `.ci/run` sets it).
 
 mod common;
 
@@ -122,14 +122,32 @@ fn turbid_pairs_from_another_renderer_are_found_on_their_faint_maps_and_empty_on
     let dir = tempfile::tempdir().unwrap();
     // c ≈ 4.5 m⁻¹ under a bright veil: the balls' corrected saturations
     // are 0.03–0.15, below the usual floor, and none of these pairs was
-    // found before the faint maps. Measured: 5 of 6, worst-ball errors
-    // 2.2–11.2 mm (median 9.8).
-    let found = errors(&dir.path().join("turbid"), "turbid", 6, 4, &[]);
-    eprintln!("second renderer, turbid: worst-ball errors {found:.2?} mm");
-    let detected: Vec<f64> = found.into_iter().flatten().collect();
-    assert!(detected.len() >= 4, "{} of 6 detected", detected.len());
-    let median = quantile(&detected, 0.5);
-    assert!(median <= 12.0, "median {median:.2} mm");
+    // found before the faint maps. Measured: all 6, worst-ball errors
+    // 0.8–11.5 mm (median 6.7); 5 of 6 at a median of 9.8 mm before the
+    // shaded sides were completed. With another rig and marker: 5 of 6,
+    // four within 5.4 mm (1 of 6 before).
+    for (set, seed, options, least, most_mm) in [
+        ("turbid", 4, &[][..], 5, 9.0),
+        (
+            "turbid, another rig and marker",
+            49,
+            &["toe=3", "baseline=150", "marker=wide"][..],
+            4,
+            6.0,
+        ),
+    ] {
+        let sub = dir.path().join(format!("turbid-{seed}"));
+        let found = errors(&sub, "turbid", 6, seed, options);
+        eprintln!("second renderer, {set}: worst-ball errors {found:.2?} mm");
+        let detected: Vec<f64> = found.into_iter().flatten().collect();
+        assert!(
+            detected.len() >= least,
+            "{set}: {} of 6 detected",
+            detected.len()
+        );
+        let median = quantile(&detected, 0.5);
+        assert!(median <= most_mm, "{set}: median {median:.2} mm");
+    }
     for (water, seed) in [("turbid", 24), ("clear", 21)] {
         let sub = dir.path().join(format!("{water}-absent"));
         let false_fitness: Vec<f64> = errors(&sub, water, 6, seed, &["marker=absent"])

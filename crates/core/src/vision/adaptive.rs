@@ -779,20 +779,12 @@ fn complete_shaded(
                 if added.len() > most {
                     break;
                 }
-                let (x, y) = (i % w, i / w);
-                let near = [
-                    (x.wrapping_sub(1), y),
-                    (x + 1, y),
-                    (x, y.wrapping_sub(1)),
-                    (x, y + 1),
-                ];
-                for (nx, ny) in near {
+                for (nx, ny) in four_neighbours(i % w, i / w) {
+                    if !region.holds(nx, ny) {
+                        continue;
+                    }
                     let j = ny * w + nx;
-                    if region.holds(nx, ny)
-                        && map.data[j] == 0
-                        && shading.darkness[j] >= least
-                        && hue_of(j, bit)
-                    {
+                    if map.data[j] == 0 && shading.darkness[j] >= least && hue_of(j, bit) {
                         map.data[j] = mask;
                         added.push(j);
                         stack.push(j);
@@ -813,6 +805,17 @@ fn complete_shaded(
             }
         }
     }
+}
+
+/// The pixels left, right, above and below `(x, y)`; one left of or above
+/// the image's first column or row is at `usize::MAX`, outside any box.
+fn four_neighbours(x: usize, y: usize) -> [(usize, usize); 4] {
+    [
+        (x.wrapping_sub(1), y),
+        (x + 1, y),
+        (x, y.wrapping_sub(1)),
+        (x, y + 1),
+    ]
 }
 
 /// The bounding box of some pixels, inclusive.
@@ -891,13 +894,7 @@ fn fill_holes(map: &mut HueClassMap, balls: usize) {
                 }
             }
             while let Some((x, y)) = stack.pop() {
-                let near = [
-                    (x.wrapping_sub(1), y),
-                    (x + 1, y),
-                    (x, y.wrapping_sub(1)),
-                    (x, y + 1),
-                ];
-                for (nx, ny) in near {
+                for (nx, ny) in four_neighbours(x, y) {
                     if nx < bw && ny < bh && !outside[ny * bw + nx] && lacks(nx, ny) {
                         outside[ny * bw + nx] = true;
                         stack.push((nx, ny));

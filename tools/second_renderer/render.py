@@ -10,9 +10,11 @@ one light from above, tilted up to 40° in any azimuth; the water is
 `J e^(-c z) + B∞ (1 - e^(-c z))` per channel, its forward scatter one
 Gaussian blur of the whole image mixed with the sharp one; the sensor a
 fixed exposure, gamma 1/2.2, Gaussian noise of 2 levels and JPEG at quality
-75, 90 or 95.
+75, 90 or 95 (`exposure=` scales the exposure, `noise=` sets the noise in
+levels, `quality=` every image's JPEG quality; the scenes stay the seed's).
 
     python3 render.py WATER N SEED OUT_DIR [toe=DEG] [baseline=MM] [marker=wide|absent] [clutter=1]
+                      [exposure=SCALE] [noise=DN] [quality=Q]
     python3 evaluate.py OUT_DIR [seadock estimate flags...]
 
 writes `OUT_DIR/K_left.jpg`, `K_right.jpg` and `truth.json` (each pose's
@@ -109,7 +111,8 @@ class Rig:
                 + mat("R", 3, 3, fmt(self.R)) + mat("T", 3, 1, fmt(self.T)))
 
 
-def render(rig, balls, side, rot, t, water, light, panel_rgb, rng, clutter=((), ())):
+def render(rig, balls, side, rot, t, water, light, panel_rgb, rng, clutter=((), ()),
+           sensor=(EXPOSURE, NOISE_DN)):
     """One camera's image (uint8 RGB) of the marker at (rot, t) in Σ_H, with
     `clutter`'s distractor spheres (centre in Σ_H, albedo, radius) and
     poles (a point and an axis in Σ_H, radius, albedo) in front of it."""
@@ -173,7 +176,8 @@ def render(rig, balls, side, rot, t, water, light, panel_rgb, rng, clutter=((), 
         blurred = np.stack([gaussian_filter(img[..., k], sigma) for k in range(3)], -1)
         sharp = math.exp(-water["keep"] * z_mid / 1000.0)
         img = sharp * img + (1 - sharp) * blurred
-    dn = np.clip(img * EXPOSURE, 0, 1) ** (1 / 2.2) * 255 + rng.normal(0, NOISE_DN, img.shape)
+    exposure, noise = sensor
+    dn = np.clip(img * exposure, 0, 1) ** (1 / 2.2) * 255 + rng.normal(0, noise, img.shape)
     return np.clip(np.round(dn), 0, 255).astype(np.uint8)
 
 
@@ -201,7 +205,8 @@ def clutter(rng, balls, rot, t):
 def usage(problem):
     """Bad arguments: what is wrong and the usage on stderr, exit status 2."""
     print(f"render.py: {problem}; usage: render.py WATER N SEED OUT_DIR [toe=DEG] "
-          f"[baseline=MM] [marker=wide|absent] [clutter=1], WATER one of {', '.join(WATERS)}", file=sys.stderr)
+          f"[baseline=MM] [marker=wide|absent] [clutter=1] [exposure=SCALE] [noise=DN] [quality=Q], "
+          f"WATER one of {', '.join(WATERS)}", file=sys.stderr)
     sys.exit(2)
 
 
@@ -222,6 +227,13 @@ def main():
     if marker not in MARKERS and not absent:
         usage(f"unknown marker {marker!r} (builtin, wide or absent)")
     water, balls = WATERS[water_name], ([] if absent else MARKERS[marker])
+    try:
+        sensor = (EXPOSURE * float(options.get("exposure", 1.0)), float(options.get("noise", NOISE_DN)))
+        quality = int(options["quality"]) if "quality" in options else None
+    except ValueError as e:
+        usage(f"bad number or option: {e}")
+    if not (sensor[0] > 0 and sensor[1] >= 0 and quality in (None, *range(1, 101))):
+        usage("exposure must be > 0, noise >= 0 and quality 1..100")
     os.makedirs(out, exist_ok=True)
     if "baseline" in options or "toe" in options:
         with open(f"{out}/rig.yml", "w") as f:
@@ -244,11 +256,12 @@ def main():
                           math.sin(tilt) * math.sin(azimuth), math.cos(tilt)])
         tint = rng.choice([[1, 1, 1], [1, 0.95, 0.6], [0.8, 0.9, 1.0]])
         panel = tuple(rng.uniform(0.25, 0.6) * np.array(tint))
-        quality = int(rng.choice([75, 90, 95]))
+        # Drawn even when given, so that the scenes stay those of the seed.
+        drawn = int(rng.choice([75, 90, 95]))
         scene = clutter(rng, balls, rot, t) if "clutter" in options else ((), ())
         for side in ("left", "right"):
-            img = render(rig, balls, side, rot, t, water, light, panel, rng, scene)
-            Image.fromarray(img).save(f"{out}/{k}_{side}.jpg", quality=quality)
+            img = render(rig, balls, side, rot, t, water, light, panel, rng, scene, sensor)
+            Image.fromarray(img).save(f"{out}/{k}_{side}.jpg", quality=quality or drawn)
         centres = [rig.point(rot @ np.array(c, float) + t, "left").tolist() for _, c, _, _ in balls]
         truth.append(dict(k=k, position_mm=t.tolist(), balls_left_optical_mm=centres or None))
     with open(f"{out}/truth.json", "w") as f:

@@ -234,8 +234,7 @@ impl BackgroundClassifier {
     /// 10 FTU, 12–23 at 20 FTU, and 5–13 through the second renderer's
     /// turbid water.
     pub fn faint_floor(image: &RgbImage) -> Option<f32> {
-        let floor = MIN_FLAT_SATURATION * contrast_levels(image) / FULL_CONTRAST_LEVELS;
-        (floor < MIN_FLAT_SATURATION).then(|| floor.max(FAINT_FLAT_SATURATION))
+        faint_floor_at(contrast_levels(image))
     }
 
     /// Classifies a whole image into `out` (which must have its size).
@@ -338,10 +337,7 @@ impl BackgroundClassifier {
         if let Some(shading) = &shading {
             // A class's hue at any saturation the first pass read a hue at.
             let hue_of = |i: usize, bit: usize| {
-                let c = match corrected[i] {
-                    [_, flat] if flat.saturation != 255 => flat,
-                    [own, _] => own,
-                };
+                let c = settled(corrected[i]);
                 c.saturation != 255 && self.hue_bits[c.hue2 as usize] & (1 << bit) != 0
             };
             complete_shaded(&mut classes, shading, hue_of, self.windows.len());
@@ -385,12 +381,14 @@ impl BackgroundClassifier {
             .fold(0.0, f32::max)
             * FLAT_SATURATION_SIGMAS
             * std::f32::consts::SQRT_2;
-        let least_flat = match self.faint {
-            true => Self::faint_floor(image).unwrap_or(MIN_FLAT_SATURATION),
-            false => MIN_FLAT_SATURATION,
-        };
+        // The frame's contrast, read once: the faint floor and whether shaded
+        // balls are completed both follow it.
+        let contrast = self.faint.then(|| contrast_levels(image));
+        let least_flat = contrast
+            .and_then(faint_floor_at)
+            .unwrap_or(MIN_FLAT_SATURATION);
         let flat_floor = flat_floor.max(least_flat);
-        let shaded = self.faint && contrast_levels(image) < SHADED_CONTRAST_LEVELS;
+        let shaded = contrast.is_some_and(|c| c < SHADED_CONTRAST_LEVELS);
         // No threshold below falls under these: a colour less saturated has
         // no class whatever the frame's statistics, and its hue is not read.
         let least = |floor: f32| {
@@ -649,6 +647,13 @@ fn own_classes(classes: u8, c: [f32; 3], bg: [f32; 3]) -> u8 {
     }
 }
 
+/// A pixel's least noisy corrected colour: its box's where that has a
+/// colour, else its own.
+#[inline]
+fn settled([own, flat]: [Relative; 2]) -> Relative {
+    if flat.saturation != 255 { flat } else { own }
+}
+
 /// Cuts each blurred blob back to its outline. Forward scatter spreads a
 /// ball's colour beyond its edge, fading outward, and a threshold at the
 /// noise keeps all of that halo: a blob then ends where the halo sinks into
@@ -680,16 +685,13 @@ fn trim_halos_with(
     // A pixel's saturation as classified: its own, or its box's if added.
     let saturation = |i: usize| corrected[i][added[i] as usize].saturation;
     // Its least noisy saturation: its box's where that has a colour.
-    let settled = |i: usize| match corrected[i] {
-        [_, flat] if flat.saturation != 255 => flat.saturation,
-        [own, _] => own.saturation,
-    };
+    let least_noisy = |i: usize| settled(corrected[i]).saturation;
     for bit in 0..balls {
         cut.clear();
         labeller.for_each(out, bit as u32, 1, |pixels| {
             let peak = pixels
                 .iter()
-                .map(|&i| settled(i as usize))
+                .map(|&i| least_noisy(i as usize))
                 .max()
                 .unwrap_or(0);
             let least = (f32::from(peak) * HALO_SHARE) as u8;
@@ -702,6 +704,12 @@ fn trim_halos_with(
             out.data[i as usize] &= !(1 << bit);
         }
     }
+}
+
+/// [`BackgroundClassifier::faint_floor`] of a frame of `contrast` levels.
+fn faint_floor_at(contrast: f32) -> Option<f32> {
+    let floor = MIN_FLAT_SATURATION * contrast / FULL_CONTRAST_LEVELS;
+    (floor < MIN_FLAT_SATURATION).then(|| floor.max(FAINT_FLAT_SATURATION))
 }
 
 /// The widest spread of a channel of `image` between its 2nd and 98th
@@ -741,9 +749,8 @@ fn contrast_levels(image: &RgbImage) -> f32 {
 /// a lit ball is brighter than the water, not darker, and stays out. A
 /// growth whose bounding box would be longer than [`SHADED_EXTENT`] times
 /// the blob's, or cover more than three times the square of its longer
-/// side, is not a ball's
-/// other half but the dark halo round a ball seen whole, or a shadow: it
-/// is undone, and the blob is left as it was.
+/// side, is not a ball's other half but the dark halo round a ball seen
+/// whole, or a shadow: it is undone, and the blob is left as it was.
 fn complete_shaded(
     map: &mut HueClassMap,
     shading: &Shading,

@@ -11,7 +11,7 @@
 //! `DIR/4_left.jpg`): the usual maps hold the balls' lit halves, the faint
 //! ones their whole discs.
 
-use image::{Rgb, RgbImage};
+use image::{Rgb, RgbImage, imageops};
 use seadock_core::marker::MarkerModel;
 use seadock_core::vision::{BackgroundClassifier, HueClassMap, load_image};
 
@@ -27,7 +27,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (w, h) = image.dimensions();
     let gap = 6;
     let mut sheet = RgbImage::from_pixel(3 * w + 2 * gap, h, Rgb([255, 255, 255]));
-    paste(&mut sheet, &stretched(&image), 0);
+    imageops::replace(&mut sheet, &stretched(&image), 0, 0);
     for (i, classifier) in [
         BackgroundClassifier::new(&marker),
         BackgroundClassifier::faint(&marker),
@@ -42,7 +42,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let bit = (0..CLASS_COLOURS.len()).find(|b| classes & (1 << b) != 0);
             Rgb(bit.map_or([0, 0, 0], |b| CLASS_COLOURS[b]))
         });
-        paste(&mut sheet, &drawn, (i as u32 + 1) * (w + gap));
+        imageops::replace(&mut sheet, &drawn, i64::from((i as u32 + 1) * (w + gap)), 0);
     }
     sheet.save(&out)?;
     println!("wrote {out}");
@@ -64,10 +64,4 @@ fn stretched(image: &RgbImage) -> RgbImage {
             ((f32::from(p[k]) - lo) / (hi - lo) * 255.0).clamp(0.0, 255.0) as u8
         }))
     })
-}
-
-fn paste(sheet: &mut RgbImage, tile: &RgbImage, x0: u32) {
-    for (x, y, p) in tile.enumerate_pixels() {
-        sheet.put_pixel(x0 + x, y, *p);
-    }
 }

@@ -64,7 +64,21 @@
 //! show no more than the water before it, its rim more). Where the frame's
 //! contrast is under half a clear frame's it also completes each blob with
 //! its ball's shaded side, darker than the veiling light and too faintly
-//! coloured for any floor ([`complete_shaded`]). The estimator
+//! coloured for any floor ([`complete_shaded`]). And where a flat box's
+//! mean differs from its background by twice the box's noise, it also
+//! takes the marker's own hue windows read on its colour *stretched to the
+//! frame's range* ([`FrameStretch`]): the water's transmission and veiling
+//! light are nearly one affine map per channel over a frame, and undoing
+//! it gives the paint back its clear-water hue where the ratio to a
+//! coloured panel bends it (green on yellow reads cyan). Over `seadock
+//! robustness` this found the marker in 87 % of the cluttered 10 FTU
+//! frames against 77 %, 97 % against 93 % in 9C and 90 % against 83 % at
+//! 5 FTU, without a false detection; on the second renderer's turbid
+//! cluttered pairs it lowered the median error from 14.0 to 4.9 mm. Read
+//! on the usual maps too it found more of our own cluttered frames but
+//! lost two of the second renderer's turbid ones (partial maps detected
+//! before the faint ones were searched), so only the faint maps read it.
+//! The estimator
 //! reads these maps only in a veiled frame where the usual ones showed no
 //! marker ([`crate::estimator::EstimatorConfig::faint_retry`]).
 //!
@@ -122,6 +136,11 @@ const FAINT_FLAT_SATURATION: f32 = 0.015;
 /// The contrast (see [`BackgroundClassifier::faint_floor`]) at which
 /// [`MIN_FLAT_SATURATION`] holds: a frame through clear water.
 const FULL_CONTRAST_LEVELS: f32 = 100.0;
+/// How many times a flat box's least difference from the background
+/// (`FLAT_DIFFERENCE_SIGMAS` of its noise) its stretched colour must differ
+/// by for the faint classifier to read it ([`FrameStretch`]): the stretch
+/// magnifies the noise as much as the colour.
+const STRETCHED_DIFFERENCE_SHARE: f32 = 2.0;
 /// The share of a blurred blob's peak saturation at which its outline lies.
 const HALO_SHARE: f32 = 0.5;
 /// The frame contrast (see [`BackgroundClassifier::faint_floor`]) below
@@ -277,6 +296,7 @@ impl BackgroundClassifier {
             corrected,
             flat_box,
             own_hue,
+            stretched,
             histograms,
             flat_floor,
             shading,
@@ -313,6 +333,7 @@ impl BackgroundClassifier {
             corrected: &corrected,
             flat_box: &flat_box,
             own_hue: &own_hue,
+            stretched: &stretched,
         };
         #[cfg(target_arch = "x86_64")]
         let done = if avx2 {
@@ -383,7 +404,8 @@ impl BackgroundClassifier {
             * std::f32::consts::SQRT_2;
         // The frame's contrast, read once: the faint floor and whether shaded
         // balls are completed both follow it.
-        let contrast = self.faint.then(|| contrast_levels(image));
+        let histograms = self.faint.then(|| channel_histograms(image));
+        let contrast = histograms.as_ref().map(spread_levels);
         let least_flat = contrast
             .and_then(faint_floor_at)
             .unwrap_or(MIN_FLAT_SATURATION);
@@ -399,6 +421,8 @@ impl BackgroundClassifier {
         };
         let pass = FirstPass {
             classifier: self,
+            stretch: histograms.as_ref().map(FrameStretch::of),
+            stretched_difference: flat_difference.map(|d| d * STRETCHED_DIFFERENCE_SHARE),
             flat_difference,
             pixel: Cutoff::new(least(MIN_RELATIVE_SATURATION)),
             boxed: Cutoff::new(least(flat_floor)),
@@ -409,6 +433,7 @@ impl BackgroundClassifier {
         let mut corrected = vec![[Relative::NONE; 2]; ww * wh];
         let mut flat_box = vec![false; ww * wh];
         let mut own_hue = vec![0u8; ww * wh];
+        let mut stretched = vec![0u8; ww * wh];
         let mut histograms = [[0u32; 256]; 2];
         let mut shading = shaded.then(|| Shading {
             contrast: vec![0.0; ww * wh],
@@ -432,7 +457,8 @@ impl BackgroundClassifier {
             let mut row_out = RowOut {
                 corrected: &mut corrected[local.clone()],
                 flat_box: &mut flat_box[local.clone()],
-                own_hue: &mut own_hue[local],
+                own_hue: &mut own_hue[local.clone()],
+                stretched: &mut stretched[local],
                 histograms: &mut histograms,
             };
             pass.row(&row, &mut row_out, avx2);
@@ -444,6 +470,7 @@ impl BackgroundClassifier {
             corrected,
             flat_box,
             own_hue,
+            stretched,
             histograms,
             flat_floor,
             shading,
@@ -476,6 +503,9 @@ struct FirstPassOut {
     flat_box: Vec<bool>,
     /// The marker's own windows' classes of each pixel's own colour.
     own_hue: Vec<u8>,
+    /// The faint classifier's: the marker's own windows' classes of each
+    /// flat box's stretched colour ([`FrameStretch`]); 0 elsewhere.
+    stretched: Vec<u8>,
     /// The frame's saturation histograms, of the own colours and of the
     /// flat boxes'.
     histograms: [[u32; 256]; 2],
@@ -513,6 +543,11 @@ impl Shading {
 /// The first pass's thresholds, the same for every row of a frame.
 struct FirstPass<'a> {
     classifier: &'a BackgroundClassifier,
+    /// The faint classifier's frame stretch; `None` for the usual one.
+    stretch: Option<FrameStretch>,
+    /// The least difference from the background of a flat box's mean, per
+    /// channel, 8-bit levels, for its stretched colour to be read.
+    stretched_difference: [f32; 3],
     /// The least difference from the background of a flat box's mean, per
     /// channel, 8-bit levels.
     flat_difference: [f32; 3],
@@ -542,6 +577,7 @@ struct RowOut<'a> {
     corrected: &'a mut [[Relative; 2]],
     flat_box: &'a mut [bool],
     own_hue: &'a mut [u8],
+    stretched: &'a mut [u8],
     /// The frame's saturation histograms, of the pixels' own corrected
     /// colours and of the flat boxes'.
     histograms: &'a mut [[u32; 256]; 2],
@@ -588,6 +624,9 @@ impl FirstPass<'_> {
             // frame's histogram, which one pixel in four fills as well as
             // all.
             let mean = row.means.map(|m| m[i]);
+            if let Some(stretch) = &self.stretch {
+                out.stretched[i] = self.stretched_classes(stretch, mean, bg);
+            }
             d[1] = Relative::of(mean, bg, self.flat_difference, self.boxed);
             out.histograms[1][d[1].histogram_bin()] += 1;
             let sampled = (row.x0 + i).is_multiple_of(2) && row.y.is_multiple_of(2);
@@ -597,6 +636,28 @@ impl FirstPass<'_> {
             if sampled {
                 out.histograms[0][d[0].histogram_bin()] += 4;
             }
+        }
+    }
+}
+
+impl FirstPass<'_> {
+    /// The marker's own windows' classes of a flat box's `mean` in
+    /// `stretch`, kept where it stands out from its background `bg` beyond
+    /// the stretched noise, is no dark grey, and its stretched hue lies
+    /// apart from the stretched background's (as [`own_classes`] keeps a
+    /// pixel's own colour).
+    #[inline]
+    fn stretched_classes(&self, stretch: &FrameStretch, mean: [f32; 3], bg: [f32; 3]) -> u8 {
+        let differs = (0..3).any(|k| (mean[k] - bg[k]).abs() >= self.stretched_difference[k]);
+        if !differs || dark_grey(mean) {
+            return 0;
+        }
+        let c = stretch.apply(mean);
+        let classes = self.classifier.absolute.classify_levels(c);
+        if classes != 0 && hue_apart(c, stretch.apply(bg)) {
+            classes
+        } else {
+            0
         }
     }
 }
@@ -614,6 +675,7 @@ struct SecondPass<'a> {
     corrected: &'a [[Relative; 2]],
     flat_box: &'a [bool],
     own_hue: &'a [u8],
+    stretched: &'a [u8],
 }
 
 impl SecondPass<'_> {
@@ -624,7 +686,7 @@ impl SecondPass<'_> {
         let (c, absolute) = (self.corrected[i], self.own_hue[i]);
         let own = self.classifier.bits(c[0], &self.minima[0]) | absolute;
         if self.flat_box[i] {
-            let d = self.classifier.bits(c[1], &self.minima[1]) | absolute;
+            let d = self.classifier.bits(c[1], &self.minima[1]) | absolute | self.stretched[i];
             (d, d & !own != 0)
         } else {
             (own, false)
@@ -713,8 +775,14 @@ fn faint_floor_at(contrast: f32) -> Option<f32> {
 }
 
 /// The widest spread of a channel of `image` between its 2nd and 98th
-/// percentiles, 8-bit levels, over every fourth pixel of every fourth row.
+/// percentiles, 8-bit levels.
 fn contrast_levels(image: &RgbImage) -> f32 {
+    spread_levels(&channel_histograms(image))
+}
+
+/// The histogram of each channel of `image` over every fourth pixel of
+/// every fourth row.
+fn channel_histograms(image: &RgbImage) -> [[u32; 256]; 3] {
     let w = image.width() as usize;
     let mut histograms = [[0u32; 256]; 3];
     for row in image.as_raw().chunks_exact(w * 3).step_by(4) {
@@ -725,9 +793,69 @@ fn contrast_levels(image: &RgbImage) -> f32 {
         }
     }
     histograms
+}
+
+/// The share of a channel's histogram below [`FrameStretch`]'s black and
+/// above its white, and the spread [`contrast_levels`] reads between them.
+const SPREAD_TAIL: f64 = 0.02;
+
+/// The widest spread of a channel between the [`SPREAD_TAIL`] percentiles
+/// of its histogram, 8-bit levels.
+fn spread_levels(histograms: &[[u32; 256]; 3]) -> f32 {
+    histograms
         .iter()
-        .map(|h| (level_at(h, 0.98) - level_at(h, 0.02)) as f32)
+        .map(|h| (level_at(h, 1.0 - SPREAD_TAIL) - level_at(h, SPREAD_TAIL)) as f32)
         .fold(0.0, f32::max)
+}
+
+/// How many times the least stretched channel's gain another channel's
+/// [`FrameStretch`] gain may reach: a channel the frame hardly spans (the
+/// blue of a yellow panel through green water) would otherwise turn its
+/// few levels and its noise into hue (the green ball of
+/// `through_turbid_water_the_stretch_finds_balls_on_a_yellow_panel` reads
+/// cyan so). Unbounded gains gave the same cluttered rows of `seadock
+/// robustness` and the same results on the second renderer's turbid sets;
+/// one gain for all three channels lost a pair of those sets and raised the
+/// cluttered set's median error from 4.9 to 8.2 mm.
+const MAX_GAIN_RATIO: f32 = 2.0;
+
+/// A frame's contrast stretch: each channel mapped affinely from its 2nd
+/// percentile (to 0) to its 98th (to 255), clamped, no channel's gain
+/// above [`MAX_GAIN_RATIO`] times the least one's.
+///
+/// Through turbid water every colour reaching the camera is the scene's
+/// times the water's transmission, plus its veiling light, channel by
+/// channel: nearly one affine map for all of a frame at the marker's range.
+/// The frame's own tails estimate it (the darkest and brightest things in
+/// view, mostly the panel, the hole, the water), and undoing it brings the
+/// paint's hue and saturation back to where the marker's clear-water hue
+/// windows read them. The relative colour cannot do that on a coloured
+/// panel: divided by a yellow panel a green ball reads cyan and a red one
+/// magenta, while stretched they are green and red again.
+#[derive(Debug, Clone, Copy)]
+struct FrameStretch {
+    black: [f32; 3],
+    gain: [f32; 3],
+}
+
+impl FrameStretch {
+    /// The stretch of the frame whose channel histograms are `histograms`.
+    fn of(histograms: &[[u32; 256]; 3]) -> Self {
+        let black = histograms.map(|h| level_at(&h, SPREAD_TAIL) as f32);
+        let white = histograms.map(|h| level_at(&h, 1.0 - SPREAD_TAIL) as f32);
+        let gain: [f32; 3] = std::array::from_fn(|k| 255.0 / (white[k] - black[k]).max(1.0));
+        let least = gain.iter().copied().fold(f32::INFINITY, f32::min);
+        FrameStretch {
+            black,
+            gain: gain.map(|g| g.min(MAX_GAIN_RATIO * least)),
+        }
+    }
+
+    /// A colour (0–255 levels) stretched.
+    #[inline]
+    fn apply(&self, c: [f32; 3]) -> [f32; 3] {
+        std::array::from_fn(|k| ((c[k] - self.black[k]) * self.gain[k]).clamp(0.0, 255.0))
+    }
 }
 
 /// Completes each blob of each class with the ball's shaded side. Lit from
@@ -1407,6 +1535,66 @@ mod tests {
         assert_eq!(map.get(20, 200), 0, "the panel");
     }
 
+    #[test]
+    fn through_turbid_water_the_stretch_finds_balls_on_a_yellow_panel() {
+        // The balls of the test above on its yellow panel, with the panel's
+        // hole and open water beside it, seen through turbid water: every
+        // colour under a sixth of its own plus the water's veiling light,
+        // with noise. The ratio to the panel reads the green ball cyan and
+        // the red one magenta; stretched to the frame's range (the hole's
+        // black to the panel's yellow) they are green and red again, and the
+        // panel stays out.
+        let marker = MarkerModel::default();
+        let mut scene = RgbImage::from_fn(320, 240, |x, _| {
+            if x < 40 {
+                Rgb([49, 109, 117])
+            } else {
+                Rgb([170, 160, 60])
+            }
+        });
+        disc(&mut scene, (80, 80), 16, [40, 150, 50]);
+        disc(&mut scene, (160, 80), 16, [150, 35, 30]);
+        disc(&mut scene, (240, 170), 30, [20, 20, 22]);
+        let veil = [96.0, 104.0, 100.0];
+        let image = RgbImage::from_fn(320, 240, |x, y| {
+            let p = scene.get_pixel(x, y);
+            Rgb(std::array::from_fn(|k| {
+                let v = 0.15 * f32::from(p[k]) + veil[k] + hashed_noise(x, y, k as u32);
+                v.round().clamp(0.0, 255.0) as u8
+            }))
+        });
+        let (red, green) = (0, 1);
+        let faint = BackgroundClassifier::faint(&marker);
+        let stretched = faint.first_pass(&image, 0..320, 0..240, false).stretched;
+
+        assert_eq!(
+            stretched[80 * 320 + 80],
+            1 << green,
+            "the green ball, stretched"
+        );
+        assert_eq!(
+            stretched[80 * 320 + 160],
+            1 << red,
+            "the red ball, stretched"
+        );
+        for (x, y, what) in [
+            (20, 200, "the water"),
+            (240, 170, "the hole"),
+            (120, 200, "the panel"),
+        ] {
+            assert_eq!(stretched[y * 320 + x], 0, "{what}, stretched");
+        }
+        let mut map = HueClassMap::new(320, 240);
+        faint.classify(&image, &mut map);
+        assert_eq!(map.get(80, 80) >> green & 1, 1, "the green ball");
+        assert_eq!(map.get(160, 80) >> red & 1, 1, "the red ball");
+        assert_eq!(map.get(120, 200), 0, "the panel");
+        // The usual classifier reads the own colours at the windows' full
+        // saturation, which such a frame never reaches.
+        BackgroundClassifier::new(&marker).classify(&image, &mut map);
+        assert_eq!(map.get(80, 80) >> green & 1, 0, "the usual maps miss it");
+    }
+
     /// Noise of about 2 levels from a deterministic hash of (x, y, channel):
     /// the sum of four uniforms on ±1.7.
     fn hashed_noise(x: u32, y: u32, k: u32) -> f32 {
@@ -1692,9 +1880,11 @@ mod tests {
             return;
         }
         let marker = MarkerModel::default();
-        let classifier = BackgroundClassifier::new(&marker);
-        let mut coloured = 0;
-        let mut edges = 0;
+        let (mut coloured, mut edges, mut stretched) = (0, 0, 0);
+        let classifiers = [
+            BackgroundClassifier::new(&marker),
+            BackgroundClassifier::faint(&marker),
+        ];
         for (n, image) in varied_images().iter().enumerate() {
             let (w, h) = (image.width() as usize, image.height() as usize);
             let background = Background::of(image);
@@ -1718,34 +1908,42 @@ mod tests {
                 (w - 1..w, 0..h),
                 (5..6, 1..h - 1),
             ] {
-                let scalar = classifier.first_pass(image, xs.clone(), ys.clone(), false);
-                let simd = classifier.first_pass(image, xs.clone(), ys.clone(), true);
-                let at = format!("image {n}, columns {xs:?}, rows {ys:?}");
-                for (i, (a, b)) in scalar.corrected.iter().zip(&simd.corrected).enumerate() {
-                    assert_eq!(a, b, "{at}: pixel {i}'s corrected colours");
+                for classifier in &classifiers {
+                    let scalar = classifier.first_pass(image, xs.clone(), ys.clone(), false);
+                    let simd = classifier.first_pass(image, xs.clone(), ys.clone(), true);
+                    let at = format!("image {n}, columns {xs:?}, rows {ys:?}");
+                    for (i, (a, b)) in scalar.corrected.iter().zip(&simd.corrected).enumerate() {
+                        assert_eq!(a, b, "{at}: pixel {i}'s corrected colours");
+                    }
+                    assert_eq!(scalar.flat_box, simd.flat_box, "{at}: flat boxes");
+                    assert_eq!(scalar.own_hue, simd.own_hue, "{at}: own classes");
+                    assert_eq!(scalar.stretched, simd.stretched, "{at}: stretched classes");
+                    stretched += scalar.stretched.iter().filter(|&&c| c != 0).count();
+                    assert_eq!(scalar.histograms, simd.histograms, "{at}: histograms");
+                    coloured += scalar
+                        .corrected
+                        .iter()
+                        .filter(|c| c[0].saturation != 255)
+                        .count();
+                    let window = PixelWindow {
+                        columns: xs.start as u32..xs.end as u32,
+                        rows: ys.start as u32..ys.end as u32,
+                    };
+                    let (mut a, mut b) = (
+                        HueClassMap::new(w as u32, h as u32),
+                        HueClassMap::new(w as u32, h as u32),
+                    );
+                    classifier.classify_within_by(image, &mut a, &window, false);
+                    classifier.classify_within_by(image, &mut b, &window, true);
+                    assert_eq!(a.data, b.data, "{at}: class maps");
                 }
-                assert_eq!(scalar.flat_box, simd.flat_box, "{at}: flat boxes");
-                assert_eq!(scalar.own_hue, simd.own_hue, "{at}: own classes");
-                assert_eq!(scalar.histograms, simd.histograms, "{at}: histograms");
-                coloured += scalar
-                    .corrected
-                    .iter()
-                    .filter(|c| c[0].saturation != 255)
-                    .count();
-                let window = PixelWindow {
-                    columns: xs.start as u32..xs.end as u32,
-                    rows: ys.start as u32..ys.end as u32,
-                };
-                let (mut a, mut b) = (
-                    HueClassMap::new(w as u32, h as u32),
-                    HueClassMap::new(w as u32, h as u32),
-                );
-                classifier.classify_within_by(image, &mut a, &window, false);
-                classifier.classify_within_by(image, &mut b, &window, true);
-                assert_eq!(a.data, b.data, "{at}: class maps");
             }
         }
         assert!(coloured > 10_000, "the images have colours: {coloured}");
+        assert!(
+            stretched > 100,
+            "the faint boxes stretch to colours: {stretched}"
+        );
         assert!(edges > 10_000, "the images have surfaces' edges: {edges}");
     }
 

@@ -60,7 +60,13 @@ impl HueClassifier {
     /// ball `b`'s window ([`HueWindow::matches`] on [`rgb_to_hsv`]).
     #[inline]
     pub fn classify_rgb(&self, r: u8, g: u8, b: u8) -> u8 {
-        let (rf, gf, bf) = (r as f32, g as f32, b as f32);
+        self.classify_levels([r, g, b].map(f32::from))
+    }
+
+    /// [`HueClassifier::classify_rgb`] of a colour in 0–255 levels that
+    /// need not be whole (a box's mean, a stretched colour).
+    #[inline]
+    pub(super) fn classify_levels(&self, [rf, gf, bf]: [f32; 3]) -> u8 {
         let max = rf.max(gf).max(bf);
         let delta = max - rf.min(gf).min(bf);
         if max < self.gate_value || delta <= 0.0 || delta < self.gate_saturation * max {

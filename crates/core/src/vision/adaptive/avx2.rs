@@ -11,8 +11,8 @@
 use std::arch::x86_64::*;
 
 use super::{
-    BackgroundRow, DARK_OFFSET_LEVELS, DARK_SATURATION, DARK_VALUE, EDGE_LEVELS, FirstPass, PIXEL,
-    Relative, Row, RowOut, SecondPass, own_classes,
+    BackgroundRow, DARK_OFFSET_LEVELS, DARK_SATURATION, DARK_VALUE, EDGE_LEVELS, FirstPass,
+    FrameStretch, PIXEL, Relative, Row, RowOut, SecondPass, own_classes,
 };
 use crate::vision::classify::avx2::{abs_difference, classify_rgb, extremes, hue_deg};
 use crate::vision::flat::avx2::rgb_words;
@@ -102,6 +102,16 @@ pub(super) unsafe fn first_pass(pass: &FirstPass, row: &Row, out: &mut RowOut) -
             let means = row
                 .means
                 .map(|m| unsafe { _mm256_loadu_ps(m.as_ptr().add(i)) });
+            if let Some(stretch) = &pass.stretch {
+                stretched(
+                    pass,
+                    stretch,
+                    means,
+                    bg,
+                    flat_bits,
+                    &mut out.stretched[i..i + 8],
+                );
+            }
             let (h, s) = relative(means, bg, &boxed);
             (_mm256_and_si256(h, flat), _mm256_blendv_epi8(none, s, flat))
         } else {
@@ -195,6 +205,50 @@ pub(super) unsafe fn first_pass(pass: &FirstPass, row: &Row, out: &mut RowOut) -
     n
 }
 
+/// [`FirstPass::stretched_classes`] of the eight boxes `means` whose
+/// lanes are set in `flat_bits`, into `out` (eight bytes, 0 on entry): the
+/// stretched colours' classes eight at a time, the few that a window takes
+/// finished one by one by the scalar code.
+#[target_feature(enable = "avx2")]
+fn stretched(
+    pass: &FirstPass,
+    stretch: &FrameStretch,
+    means: [__m256; 3],
+    bg: [__m256; 3],
+    flat_bits: u32,
+    out: &mut [u8],
+) {
+    let c: [__m256; 3] = std::array::from_fn(|k| {
+        let v = _mm256_mul_ps(
+            _mm256_sub_ps(means[k], _mm256_set1_ps(stretch.black[k])),
+            _mm256_set1_ps(stretch.gain[k]),
+        );
+        _mm256_min_ps(_mm256_max_ps(v, _mm256_setzero_ps()), _mm256_set1_ps(255.0))
+    });
+    let classes = classify_rgb(&pass.classifier.absolute, c);
+    let mut taken = !_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(
+        classes,
+        _mm256_setzero_si256(),
+    ))) as u32
+        & flat_bits;
+    if taken == 0 {
+        return;
+    }
+    let (mut m, mut b) = ([[0f32; 8]; 3], [[0f32; 8]; 3]);
+    for k in 0..3 {
+        // SAFETY: each holds eight f32.
+        unsafe {
+            _mm256_storeu_ps(m[k].as_mut_ptr(), means[k]);
+            _mm256_storeu_ps(b[k].as_mut_ptr(), bg[k]);
+        }
+    }
+    while taken != 0 {
+        let l = taken.trailing_zeros() as usize;
+        out[l] = pass.stretched_classes(stretch, m.map(|c| c[l]), b.map(|c| c[l]));
+        taken &= taken - 1;
+    }
+}
+
 /// [`SecondPass::pixel`] for the whole 8-pixel blocks of the window into
 /// `classes` and `added` (the latter all `false` on entry); returns how many
 /// pixels it did (the rest, under 8, are the caller's). A block whose
@@ -232,7 +286,8 @@ pub(super) unsafe fn second_pass(
                 _mm256_cmpeq_epi32(boxed, none),
             ),
         );
-        if _mm256_movemask_ps(_mm256_castsi256_ps(classless)) == 0xff {
+        let stretched = u64::from_le_bytes(pass.stretched[i..i + 8].try_into().expect("8 bytes"));
+        if _mm256_movemask_ps(_mm256_castsi256_ps(classless)) == 0xff && stretched == 0 {
             classes[i..i + 8].copy_from_slice(&pass.own_hue[i..i + 8]);
         } else {
             for k in i..i + 8 {

@@ -73,11 +73,12 @@
 //! coloured panel bends it (green on yellow reads cyan). Over `seadock
 //! robustness` this found the marker in 87 % of the cluttered 10 FTU
 //! frames against 77 %, 97 % against 93 % in 9C and 90 % against 83 % at
-//! 5 FTU, without a false detection; on the second renderer's turbid
-//! cluttered pairs it lowered the median error from 14.0 to 4.9 mm. Read
-//! on the usual maps too it found more of our own cluttered frames but
-//! lost two of the second renderer's turbid ones (partial maps detected
-//! before the faint ones were searched), so only the faint maps read it.
+//! 5 FTU, without a false detection; on nine turbid sets of the second
+//! renderer (108 pairs, README) 96 against 93, at a median worst-ball
+//! error of 4.5 mm against 5.4 mm. Read on the usual maps too it found
+//! more of our own cluttered frames but lost three of the second
+//! renderer's turbid pairs (partial maps detected before the faint ones
+//! were searched), so only the faint maps read it.
 //! The estimator
 //! reads these maps only in a veiled frame where the usual ones showed no
 //! marker ([`crate::estimator::EstimatorConfig::faint_retry`]).

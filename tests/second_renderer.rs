@@ -124,16 +124,19 @@ fn turbid_pairs_from_another_renderer_are_found_on_their_faint_maps_and_empty_on
     // are 0.03–0.15, below the usual floor, and none of these pairs was
     // found before the faint maps. Measured: all 6, worst-ball errors
     // 0.8–11.5 mm (median 6.7); 5 of 6 at a median of 9.8 mm before the
-    // shaded sides were completed. With another rig and marker: 5 of 6,
-    // four within 5.4 mm (1 of 6 before).
-    for (set, seed, options, least, most_mm) in [
-        ("turbid", 4, &[][..], 5, 9.0),
+    // shaded sides were completed. With another rig and marker: all 6,
+    // within 1.2–5.6 mm (median 3.9), since the faint maps read stretched
+    // colours; 5 of 6 before, one of them 48 mm off (1 of 6 before the
+    // shaded sides).
+    for (set, seed, options, least, most_mm, worst_mm) in [
+        ("turbid", 4, &[][..], 5, 9.0, f64::INFINITY),
         (
             "turbid, another rig and marker",
             49,
             &["toe=3", "baseline=150", "marker=wide"][..],
-            4,
+            6,
             6.0,
+            8.0,
         ),
     ] {
         let sub = dir.path().join(format!("turbid-{seed}"));
@@ -147,6 +150,8 @@ fn turbid_pairs_from_another_renderer_are_found_on_their_faint_maps_and_empty_on
         );
         let median = quantile(&detected, 0.5);
         assert!(median <= most_mm, "{set}: median {median:.2} mm");
+        let worst = detected.iter().copied().fold(0.0, f64::max);
+        assert!(worst <= worst_mm, "{set}: one {worst:.2} mm off");
     }
     for (water, seed) in [("turbid", 24), ("clear", 21)] {
         let sub = dir.path().join(format!("{water}-absent"));

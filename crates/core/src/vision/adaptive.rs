@@ -434,7 +434,9 @@ impl BackgroundClassifier {
         let mut corrected = vec![[Relative::NONE; 2]; ww * wh];
         let mut flat_box = vec![false; ww * wh];
         let mut own_hue = vec![0u8; ww * wh];
-        let mut stretched = vec![0u8; ww * wh];
+        // Only the faint classifier stretches: the usual one, every frame's,
+        // neither fills nor reads this.
+        let mut stretched = vec![0u8; if self.faint { ww * wh } else { 0 }];
         let mut histograms = [[0u32; 256]; 2];
         let mut shading = shaded.then(|| Shading {
             contrast: vec![0.0; ww * wh],
@@ -459,7 +461,7 @@ impl BackgroundClassifier {
                 corrected: &mut corrected[local.clone()],
                 flat_box: &mut flat_box[local.clone()],
                 own_hue: &mut own_hue[local.clone()],
-                stretched: &mut stretched[local],
+                stretched: stretched.get_mut(local).unwrap_or_default(),
                 histograms: &mut histograms,
             };
             pass.row(&row, &mut row_out, avx2);
@@ -505,7 +507,8 @@ struct FirstPassOut {
     /// The marker's own windows' classes of each pixel's own colour.
     own_hue: Vec<u8>,
     /// The faint classifier's: the marker's own windows' classes of each
-    /// flat box's stretched colour ([`FrameStretch`]); 0 elsewhere.
+    /// flat box's stretched colour ([`FrameStretch`]); 0 elsewhere, and
+    /// empty for the usual classifier.
     stretched: Vec<u8>,
     /// The frame's saturation histograms, of the own colours and of the
     /// flat boxes'.
@@ -639,9 +642,7 @@ impl FirstPass<'_> {
             }
         }
     }
-}
 
-impl FirstPass<'_> {
     /// The marker's own windows' classes of a flat box's `mean` in
     /// `stretch`, kept where it stands out from its background `bg` beyond
     /// the stretched noise, is no dark grey, and its stretched hue lies
@@ -687,7 +688,8 @@ impl SecondPass<'_> {
         let (c, absolute) = (self.corrected[i], self.own_hue[i]);
         let own = self.classifier.bits(c[0], &self.minima[0]) | absolute;
         if self.flat_box[i] {
-            let d = self.classifier.bits(c[1], &self.minima[1]) | absolute | self.stretched[i];
+            let stretched = self.stretched.get(i).copied().unwrap_or(0);
+            let d = self.classifier.bits(c[1], &self.minima[1]) | absolute | stretched;
             (d, d & !own != 0)
         } else {
             (own, false)

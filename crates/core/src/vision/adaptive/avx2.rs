@@ -286,7 +286,11 @@ pub(super) unsafe fn second_pass(
                 _mm256_cmpeq_epi32(boxed, none),
             ),
         );
-        let stretched = u64::from_le_bytes(pass.stretched[i..i + 8].try_into().expect("8 bytes"));
+        // Empty for the usual classifier: no stretched classes.
+        let stretched = pass
+            .stretched
+            .get(i..i + 8)
+            .map_or(0, |b| u64::from_le_bytes(b.try_into().expect("8 bytes")));
         if _mm256_movemask_ps(_mm256_castsi256_ps(classless)) == 0xff && stretched == 0 {
             classes[i..i + 8].copy_from_slice(&pass.own_hue[i..i + 8]);
         } else {
